@@ -1,0 +1,1 @@
+"""The `exotools` command line."""

@@ -1,0 +1,61 @@
+"""Pieces shared by the sub-commands: argument parsing that fails in one line, model options."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import NoReturn
+
+from exotools import paths
+from exotools.model.params import ModelSpec, nominal_spec
+
+
+class UsageError(Exception):
+    """Bad command-line usage (reported in one line, exit status 2)."""
+
+
+class Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are exceptions, not usage dumps and exits."""
+
+    def error(self, message: str) -> NoReturn:
+        """Raise instead of printing the usage text."""
+        raise UsageError(f"{self.prog}: {message}")
+
+
+def add_model_options(parser: argparse.ArgumentParser) -> None:
+    """The options that select the model: patient, variant and parameter files."""
+    g = parser.add_argument_group("model")
+    g.add_argument("--patient-mass", type=float, metavar="KG", help="patient mass (default 60)")
+    g.add_argument(
+        "--patient-height", type=float, metavar="M", help="patient height (default 1.75)"
+    )
+    g.add_argument("--pelvis-mass-delta", type=float, metavar="KG", help="mass added to the pelvis")
+    g.add_argument(
+        "--pelvis-com-offset", type=float, metavar="M", help="forward shift of the pelvis COM"
+    )
+    g.add_argument(
+        "--allow-overweight", action="store_true", help="build patients above the device limit"
+    )
+    g.add_argument(
+        "--device-file", default=str(paths.DEVICE_FILE), metavar="TOML", help="device parameters"
+    )
+    g.add_argument(
+        "--patient-file", default=str(paths.PATIENT_FILE), metavar="TOML", help="patient parameters"
+    )
+
+
+def model_spec_from(args: argparse.Namespace) -> ModelSpec:
+    """The validated model selected by the options of :func:`add_model_options`."""
+    return nominal_spec(args.device_file, args.patient_file).with_options(
+        patient_mass_kg=args.patient_mass,
+        patient_height_m=args.patient_height,
+        pelvis_mass_delta_kg=args.pelvis_mass_delta,
+        pelvis_com_offset_m=args.pelvis_com_offset,
+        allow_overweight=args.allow_overweight,
+    )
+
+
+def fail(message: str) -> int:
+    """Print a one-line error and return the exit status for bad input."""
+    print(f"exotools: error: {message}", file=sys.stderr)
+    return 2

@@ -1,0 +1,39 @@
+"""Entry point of the `exotools` command."""
+
+from __future__ import annotations
+
+import sys
+
+from exotools import __version__
+from exotools.cli import model_cmd
+from exotools.cli.common import Parser, UsageError, fail
+from exotools.errors import ExotoolsError
+
+
+def build_parser() -> Parser:
+    """The full argument parser with every sub-command."""
+    parser = Parser(
+        prog="exotools",
+        description="Model-based walking control of powered lower-limb exoskeletons.",
+    )
+    parser.add_argument("--version", action="version", version=f"exotools {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    model_cmd.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run one command; bad input ends with a one-line message and exit status 2."""
+    try:
+        args = build_parser().parse_args(argv)
+        return args.run(args)
+    except UsageError as e:
+        return fail(str(e))
+    except ExotoolsError as e:
+        return fail(str(e))
+    except KeyboardInterrupt:
+        return fail("interrupted")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

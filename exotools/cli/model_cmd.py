@@ -1,0 +1,48 @@
+"""`exotools model build|show`: write the URDF or a Meshcat preview of the standing model."""
+
+from __future__ import annotations
+
+import argparse
+
+from exotools.atomic import atomic_write_text, check_writable
+from exotools.cli.common import add_model_options, model_spec_from
+
+
+def register(subparsers) -> None:
+    """Add the `model` command and its sub-commands."""
+    model = subparsers.add_parser("model", help="build the lumped human + exoskeleton model")
+    sub = model.add_subparsers(dest="model_command", required=True, metavar="{build,show}")
+    build = sub.add_parser("build", help="write the model's URDF")
+    add_model_options(build)
+    build.add_argument("-o", "--output", required=True, metavar="FILE.urdf")
+    build.set_defaults(run=run_build)
+    show = sub.add_parser("show", help="write a self-contained Meshcat HTML of the standing model")
+    add_model_options(show)
+    show.add_argument("-o", "--output", required=True, metavar="FILE.html")
+    show.set_defaults(run=run_show)
+
+
+def run_build(args: argparse.Namespace) -> int:
+    """Build the URDF and write it atomically."""
+    from exotools.model.urdf import build_urdf
+
+    check_writable(args.output)
+    spec = model_spec_from(args)
+    atomic_write_text(args.output, build_urdf(spec))
+    print(f"wrote {args.output}")
+    return 0
+
+
+def run_show(args: argparse.Namespace) -> int:
+    """Stand the model up and export the Meshcat scene as one HTML file."""
+    from exotools.meshcat_html import standing_html
+    from exotools.model.loaders import load_pinocchio
+    from exotools.model.standing import standing_configuration
+    from exotools.model.urdf import build_urdf
+
+    check_writable(args.output)
+    urdf = build_urdf(model_spec_from(args))
+    q = standing_configuration(load_pinocchio(urdf))
+    atomic_write_text(args.output, standing_html(urdf, q))
+    print(f"wrote {args.output}")
+    return 0

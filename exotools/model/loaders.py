@@ -1,0 +1,61 @@
+"""Load the one URDF into Drake's MultibodyPlant and into Pinocchio."""
+
+from __future__ import annotations
+
+import re
+
+import pinocchio as pin
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+
+from exotools import paths
+from exotools.model.meshes import obj_copy
+
+MESH_CACHE_PACKAGE = "exotools_mesh_cache"
+_STL_URI = re.compile(r'package://example-robot-data/([^"]+?\.stl)"', re.IGNORECASE)
+
+
+def drake_urdf(urdf: str) -> str:
+    """The URDF with its STL meshes pointed at OBJ copies, which Drake's Meshcat can show."""
+
+    def swap(match: re.Match) -> str:
+        obj = obj_copy(paths.example_robot_data_dir() / match.group(1))
+        return f'package://{MESH_CACHE_PACKAGE}/{obj.name}"'
+
+    return _STL_URI.sub(swap, urdf)
+
+
+def add_to_plant(plant: MultibodyPlant, urdf: str):
+    """Parse the model into `plant` (not finalized); returns its model instance.
+
+    The URDF's transmissions become joint actuators with the joints' effort limits.
+    """
+    parser = Parser(plant)
+    package_map = parser.package_map()
+    package_map.Add("example-robot-data", str(paths.example_robot_data_dir()))
+    cache = paths.cache_dir() / "meshes"
+    cache.mkdir(parents=True, exist_ok=True)
+    package_map.Add(MESH_CACHE_PACKAGE, str(cache))
+    (instance,) = parser.AddModelsFromString(drake_urdf(urdf), "urdf")
+    return instance
+
+
+def make_plant(urdf: str, time_step: float = 0.0) -> MultibodyPlant:
+    """A finalized stand-alone plant of the model (no scene graph), for dynamics queries."""
+    plant = MultibodyPlant(time_step)
+    add_to_plant(plant, urdf)
+    plant.Finalize()
+    return plant
+
+
+def load_pinocchio(urdf: str) -> pin.Model:
+    """The Pinocchio model with a free-flyer root joint (the pelvis)."""
+    return pin.buildModelFromXML(urdf, pin.JointModelFreeFlyer())
+
+
+def load_pinocchio_visuals(urdf: str) -> tuple[pin.Model, pin.GeometryModel]:
+    """The Pinocchio model and its visual geometry, meshes resolved from example-robot-data."""
+    model = load_pinocchio(urdf)
+    share = str(paths.example_robot_data_dir().parent)
+    visual = pin.buildGeomFromUrdfString(model, urdf, pin.GeometryType.VISUAL, package_dirs=[share])
+    return model, visual

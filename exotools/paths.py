@@ -1,0 +1,32 @@
+"""Where the project's data lives: parameter files, mesh caches, example-robot-data."""
+
+from __future__ import annotations
+
+import os
+import sysconfig
+from pathlib import Path
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+MODELS_DIR = Path(os.environ.get("EXOTOOLS_MODELS_DIR", REPO_ROOT / "models"))
+DEVICE_FILE = MODELS_DIR / "atalante.toml"
+PATIENT_FILE = MODELS_DIR / "patient.toml"
+
+
+def example_robot_data_dir() -> Path:
+    """The `share/example-robot-data` folder of the installed example-robot-data wheel."""
+    candidates = [
+        Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix" / "share" / "example-robot-data",
+        Path(sysconfig.get_paths()["platlib"]) / "cmeel.prefix" / "share" / "example-robot-data",
+    ]
+    for path in candidates:
+        if path.is_dir():
+            return path
+    raise FileNotFoundError(
+        "example-robot-data is not installed (pip package 'example-robot-data')"
+    )
+
+
+def cache_dir() -> Path:
+    """A per-user cache for derived files (converted meshes)."""
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "exotools"
