@@ -41,3 +41,28 @@ def standing_html(urdf: str, q: np.ndarray) -> str:
     meshcat.SetCameraPose([1.3, -1.5, 1.1], [0.0, 0.0, 0.7])
     diagram.ForcedPublish(context)
     return meshcat.StaticHtml()
+
+
+def animation_html(urdf: str, times: np.ndarray, configurations: np.ndarray) -> str:
+    """An animation of Pinocchio configurations at the given times, as one offline HTML file."""
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
+    add_to_plant(plant, urdf)
+    plant.Finalize()
+    meshcat = local_meshcat()
+    visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat)
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    converter = StateConverter(plant, load_pinocchio(urdf))
+    add_ground(meshcat, size=max(4.0, 2.0 * float(np.ptp(configurations[:, 0])) + 2.0))
+    meshcat.SetCameraPose([1.6, -2.4, 1.3], [float(configurations[0, 0]), 0.0, 0.6])
+    recording = visualizer.StartRecording(set_transforms_while_recording=False)
+    for t, q in zip(times, configurations, strict=True):
+        context.SetTime(float(t))
+        plant.SetPositions(plant_context, converter.q_to_drake(q))
+        diagram.ForcedPublish(context)
+    visualizer.StopRecording()
+    visualizer.PublishRecording()
+    del recording
+    return meshcat.StaticHtml()

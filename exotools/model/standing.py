@@ -8,6 +8,7 @@ import numpy as np
 import pinocchio as pin
 
 from exotools.errors import ExotoolsError
+from exotools.model.contact_dynamics import contact_inverse_dynamics
 
 SOLE_FRAMES = {"left": "left_sole", "right": "right_sole"}
 
@@ -35,6 +36,7 @@ def standing_configuration(
     stance_half_width: float | None = None,
     tol: float = 1e-12,
     max_iterations: int = 50,
+    check_limits: bool = True,
 ) -> np.ndarray:
     """Soles flat at z = 0 and side by side, pelvis upright above them, COM over their middle.
 
@@ -77,6 +79,8 @@ def standing_configuration(
         res.append(com[:2])
         jac.append(Jcom[:2])
         r, J = np.concatenate(res), np.vstack(jac)
+        if np.max(np.abs(r)) < tol and not check_limits:
+            return q
         if np.max(np.abs(r)) < tol:
             lo, hi = model.lowerPositionLimit[7:], model.upperPositionLimit[7:]
             if np.any(q[7:] < lo) or np.any(q[7:] > hi):
@@ -92,30 +96,10 @@ def standing_configuration(
 
 
 def static_torques(model: pin.Model, q: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """Joint torques and sole wrenches that hold q still in double support.
-
-    Gravity must be balanced by u on the joints and by the two sole wrenches on the base; among
-    the many ways to split it, take the one with the least ||u||² (+ a tiny wrench regulariser).
-    """
-    data = model.createData()
-    pin.computeJointJacobians(model, data, q)
-    pin.updateFramePlacements(model, data)
-    g = pin.computeGeneralizedGravity(model, data, q)
-    J = np.vstack(
-        [
-            pin.getFrameJacobian(model, data, model.getFrameId(f), pin.LOCAL)
-            for f in SOLE_FRAMES.values()
-        ]
-    )
-    Jt_base, Jt_joint = J.T[:6], J.T[6:]
-    eps = 1e-8
-    # minimise |g_j - Jt_joint w|^2 + eps |w|^2  subject to  Jt_base w = g_base
-    H = Jt_joint.T @ Jt_joint + eps * np.eye(J.shape[0])
-    kkt = np.block([[H, Jt_base.T], [Jt_base, np.zeros((6, 6))]])
-    rhs = np.concatenate([Jt_joint.T @ g[6:], g[:6]])
-    w = np.linalg.solve(kkt, rhs)[: J.shape[0]]
-    u = g[6:] - Jt_joint @ w
-    return u, {"left": w[:6], "right": w[6:]}
+    """Joint torques and sole wrenches that hold q still in double support (least ||u||²)."""
+    frames = {s: model.getFrameId(f) for s, f in SOLE_FRAMES.items()}
+    zero = np.zeros(model.nv)
+    return contact_inverse_dynamics(model, q, zero, zero, frames)
 
 
 def standing_pose(model: pin.Model, **ik_options) -> StandingPose:

@@ -1,0 +1,189 @@
+"""Physical acceptance check of a gait library: is every gait a real hybrid walking solution?
+
+The robot is rebuilt with Pinocchio from the library's embedded URDF, and every knot is checked
+against the rigid-body dynamics, the stance constraints, the contact wrench cone, the limits,
+the swing clearance, the impact map, periodicity, the target velocity and the Bezier fit. The
+tolerances are those of the project's independent checker (shared/tools/check_gait_library.py),
+so a library passes here exactly when it passes there.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from exotools.gait_library import Gait, GaitLibrary
+from gait_opt.bezier import evaluate as bezier_evaluate
+from gait_opt.cone import cone_violation
+
+TOLERANCES = {
+    "dynamics": 2e-3,  # residual / weight
+    "cone": 1e-3,  # violation / weight
+    "stance_height": 2e-4,  # m
+    "stance_flat": 2e-3,  # rad
+    "stance_velocity": 5e-3,  # m/s, rad/s
+    "stance_drift": 2e-4,  # m
+    "stance_yaw_drift": 2e-3,  # rad
+    "swing_above_ground": 2e-4,  # m below the ground, at a sole corner
+    "joint_limits": 1e-4,  # fraction of the range
+    "torque_limits": 1e-4,  # fraction of the effort limit
+    "bezier_fit": 5e-3,  # rad
+    "continuity_q": 1e-4,
+    "continuity_v": 1e-3,
+    "impact_map": 5e-3,  # momentum residual / (weight × 1 s)
+    "impact_post_velocity": 5e-3,
+    "periodic_q": 2e-3,
+    "periodic_v": 5e-3,
+    "lateral_drift": 2e-3,
+    "velocity": 2e-3,  # m/s
+    "period": 1e-6,  # s
+    "time_grid": 1e-6,  # s
+}
+
+
+@dataclass
+class GaitCheck:
+    """Worst value of every check for one gait."""
+
+    velocity: float
+    worst: dict[str, float] = field(default_factory=dict)
+
+    def record(self, name: str, value: float) -> None:
+        """Keep the worst value seen for check `name`."""
+        self.worst[name] = max(self.worst.get(name, -np.inf), float(value))
+
+    @property
+    def failures(self) -> dict[str, float]:
+        """Checks whose worst value exceeds its tolerance."""
+        return {k: v for k, v in self.worst.items() if v > TOLERANCES[k]}
+
+    @property
+    def ok(self) -> bool:
+        """True when every check holds."""
+        return not self.failures
+
+    def line(self) -> str:
+        """One status line."""
+        if self.ok:
+            return f"ok   v={self.velocity:.3f} m/s  all checks hold"
+        bad = ", ".join(f"{k}={v:.3g}>{TOLERANCES[k]:.3g}" for k, v in self.failures.items())
+        return f"FAIL v={self.velocity:.3f} m/s  {bad}"
+
+
+class LibraryChecker:
+    """Checks the gaits of one library against its own embedded model."""
+
+    def __init__(self, library: GaitLibrary):
+        """Rebuild the model from the embedded URDF and map the file's joint order onto it."""
+        self.model = pin.buildModelFromXML(library.model["urdf"], pin.JointModelFreeFlyer())
+        self.data = self.model.createData()
+        ids = [self.model.getJointId(n) for n in library.joint_names]
+        self.qi = np.array([self.model.joints[j].idx_q for j in ids])
+        self.vi = np.array([self.model.joints[j].idx_v for j in ids])
+        c = library.contact
+        self.frames = {s: self.model.getFrameId(c["frames"][s]) for s in ("left", "right")}
+        self.mu, self.X, self.Y = c["friction"], c["sole_half_length"], c["sole_half_width"]
+        self.weight = pin.computeTotalMass(self.model) * 9.81
+        self.corners = np.array(
+            [[sx * self.X, sy * self.Y, 0.0] for sx in (-1, 1) for sy in (-1, 1)]
+        )
+
+    def _q(self, q: np.ndarray) -> np.ndarray:
+        out = np.empty(self.model.nq)
+        out[:7], out[self.qi] = q[:7], q[7:]
+        return out
+
+    def _v(self, v: np.ndarray) -> np.ndarray:
+        out = np.empty(self.model.nv)
+        out[:6], out[self.vi] = v[:6], v[6:]
+        return out
+
+    def check(self, gait: Gait) -> GaitCheck:
+        """All checks of one gait."""
+        m, d = self.model, self.data
+        rep = GaitCheck(gait.velocity)
+        lo, hi = m.lowerPositionLimit[7:], m.upperPositionLimit[7:]
+        effort = m.effortLimit[self.vi]
+        t_total, previous = 0.0, None
+        for dom in gait.domains:
+            k = dom.knots
+            n = len(k["t"])
+            rep.record("time_grid", 0.0 if np.all(np.diff(k["t"]) > 0) else 1.0)
+            rep.record("time_grid", abs(k["t"][-1] - k["t"][0] - dom.duration))
+            t_total += dom.duration
+            anchors = {}
+            for i in range(n):
+                q, v, a = self._q(k["q"][i]), self._v(k["v"][i]), self._v(k["a"][i])
+                pin.forwardKinematics(m, d, q, v)
+                pin.updateFramePlacements(m, d)
+                pin.computeJointJacobians(m, d, q)
+                residual = pin.rnea(m, d, q, v, a).copy()
+                residual[self.vi] -= k["u"][i]
+                for side in dom.stance:
+                    fid = self.frames[side]
+                    w = k["wrench"][side][i]
+                    residual -= pin.getFrameJacobian(m, d, fid, pin.LOCAL).T @ w
+                    rep.record("cone", cone_violation(w, self.mu, self.X, self.Y) / self.weight)
+                    placement = d.oMf[fid]
+                    roll, pitch, yaw = pin.rpy.matrixToRpy(placement.rotation)
+                    rep.record("stance_height", abs(placement.translation[2]))
+                    rep.record("stance_flat", max(abs(roll), abs(pitch)))
+                    twist = pin.getFrameVelocity(m, d, fid, pin.LOCAL).vector
+                    rep.record("stance_velocity", np.max(np.abs(twist)))
+                    p0, yaw0 = anchors.setdefault(side, (placement.translation.copy(), yaw))
+                    rep.record("stance_drift", np.linalg.norm(placement.translation[:2] - p0[:2]))
+                    rep.record("stance_yaw_drift", abs(yaw - yaw0))
+                rep.record("dynamics", np.max(np.abs(residual)) / self.weight)
+                for side in ("left", "right"):
+                    if side not in dom.stance:
+                        placement = d.oMf[self.frames[side]]
+                        lowest = min(placement.act(c)[2] for c in self.corners)
+                        rep.record("swing_above_ground", -lowest)
+                joints = q[7:]
+                rep.record("joint_limits", np.max(np.maximum(lo - joints, joints - hi) / (hi - lo)))
+                rep.record("torque_limits", np.max((np.abs(k["u"][i]) - effort) / effort))
+            tau = (k["t"] - k["t"][0]) / dom.duration
+            rep.record(
+                "bezier_fit", np.max(np.abs(bezier_evaluate(dom.bezier, tau) - k["q"][:, 7:]))
+            )
+            q0, v0 = self._q(k["q"][0]), self._v(k["v"][0])
+            if previous is not None:
+                q_end, v_end, stance_before = previous
+                rep.record("continuity_q", np.max(np.abs(pin.difference(m, q_end, q0))))
+                if set(dom.stance) - set(stance_before):
+                    self._check_impact(rep, q0, v_end, v0, dom.stance)
+                else:
+                    rep.record("continuity_v", np.max(np.abs(v0 - v_end)))
+            previous = (self._q(k["q"][-1]), self._v(k["v"][-1]), dom.stance)
+        first = gait.domains[0].knots
+        q_first, v_first = self._q(first["q"][0]), self._v(first["v"][0])
+        q_last, v_last = previous[0].copy(), previous[1]
+        stride = q_last[0] - q_first[0]
+        q_last[0] -= stride
+        rep.record("periodic_q", np.max(np.abs(pin.difference(m, q_first, q_last))))
+        rep.record("periodic_v", np.max(np.abs(v_first - v_last)))
+        rep.record("lateral_drift", abs(q_last[1] - q_first[1]))
+        rep.record("velocity", abs(stride / t_total - gait.velocity))
+        rep.record("period", abs(t_total - gait.period))
+        return rep
+
+    def _check_impact(self, rep: GaitCheck, q, v_minus, v_plus, stance) -> None:
+        """M (v⁺ − v⁻) must be a contact impulse J_cᵀ Λ, and J_c v⁺ = 0."""
+        m, d = self.model, self.data
+        pin.computeJointJacobians(m, d, q)
+        pin.updateFramePlacements(m, d)
+        Jc = np.vstack([pin.getFrameJacobian(m, d, self.frames[s], pin.LOCAL) for s in stance])
+        M = pin.crba(m, d, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        jump = M @ (v_plus - v_minus)
+        impulse, *_ = np.linalg.lstsq(Jc.T, jump, rcond=None)
+        rep.record("impact_map", np.max(np.abs(Jc.T @ impulse - jump)) / self.weight)
+        rep.record("impact_post_velocity", np.max(np.abs(Jc @ v_plus)))
+
+
+def check_library(library: GaitLibrary) -> list[GaitCheck]:
+    """Check every gait of a library."""
+    checker = LibraryChecker(library)
+    return [checker.check(g) for g in library.gaits]

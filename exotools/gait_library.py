@@ -1,0 +1,324 @@
+"""The gait library file (DESIGN.md, "Gait library file"): JSON, version 1, validated on read.
+
+A library holds the model it was made for (with its URDF embedded), the contact geometry, the
+optimization options and the gaits sorted by velocity. `GaitLibrary.at(v)` interpolates the
+virtual constraints (Bezier coefficients) and durations linearly in velocity.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from exotools import __version__
+from exotools.atomic import atomic_write_text
+from exotools.errors import ExotoolsError
+
+FORMAT = "exotools.gait_library"
+VERSION = 1
+DOMAIN_NAMES = ("left_single_support", "double_support", "right_single_support", "double_support")
+DOMAIN_STANCE = (("left",), ("left", "right"), ("right",), ("left", "right"))
+
+
+class GaitLibraryError(ExotoolsError):
+    """A gait library file that cannot be used: unreadable, wrong format or version, bad field."""
+
+
+@dataclass
+class Domain:
+    """One domain of a gait: its virtual constraints and its knots (arrays)."""
+
+    name: str
+    stance: tuple[str, ...]
+    duration: float
+    bezier: np.ndarray  # (n_joints, M+1)
+    knots: dict[str, Any]  # t, q, v, a, u (arrays) and wrench: {side: array}
+
+    def to_json(self) -> dict:
+        """The domain as plain JSON types."""
+        k = self.knots
+        return {
+            "name": self.name,
+            "stance": list(self.stance),
+            "duration": float(self.duration),
+            "bezier": np.asarray(self.bezier).tolist(),
+            "knots": {
+                **{key: np.asarray(k[key]).tolist() for key in ("t", "q", "v", "a", "u")},
+                "wrench": {s: np.asarray(w).tolist() for s, w in k["wrench"].items()},
+            },
+        }
+
+
+@dataclass
+class Gait:
+    """One periodic walking gait at one velocity."""
+
+    velocity: float
+    period: float
+    step_length: float
+    solver: dict
+    domains: list[Domain]
+
+    def to_json(self) -> dict:
+        """The gait as plain JSON types."""
+        return {
+            "velocity": float(self.velocity),
+            "period": float(self.period),
+            "step_length": float(self.step_length),
+            "solver": self.solver,
+            "domains": [d.to_json() for d in self.domains],
+        }
+
+
+@dataclass(frozen=True)
+class DomainReference:
+    """What a controller needs of one domain: stance, duration and Bezier coefficients."""
+
+    name: str
+    stance: tuple[str, ...]
+    duration: float
+    bezier: np.ndarray
+
+
+@dataclass(frozen=True)
+class GaitReference:
+    """A gait for the controller, possibly interpolated between library entries."""
+
+    velocity: float
+    domains: tuple[DomainReference, ...]
+
+    @property
+    def period(self) -> float:
+        """Duration of the whole cycle."""
+        return float(sum(d.duration for d in self.domains))
+
+
+@dataclass
+class GaitLibrary:
+    """A velocity-indexed set of gaits for one model."""
+
+    model: dict
+    joint_names: list[str]
+    contact: dict
+    options: dict
+    gaits: list[Gait] = field(default_factory=list)
+    created_by: str = f"exotools {__version__}"
+
+    @property
+    def velocities(self) -> list[float]:
+        """The velocities of the stored gaits, ascending."""
+        return [g.velocity for g in self.gaits]
+
+    def add(self, gait: Gait) -> None:
+        """Insert or replace the gait at its velocity, keeping the list sorted."""
+        self.gaits = [
+            g for g in self.gaits if not math.isclose(g.velocity, gait.velocity, abs_tol=1e-9)
+        ]
+        self.gaits.append(gait)
+        self.gaits.sort(key=lambda g: g.velocity)
+
+    def gait(self, velocity: float) -> Gait:
+        """The stored gait at exactly this velocity."""
+        for g in self.gaits:
+            if math.isclose(g.velocity, velocity, abs_tol=1e-9):
+                return g
+        raise GaitLibraryError(f"no gait at {velocity:g} m/s (the library has {self._range()})")
+
+    def _range(self) -> str:
+        if not self.gaits:
+            return "no gaits"
+        return f"{self.velocities[0]:g} to {self.velocities[-1]:g} m/s"
+
+    def at(self, velocity: float, clamp: bool = False) -> GaitReference:
+        """The gait for `velocity`, interpolating Bezier coefficients and durations linearly.
+
+        Outside the library's range this is an error unless `clamp` is set.
+        """
+        if not self.gaits:
+            raise GaitLibraryError("the library holds no gaits")
+        vs = self.velocities
+        if not vs[0] - 1e-9 <= velocity <= vs[-1] + 1e-9:
+            if not clamp:
+                raise GaitLibraryError(
+                    f"velocity {velocity:g} m/s is outside the library's range ({self._range()})"
+                )
+            velocity = min(max(velocity, vs[0]), vs[-1])
+        i = int(np.searchsorted(vs, velocity))
+        i = min(max(i, 1), len(vs) - 1) if len(vs) > 1 else 0
+        lo, hi = self.gaits[max(i - 1, 0)], self.gaits[i]
+        s = (
+            0.0
+            if hi.velocity == lo.velocity
+            else (velocity - lo.velocity) / (hi.velocity - lo.velocity)
+        )
+        domains = []
+        for dl, dh in zip(lo.domains, hi.domains, strict=True):
+            if dl.bezier.shape != dh.bezier.shape:
+                raise GaitLibraryError(
+                    f"gaits at {lo.velocity:g} and {hi.velocity:g} m/s have different Bezier degrees"
+                )
+            domains.append(
+                DomainReference(
+                    dl.name,
+                    dl.stance,
+                    (1 - s) * dl.duration + s * dh.duration,
+                    (1 - s) * dl.bezier + s * dh.bezier,
+                )
+            )
+        return GaitReference(float(velocity), tuple(domains))
+
+    # ------------------------------------------------------------------ files
+    def to_json(self) -> dict:
+        """The whole library as plain JSON types."""
+        return {
+            "format": FORMAT,
+            "version": VERSION,
+            "created_by": self.created_by,
+            "model": self.model,
+            "joint_names": list(self.joint_names),
+            "contact": self.contact,
+            "options": self.options,
+            "gaits": [g.to_json() for g in self.gaits],
+        }
+
+    def save(self, path: str | Path) -> Path:
+        """Write the library atomically (temporary file + rename)."""
+        return atomic_write_text(path, json.dumps(self.to_json(), separators=(",", ":")) + "\n")
+
+    @classmethod
+    def load(cls, path: str | Path) -> GaitLibrary:
+        """Read and validate a library file; any problem is a GaitLibraryError naming it."""
+        path = Path(path)
+        try:
+            text = path.read_text()
+        except FileNotFoundError:
+            raise GaitLibraryError(f"gait library {str(path)!r} does not exist") from None
+        except OSError as e:
+            raise GaitLibraryError(
+                f"cannot read gait library {str(path)!r}: {e.strerror}"
+            ) from None
+        try:
+            raw = json.loads(text)
+        except json.JSONDecodeError as e:
+            raise GaitLibraryError(
+                f"{path.name} is not valid JSON (truncated or corrupted?): {e.msg} at line {e.lineno}"
+            ) from None
+        try:
+            return cls.from_json(raw)
+        except GaitLibraryError as e:
+            raise GaitLibraryError(f"{path.name}: {e}") from None
+
+    @classmethod
+    def from_json(cls, raw: Any) -> GaitLibrary:
+        """Validate and convert parsed JSON."""
+        if not isinstance(raw, dict) or raw.get("format") != FORMAT:
+            raise GaitLibraryError(f"not a gait library (field 'format' must be {FORMAT!r})")
+        if raw.get("version") != VERSION:
+            raise GaitLibraryError(
+                f"unsupported gait library version {raw.get('version')!r} "
+                f"(this exotools reads {VERSION})"
+            )
+        model = _field(raw, "model", dict)
+        _field(model, "urdf", str, "model")
+        joint_names = _field(raw, "joint_names", list)
+        contact = _field(raw, "contact", dict)
+        for key in ("friction", "sole_half_length", "sole_half_width"):
+            _field(contact, key, (int, float), "contact")
+        frames = _field(contact, "frames", dict, "contact")
+        for side in ("left", "right"):
+            _field(frames, side, str, "contact.frames")
+        nj = len(joint_names)
+        gaits = [gait_from_json(g, i, nj) for i, g in enumerate(_field(raw, "gaits", list))]
+        vs = [g.velocity for g in gaits]
+        if vs != sorted(vs):
+            raise GaitLibraryError("gaits must be sorted by velocity")
+        return cls(
+            model=model,
+            joint_names=list(joint_names),
+            contact=contact,
+            options=raw.get("options", {}),
+            gaits=gaits,
+            created_by=str(raw.get("created_by", "")),
+        )
+
+
+def _field(table: dict, key: str, kind, where: str = ""):
+    name = f"{where}.{key}" if where else key
+    if key not in table:
+        raise GaitLibraryError(f"missing field {name!r}")
+    value = table[key]
+    if not isinstance(value, kind) or isinstance(value, bool):
+        raise GaitLibraryError(f"field {name!r} has the wrong type")
+    return value
+
+
+def _array(value, shape_tail: tuple[int, ...], name: str) -> np.ndarray:
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise GaitLibraryError(f"{name} is not a numeric array") from None
+    if a.ndim != 1 + len(shape_tail) or a.shape[1:] != shape_tail:
+        raise GaitLibraryError(
+            f"{name} has shape {a.shape}, expected (*, {', '.join(map(str, shape_tail))})"
+        )
+    if not np.all(np.isfinite(a)):
+        raise GaitLibraryError(f"{name} contains NaN or infinity")
+    return a
+
+
+def gait_from_json(raw: Any, index: int, nj: int) -> Gait:
+    """Validate and convert one gait record (`index` names it in errors)."""
+    where = f"gaits[{index}]"
+    if not isinstance(raw, dict):
+        raise GaitLibraryError(f"{where} is not an object")
+    velocity = float(_field(raw, "velocity", (int, float), where))
+    domains_raw = _field(raw, "domains", list, where)
+    if [d.get("name") if isinstance(d, dict) else None for d in domains_raw] != list(DOMAIN_NAMES):
+        raise GaitLibraryError(f"{where}: domains must be {list(DOMAIN_NAMES)}")
+    domains = []
+    for j, (d, stance) in enumerate(zip(domains_raw, DOMAIN_STANCE, strict=True)):
+        w = f"{where}.domains[{j}]"
+        if tuple(sorted(_field(d, "stance", list, w))) != stance:
+            raise GaitLibraryError(f"{w}: stance must be {list(stance)}")
+        k = _field(d, "knots", dict, w)
+        knots = {
+            "t": _array(_field(k, "t", list, w + ".knots"), (), w + ".knots.t"),
+            "q": _array(_field(k, "q", list, w + ".knots"), (nj + 7,), w + ".knots.q"),
+            "v": _array(_field(k, "v", list, w + ".knots"), (nj + 6,), w + ".knots.v"),
+            "a": _array(_field(k, "a", list, w + ".knots"), (nj + 6,), w + ".knots.a"),
+            "u": _array(_field(k, "u", list, w + ".knots"), (nj,), w + ".knots.u"),
+        }
+        wrench = _field(k, "wrench", dict, w + ".knots")
+        knots["wrench"] = {
+            s: _array(_field(wrench, s, list, w + ".knots.wrench"), (6,), f"{w}.knots.wrench.{s}")
+            for s in stance
+        }
+        n = len(knots["t"])
+        if (
+            n < 2
+            or any(len(knots[x]) != n for x in ("q", "v", "a", "u"))
+            or any(len(x) != n for x in knots["wrench"].values())
+        ):
+            raise GaitLibraryError(f"{w}: knot arrays must share one length")
+        try:
+            bezier = np.asarray(_field(d, "bezier", list, w), dtype=float)
+        except (TypeError, ValueError):
+            raise GaitLibraryError(f"{w}.bezier is not a numeric array") from None
+        if bezier.ndim != 2 or bezier.shape[0] != nj or not np.all(np.isfinite(bezier)):
+            raise GaitLibraryError(f"{w}.bezier must hold {nj} rows of finite coefficients")
+        duration = float(_field(d, "duration", (int, float), w))
+        if not duration > 0:
+            raise GaitLibraryError(f"{w}.duration must be positive")
+        domains.append(Domain(DOMAIN_NAMES[j], stance, duration, bezier, knots))
+    return Gait(
+        velocity=velocity,
+        period=float(_field(raw, "period", (int, float), where)),
+        step_length=float(_field(raw, "step_length", (int, float), where)),
+        solver=raw.get("solver", {}),
+        domains=domains,
+    )

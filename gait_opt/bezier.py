@@ -1,0 +1,45 @@
+"""Bezier virtual constraints: y_d(τ) = Σ_k α_k C(M,k) τ^k (1−τ)^(M−k), fitted to knots."""
+
+from __future__ import annotations
+
+from math import comb
+
+import numpy as np
+
+
+def bernstein(degree: int, tau: np.ndarray) -> np.ndarray:
+    """Bernstein basis, shape (len(tau), degree + 1)."""
+    tau = np.atleast_1d(np.asarray(tau, dtype=float))
+    return np.stack(
+        [comb(degree, k) * tau**k * (1 - tau) ** (degree - k) for k in range(degree + 1)], axis=1
+    )
+
+
+def evaluate(coeffs: np.ndarray, tau: np.ndarray | float) -> np.ndarray:
+    """Outputs at phase τ: coeffs (n_outputs, M+1) -> (len(tau), n_outputs)."""
+    return bernstein(coeffs.shape[1] - 1, tau) @ coeffs.T
+
+
+def derivative_coefficients(coeffs: np.ndarray) -> np.ndarray:
+    """Coefficients of dy/dτ, a Bezier polynomial of degree M − 1."""
+    m = coeffs.shape[1] - 1
+    return m * np.diff(coeffs, axis=1)
+
+
+def fit(tau: np.ndarray, values: np.ndarray, degree: int) -> tuple[np.ndarray, float]:
+    """Least-squares Bezier fit through the first and last values exactly.
+
+    tau (K,), values (K, n) -> coefficients (n, M+1) and the largest error at the knots.
+    The degree is lowered to K − 1 when there are fewer knots than coefficients.
+    """
+    tau, values = np.asarray(tau, float), np.asarray(values, float)
+    degree = min(degree, len(tau) - 1)
+    B = bernstein(degree, tau)
+    coeffs = np.empty((values.shape[1], degree + 1))
+    coeffs[:, 0], coeffs[:, -1] = values[0], values[-1]
+    if degree > 1:
+        rhs = values - np.outer(B[:, 0], values[0]) - np.outer(B[:, -1], values[-1])
+        inner, *_ = np.linalg.lstsq(B[:, 1:-1], rhs, rcond=None)
+        coeffs[:, 1:-1] = inner.T
+    error = float(np.max(np.abs(B @ coeffs.T - values)))
+    return coeffs, error

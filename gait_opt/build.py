@@ -1,0 +1,119 @@
+"""Solve gaits and turn them into gait-library entries; build a library over velocities."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from exotools.gait_check import LibraryChecker
+from exotools.gait_library import Domain, Gait, GaitLibrary
+from gait_opt.bezier import fit
+from gait_opt.initial_guess import initial_guess
+from gait_opt.solver import SolveReport, solve
+from gait_opt.trajectory import GaitTrajectory
+from gait_opt.transcription import ContactModel, GaitProblem
+
+
+@dataclass
+class GaitOutcome:
+    """The result of one gait solve: a library entry, or why there is none."""
+
+    velocity: float
+    status: str  # "solved", "infeasible" or "failed"
+    message: str
+    report: SolveReport | None
+    trajectory: GaitTrajectory | None
+    gait: Gait | None
+    wall_time_s: float
+
+    def line(self) -> str:
+        """One status line: velocity, status, iterations, time, largest violation."""
+        r = self.report
+        its = r.iterations if r else 0
+        viol = r.max_constraint_violation if r else float("nan")
+        return (
+            f"v={self.velocity:.3f} m/s  {self.status:<10s} {its:4d} it  "
+            f"{self.wall_time_s:6.1f} s  max violation {viol:.1e}  {self.message}"
+        )
+
+
+def contact_model(model: pin.Model, library_contact: dict) -> ContactModel:
+    """The transcription's contact description from a library's `contact` record."""
+    frames = {s: model.getFrameId(library_contact["frames"][s]) for s in ("left", "right")}
+    return ContactModel(
+        frames,
+        float(library_contact["sole_half_length"]),
+        float(library_contact["sole_half_width"]),
+        float(library_contact["friction"]),
+    )
+
+
+def to_gait(traj: GaitTrajectory, report: SolveReport, options: dict) -> tuple[Gait, float]:
+    """Library entry of a solved trajectory, with its Bezier fits; returns the worst fit error."""
+    degree = int(options["bezier"]["degree"])
+    domains, worst = [], 0.0
+    for d in traj.domains:
+        tau = (d.t - d.t[0]) / d.duration
+        coeffs, error = fit(tau, d.q[:, 7:], degree)
+        worst = max(worst, error)
+        knots = {"t": d.t, "q": d.q, "v": d.v, "a": d.a, "u": d.u, "wrench": d.wrench}
+        domains.append(Domain(d.name, d.stance, d.duration, coeffs, knots))
+    solver = report.as_dict() | {"bezier_fit_error": worst}
+    return Gait(traj.velocity, traj.period, traj.stride / 2, solver, domains), worst
+
+
+def solve_gait(
+    library: GaitLibrary,
+    model: pin.Model,
+    options: dict,
+    velocity: float,
+    warm: GaitTrajectory | None = None,
+) -> GaitOutcome:
+    """Solve one gait at `velocity`, from `warm` (a neighbour) or the default kinematic guess.
+
+    The gait is kept only if the solver converged and the physical check passes.
+    """
+    start = time.perf_counter()
+    contact = contact_model(model, library.contact)
+    guess = warm if warm is not None else initial_guess(model, contact.frames, velocity, options)
+    problem = GaitProblem(model, contact, options, velocity, guess)
+    report = solve(problem.prog, options["solver"])
+    traj = problem.trajectory(report.x)
+    elapsed = time.perf_counter() - start
+    tolerance = 10 * float(options["solver"]["constraint_tolerance"]) + 1e-6
+    if not report.success or report.max_constraint_violation > tolerance:
+        infeasible = "Infeasible" in report.status or report.max_constraint_violation > 1e-3
+        status = "infeasible" if infeasible else "failed"
+        message = f"{report.status}; no gait stored"
+        return GaitOutcome(velocity, status, message, report, traj, None, elapsed)
+    gait, bezier_error = to_gait(traj, report, options)
+    check = LibraryChecker(library).check(gait)
+    if not check.ok:
+        message = "solver converged but the physical check fails: " + check.line().split("  ", 1)[1]
+        return GaitOutcome(velocity, "failed", message, report, traj, None, elapsed)
+    message = f"cost {report.cost:.4g}, Bezier fit {bezier_error:.1e} rad, {report.status}"
+    return GaitOutcome(velocity, "solved", message, report, traj, gait, elapsed)
+
+
+def trajectory_of(gait: Gait, velocity: float | None = None) -> GaitTrajectory:
+    """A stored gait as a trajectory (for warm starts), optionally relabelled to `velocity`."""
+    from gait_opt.trajectory import DomainTrajectory
+
+    domains = [
+        DomainTrajectory(
+            d.name,
+            d.stance,
+            d.duration,
+            np.asarray(d.knots["t"]),
+            np.asarray(d.knots["q"]),
+            np.asarray(d.knots["v"]),
+            np.asarray(d.knots["a"]),
+            np.asarray(d.knots["u"]),
+            {s: np.asarray(w) for s, w in d.knots["wrench"].items()},
+        )
+        for d in gait.domains
+    ]
+    return GaitTrajectory(gait.velocity if velocity is None else velocity, domains)

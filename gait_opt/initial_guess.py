@@ -1,0 +1,171 @@
+"""A kinematic initial guess: a pelvis moving at the target speed, swing soles on splines.
+
+Each knot's legs come from inverse kinematics of the sole targets relative to the pelvis; v and a
+from central differences of that motion; u and the wrenches from contact inverse dynamics.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from exotools.errors import ExotoolsError
+from exotools.model.contact_dynamics import contact_inverse_dynamics
+from exotools.model.standing import standing_configuration
+from gait_opt.hybrid import CYCLE, SIDES
+from gait_opt.trajectory import DomainTrajectory, GaitTrajectory, knot_counts
+
+
+def _smoothstep(s: np.ndarray | float) -> np.ndarray | float:
+    return s**3 * (10 - 15 * s + 6 * s**2)
+
+
+class LegIK:
+    """Joint angles of one leg that put its sole at a target placement, the pelvis being fixed."""
+
+    def __init__(self, model: pin.Model, sole_frames: dict[str, int]):
+        """Index the joints of each leg."""
+        self.model, self.data = model, model.createData()
+        self.frames = sole_frames
+        self.idx = {
+            s: np.array(
+                [
+                    model.joints[j].idx_v
+                    for j in range(2, model.njoints)
+                    if model.names[j].startswith(s)
+                ]
+            )
+            for s in SIDES
+        }
+
+    def solve(self, q: np.ndarray, side: str, target: pin.SE3, iterations: int = 30) -> np.ndarray:
+        """q with the leg's joints moved so its sole sits at `target`."""
+        m, d = self.model, self.data
+        q = q.copy()
+        cols = self.idx[side]
+        for _ in range(iterations):
+            pin.framesForwardKinematics(m, d, q)
+            err = target.actInv(d.oMf[self.frames[side]])
+            r = pin.log6(err).vector
+            if np.max(np.abs(r)) < 1e-11:
+                return q
+            pin.computeJointJacobians(m, d, q)
+            J = pin.Jlog6(err) @ pin.getFrameJacobian(m, d, self.frames[side], pin.LOCAL)[:, cols]
+            step = np.linalg.solve(J.T @ J + 1e-9 * np.eye(6), J.T @ r)
+            q[cols + 1] -= step  # leg joints: q index = v index + 1
+        raise ExotoolsError(f"initial guess: the {side} sole cannot reach its target")
+
+
+def initial_guess(
+    model: pin.Model, sole_frames: dict[str, int], velocity: float, options: dict
+) -> GaitTrajectory:
+    """The default kinematic guess for a gait at `velocity` (m/s)."""
+    g, tr = options["guess"], options["transcription"]
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, pin.neutral(model))
+    leg = -float(data.oMf[sole_frames["left"]].translation[2])
+    stand = standing_configuration(
+        model, pelvis_height=g["pelvis_height_fraction"] * leg, check_limits=False
+    )
+    pin.framesForwardKinematics(model, data, stand)
+    half_width = float(data.oMf[sole_frames["left"]].translation[1])
+    # durations from a step length that grows with speed, within the bounds
+    step = g["step_length_at_zero_m"] + g["step_length_per_m_s"] * velocity
+    t_step = step / max(velocity, 1e-3)
+    ss = np.clip((1 - g["double_support_fraction"]) * t_step, *tr["single_support_duration_s"])
+    ds = np.clip(g["double_support_fraction"] * t_step, *tr["double_support_duration_s"])
+    durations = [ss if dom.single else ds for dom in CYCLE]
+    period = float(sum(durations))
+    stride = velocity * period
+    s = stride / 2
+    # where each sole is at the start of each domain, and where it ends
+    foot_x = {
+        "left": [(0.0, 0.0), (0.0, 0.0), (0.0, stride), (stride, stride)],
+        "right": [(-s, s), (s, s), (s, s), (s, s)],
+    }
+    # over (a little ahead of) the left ankle at mid-step
+    ankle = model.frames[sole_frames["left"]].parentJoint
+    ankle_behind_sole = float(
+        data.oMi[ankle].translation[0] - data.oMf[sole_frames["left"]].translation[0]
+    )
+    pelvis_x0 = ankle_behind_sole + g["pelvis_ahead_of_ankle_m"] - velocity * durations[0] / 2
+    ik = LegIK(model, sole_frames)
+
+    def pose(t: float) -> np.ndarray:
+        t_wrapped = t % period
+        shift = stride * np.floor(t / period)
+        q = stand.copy()
+        q[0] = pelvis_x0 + velocity * t
+        q[1] = g["lateral_sway_m"] * np.cos(2 * np.pi * (t_wrapped - durations[0] / 2) / period)
+        t0 = 0.0
+        for i, dur in enumerate(durations):
+            if t_wrapped <= t0 + dur or i == 3:
+                tau = np.clip((t_wrapped - t0) / dur, 0.0, 1.0)
+                break
+            t0 += dur
+        for side, y in (("left", half_width), ("right", -half_width)):
+            x0, x1 = foot_x[side][i]
+            x = x0 + (x1 - x0) * _smoothstep(tau) + shift
+            swinging = CYCLE[i].single and CYCLE[i].swing == side
+            z = g["swing_height_m"] * np.sin(np.pi * tau) ** 2 if swinging else 0.0
+            q = ik.solve(q, side, pin.SE3(np.eye(3), np.array([x, y, z])))
+        return q
+
+    counts = knot_counts(options)
+    delta = 1e-3
+    domains = []
+    t0 = 0.0
+    for dom, n, dur in zip(CYCLE, counts, durations, strict=True):
+        t = t0 + np.linspace(0.0, dur, n)
+        qs, vs, accs = [], [], []
+        for ti in t:
+            # one-sided at the domain edges, so the guess never differences across a switch
+            lo = max(ti - delta, t0 + 1e-9) if ti > t0 else ti
+            hi = min(ti + delta, t0 + dur - 1e-9) if ti < t0 + dur else ti
+            q_lo, q_mid, q_hi = pose(lo), pose(ti), pose(hi)
+            vs.append(pin.difference(model, q_lo, q_hi) / (hi - lo))
+            accs.append(np.zeros(model.nv))
+            qs.append(q_mid)
+        q_arr, v_arr = np.array(qs), np.array(vs)
+        h = dur / (n - 1)
+        a_arr = np.gradient(v_arr, h, axis=0)
+        us, wrenches = [], {side: [] for side in dom.stance}
+        weight = sum(i.mass for i in model.inertias) * 9.81
+        for k in range(n):
+            prior = None
+            if not dom.single:  # hand the load over from the trailing to the leading sole
+                trailing = "right" if dom is CYCLE[1] else "left"
+                share = 1.0 - k / (n - 1)
+                prior = {
+                    side: np.array(
+                        [0, 0, weight * (share if side == trailing else 1 - share), 0, 0, 0]
+                    )
+                    for side in dom.stance
+                }
+            u, w = contact_inverse_dynamics(
+                model,
+                q_arr[k],
+                v_arr[k],
+                a_arr[k],
+                {s: sole_frames[s] for s in dom.stance},
+                prior,
+                1e-2,
+            )
+            us.append(u)
+            for side in dom.stance:
+                wrenches[side].append(w[side])
+        domains.append(
+            DomainTrajectory(
+                dom.name,
+                dom.stance,
+                float(dur),
+                t,
+                q_arr,
+                v_arr,
+                a_arr,
+                np.array(us),
+                {side: np.array(ws) for side, ws in wrenches.items()},
+            )
+        )
+        t0 += dur
+    return GaitTrajectory(float(velocity), domains)

@@ -1,0 +1,181 @@
+"""Build a velocity-indexed gait library: warm starts between neighbours, parallel chunks,
+a save after every finished gait, and resumption of an interrupted run."""
+
+from __future__ import annotations
+
+import math
+import multiprocessing as mp
+import queue as queue_module
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+import pinocchio as pin
+
+from exotools.gait_library import GaitLibrary, GaitLibraryError, gait_from_json
+from exotools.model.loaders import load_pinocchio
+from exotools.model.params import ModelSpec, joint_names
+from exotools.model.urdf import build_urdf
+from gait_opt.build import GaitOutcome, solve_gait, trajectory_of
+
+
+def new_library(spec: ModelSpec, options: dict) -> GaitLibrary:
+    """An empty library for the model `spec`, recording the options it will be built with."""
+    geo = spec.device.geometry
+    return GaitLibrary(
+        model={
+            "name": spec.device.name,
+            "patient": {"mass_kg": spec.patient.mass_kg, "height_m": spec.patient.height_m},
+            "variant": spec.variant.as_dict(),
+            "urdf": build_urdf(spec),
+        },
+        joint_names=joint_names(),
+        contact={
+            "frames": {"left": "left_sole", "right": "right_sole"},
+            "friction": spec.device.friction,
+            "sole_half_length": geo.sole_length / 2,
+            "sole_half_width": geo.sole_width / 2,
+        },
+        options=options,
+    )
+
+
+def compatible(existing: GaitLibrary, fresh: GaitLibrary) -> str | None:
+    """Why `existing` cannot be resumed into `fresh` (None if it can)."""
+    if existing.model.get("urdf") != fresh.model["urdf"]:
+        return "it was built for another model"
+    if existing.options != fresh.options:
+        return "it was built with other options"
+    return None
+
+
+def parse_velocities(text: str) -> list[float]:
+    """'START:STOP:STEP' (STOP included) or one number -> velocities in m/s."""
+    try:
+        parts = [float(p) for p in text.split(":")]
+    except ValueError:
+        raise GaitLibraryError(
+            f"velocities {text!r}: expected START:STOP:STEP or a number"
+        ) from None
+    if len(parts) == 1:
+        values = parts
+    elif len(parts) == 3:
+        start, stop, step = parts
+        if step <= 0 or stop < start:
+            raise GaitLibraryError(f"velocities {text!r}: need STEP > 0 and STOP >= START")
+        count = math.floor((stop - start) / step + 1e-9) + 1
+        values = [round(start + i * step, 10) for i in range(count)]
+    else:
+        raise GaitLibraryError(f"velocities {text!r}: expected START:STOP:STEP or a number")
+    if any(not math.isfinite(v) or v <= 0 for v in values):
+        raise GaitLibraryError(f"velocities {text!r}: velocities must be positive")
+    return values
+
+
+def _chunks(values: Sequence[float], jobs: int) -> list[list[float]]:
+    jobs = max(1, min(jobs, len(values)))
+    return [list(c) for c in np.array_split(np.asarray(values), jobs) if len(c)]
+
+
+def _solve_chunk(library_json: dict, velocities: list[float], seeds: dict, queue) -> None:
+    """Worker: solve `velocities` in order, each warm-started from the last solved neighbour."""
+    library = GaitLibrary.from_json(library_json)
+    model = load_pinocchio(library.model["urdf"])
+    warm = None
+    seeds = {float(v): gait_from_json(g, 0, len(library.joint_names)) for v, g in seeds.items()}
+    for v in velocities:
+        if warm is None and seeds:
+            nearest = min(seeds, key=lambda s: abs(s - v))
+            warm = trajectory_of(seeds[nearest], v)
+        outcome = _solve_with_fallback(library, model, v, warm)
+        if outcome.gait is not None:
+            warm = trajectory_of(outcome.gait, None)
+        queue.put(_outcome_message(outcome))
+
+
+def _solve_with_fallback(library: GaitLibrary, model: pin.Model, v: float, warm) -> GaitOutcome:
+    """Warm start first; if that fails, try again from the default kinematic guess."""
+    if warm is not None:
+        warm.velocity = v
+        outcome = solve_gait(library, model, library.options, v, warm)
+        if outcome.gait is not None:
+            return outcome
+    return solve_gait(library, model, library.options, v, None)
+
+
+def _outcome_message(outcome: GaitOutcome) -> dict:
+    return {
+        "velocity": outcome.velocity,
+        "status": outcome.status,
+        "line": outcome.line(),
+        "gait": outcome.gait.to_json() if outcome.gait is not None else None,
+    }
+
+
+def build_library(
+    library: GaitLibrary,
+    velocities: Sequence[float],
+    path,
+    jobs: int = 1,
+    on_result: Callable[[dict], None] | None = None,
+) -> list[dict]:
+    """Solve every velocity not yet in `library`, saving it to `path` after each new gait.
+
+    With jobs > 1 the velocities are split into contiguous chunks solved in parallel, each
+    warm-starting along its own chunk. Returns one result record per attempted velocity.
+    """
+    todo = [
+        v
+        for v in velocities
+        if not any(math.isclose(v, g, abs_tol=1e-9) for g in library.velocities)
+    ]
+    seeds = {g.velocity: g.to_json() for g in library.gaits}
+    results: list[dict] = []
+    if not todo:
+        return results
+    payload = library.to_json()
+    payload["gaits"] = []
+
+    def handle(message: dict) -> None:
+        if message["gait"] is not None:
+            nj = len(library.joint_names)
+            library.add(gait_from_json(message["gait"], 0, nj))
+            library.save(path)
+        results.append(message)
+        if on_result is not None:
+            on_result(message)
+
+    if jobs <= 1:
+        queue = _ListQueue(handle)
+        _solve_chunk(payload, todo, seeds, queue)
+        return results
+    context = mp.get_context("spawn")
+    with context.Manager() as manager:
+        queue = manager.Queue()
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
+            futures = [
+                pool.submit(_solve_chunk, payload, chunk, seeds, queue)
+                for chunk in _chunks(todo, jobs)
+            ]
+            received = 0
+            while received < len(todo):
+                try:
+                    handle(queue.get(timeout=1.0))
+                    received += 1
+                except queue_module.Empty:
+                    if all(f.done() for f in futures):
+                        for f in futures:
+                            f.result()  # a worker's exception surfaces here
+                        break
+    return results
+
+
+class _ListQueue:
+    """In-process stand-in for a multiprocessing queue: hands each message on at once."""
+
+    def __init__(self, handler: Callable[[dict], None]):
+        self._handler = handler
+
+    def put(self, message: dict) -> None:
+        """Deliver one message."""
+        self._handler(message)

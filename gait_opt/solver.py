@@ -1,0 +1,114 @@
+"""The one small interface behind which IPOPT and SNOPT (both in the Drake wheel) solve a gait."""
+
+from __future__ import annotations
+
+import re
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pydrake.solvers import IpoptSolver, MathematicalProgram, SnoptSolver, SolverOptions
+
+
+@dataclass(frozen=True)
+class SolveReport:
+    """What a solve did: status, iterations, time, cost, and the largest constraint violation."""
+
+    name: str
+    status: str
+    success: bool
+    iterations: int
+    time_s: float
+    cost: float
+    max_constraint_violation: float
+    x: np.ndarray
+
+    def as_dict(self) -> dict:
+        """The library's `solver` record."""
+        return {
+            "name": self.name,
+            "status": self.status,
+            "iterations": self.iterations,
+            "time_s": round(self.time_s, 3),
+            "cost": self.cost,
+            "max_constraint_violation": self.max_constraint_violation,
+        }
+
+
+def max_constraint_violation(prog: MathematicalProgram, x: np.ndarray) -> float:
+    """Largest violation of any constraint (bounds included) at x, in the constraints' units."""
+    worst = 0.0
+    for binding in prog.GetAllConstraints():
+        c = binding.evaluator()
+        value = np.atleast_1d(c.Eval(x[prog.FindDecisionVariableIndices(binding.variables())]))
+        worst = max(
+            worst, float(np.max(np.maximum(c.lower_bound() - value, value - c.upper_bound())))
+        )
+    return worst
+
+
+def solve(prog: MathematicalProgram, options: dict) -> SolveReport:
+    """Solve with the configured solver ([solver] options), from the program's initial guess."""
+    name = options["name"].lower()
+    opts = SolverOptions()
+    if name == "ipopt":
+        solver = IpoptSolver()
+        log = Path(tempfile.mkstemp(prefix="exotools_ipopt_", suffix=".txt")[1])
+        sid = solver.solver_id()
+        opts.SetOption(sid, "max_iter", int(options["max_iterations"]))
+        opts.SetOption(sid, "tol", float(options["tolerance"]))
+        opts.SetOption(sid, "constr_viol_tol", float(options["constraint_tolerance"]))
+        # "acceptable": feasible to the constraint tolerance and the cost has stopped moving,
+        # whatever the (L-BFGS, slowly converging) dual infeasibility says
+        opts.SetOption(sid, "acceptable_iter", int(options["acceptable_iterations"]))
+        opts.SetOption(sid, "acceptable_tol", 1e10)
+        opts.SetOption(sid, "acceptable_dual_inf_tol", 1e10)
+        opts.SetOption(sid, "acceptable_constr_viol_tol", float(options["constraint_tolerance"]))
+        opts.SetOption(sid, "acceptable_compl_inf_tol", 1e-3)
+        opts.SetOption(sid, "acceptable_obj_change_tol", float(options["acceptable_cost_change"]))
+        for key, value in options.get("ipopt", {}).items():
+            opts.SetOption(sid, key, value)
+        if options.get("timing"):
+            opts.SetOption(sid, "print_timing_statistics", "yes")
+        opts.SetOption(sid, "print_level", 0)
+        opts.SetOption(sid, "output_file", str(log))
+        opts.SetOption(sid, "file_print_level", int(options.get("log_level", 3)))
+        if options.get("log_file"):
+            log = Path(options["log_file"])
+            opts.SetOption(sid, "output_file", str(log))
+    elif name == "snopt":
+        solver = SnoptSolver()
+        sid = solver.solver_id()
+        log = None
+        opts.SetOption(sid, "Major iterations limit", int(options["max_iterations"]))
+        opts.SetOption(sid, "Major optimality tolerance", float(options["tolerance"]))
+        opts.SetOption(sid, "Major feasibility tolerance", float(options["constraint_tolerance"]))
+    else:
+        raise ValueError(f"unknown solver {options['name']!r} (ipopt or snopt)")
+    start = time.perf_counter()
+    result = solver.Solve(prog, prog.initial_guess(), opts)
+    elapsed = time.perf_counter() - start
+    x = result.GetSolution(prog.decision_variables())
+    if name == "ipopt":
+        status = result.get_solver_details().ConvertStatusToString()
+        text = log.read_text(errors="replace") if log.exists() else ""
+        if not options.get("log_file"):
+            log.unlink(missing_ok=True)
+        found = re.findall(r"Number of Iterations\.+:\s*(\d+)", text)
+        iterations = int(found[-1]) if found else -1
+    else:
+        info = result.get_solver_details().info
+        status = f"info {info}"
+        iterations = -1
+    return SolveReport(
+        name=name.upper(),
+        status=status,
+        success=bool(result.is_success()),
+        iterations=iterations,
+        time_s=elapsed,
+        cost=float(result.get_optimal_cost()),
+        max_constraint_violation=max_constraint_violation(prog, x),
+        x=x,
+    )

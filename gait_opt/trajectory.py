@@ -1,0 +1,63 @@
+"""A gait as knot arrays per domain: the initial guess, the solver's answer, the library entry."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gait_opt.hybrid import CYCLE
+
+
+@dataclass
+class DomainTrajectory:
+    """Knots of one domain: times, q (Pinocchio), v, a, u and the wrench of each stance sole."""
+
+    name: str
+    stance: tuple[str, ...]
+    duration: float
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    u: np.ndarray
+    wrench: dict[str, np.ndarray]
+
+    @property
+    def knots(self) -> int:
+        """Number of knots."""
+        return len(self.t)
+
+
+@dataclass
+class GaitTrajectory:
+    """One periodic four-domain gait."""
+
+    velocity: float
+    domains: list[DomainTrajectory]
+    impulses: dict[int, np.ndarray] = field(default_factory=dict)  # per impact domain index
+
+    @property
+    def period(self) -> float:
+        """Duration of the whole cycle (two steps)."""
+        return float(sum(d.duration for d in self.domains))
+
+    @property
+    def stride(self) -> float:
+        """Forward distance covered by one cycle."""
+        return float(self.domains[-1].q[-1, 0] - self.domains[0].q[0, 0])
+
+    def retime(self) -> None:
+        """Recompute knot times from the durations (first knot at t = 0)."""
+        t0 = 0.0
+        for d in self.domains:
+            d.t = t0 + np.linspace(0.0, d.duration, d.knots)
+            t0 += d.duration
+
+
+def knot_counts(options: dict) -> list[int]:
+    """Knots per domain of the cycle."""
+    tr = options["transcription"]
+    return [
+        tr["knots_single_support"] if dom.single else tr["knots_double_support"] for dom in CYCLE
+    ]
