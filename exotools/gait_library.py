@@ -160,7 +160,8 @@ class GaitLibrary:
         for dl, dh in zip(lo.domains, hi.domains, strict=True):
             if dl.bezier.shape != dh.bezier.shape:
                 raise GaitLibraryError(
-                    f"gaits at {lo.velocity:g} and {hi.velocity:g} m/s have different Bezier degrees"
+                    f"gaits at {lo.velocity:g} and {hi.velocity:g} m/s "
+                    "have different Bezier degrees"
                 )
             domains.append(
                 DomainReference(
@@ -206,7 +207,8 @@ class GaitLibrary:
             raw = json.loads(text)
         except json.JSONDecodeError as e:
             raise GaitLibraryError(
-                f"{path.name} is not valid JSON (truncated or corrupted?): {e.msg} at line {e.lineno}"
+                f"{path.name} is not valid JSON (truncated or corrupted?): "
+                f"{e.msg} at line {e.lineno}"
             ) from None
         try:
             return cls.from_json(raw)

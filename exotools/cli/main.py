@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 from exotools import __version__
-from exotools.cli import model_cmd
+from exotools.cli import gait_cmd, model_cmd
 from exotools.cli.common import Parser, UsageError, fail
 from exotools.errors import ExotoolsError
 
@@ -19,6 +19,7 @@ def build_parser() -> Parser:
     parser.add_argument("--version", action="version", version=f"exotools {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     model_cmd.register(sub)
+    gait_cmd.register(sub)
     return parser
 
 

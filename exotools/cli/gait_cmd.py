@@ -1,0 +1,147 @@
+"""`exotools gait build|check|show|plot`: make, check and look at gait libraries."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from exotools.atomic import check_writable
+from exotools.cli.common import add_model_options, model_spec_from
+from exotools.errors import ExotoolsError
+
+
+def register(subparsers) -> None:
+    """Add the `gait` command and its sub-commands."""
+    gait = subparsers.add_parser("gait", help="gait optimization and gait libraries")
+    sub = gait.add_subparsers(dest="gait_command", required=True, metavar="{build,check,show,plot}")
+
+    build = sub.add_parser("build", help="optimize gaits over a range of velocities into a library")
+    add_model_options(build)
+    build.add_argument(
+        "--velocities", required=True, metavar="START:STOP:STEP",
+        help="forward velocities in m/s, STOP included (or one number)",
+    )
+    build.add_argument("--jobs", type=int, default=1, metavar="N", help="parallel worker processes")
+    build.add_argument("--options", metavar="TOML", help="optimization options (see gait_opt/defaults.toml)")
+    build.add_argument("-o", "--output", required=True, metavar="LIBRARY.json")
+    build.set_defaults(run=run_build)
+
+    check = sub.add_parser("check", help="physical check of every gait in a library")
+    check.add_argument("library", metavar="LIBRARY.json")
+    check.set_defaults(run=run_check)
+
+    show = sub.add_parser("show", help="Meshcat animation of one gait, as self-contained HTML")
+    show.add_argument("library", metavar="LIBRARY.json")
+    show.add_argument("--velocity", type=float, required=True, metavar="V")
+    show.add_argument("--cycles", type=int, default=3, metavar="N")
+    show.add_argument("-o", "--output", required=True, metavar="GAIT.html")
+    show.set_defaults(run=run_show)
+
+    plot = sub.add_parser("plot", help="joint angles, torques, wrenches and swing height of one gait")
+    plot.add_argument("library", metavar="LIBRARY.json")
+    plot.add_argument("--velocity", type=float, required=True, metavar="V")
+    plot.add_argument("-o", "--output", required=True, metavar="GAIT.png")
+    plot.set_defaults(run=run_plot)
+
+
+def run_build(args: argparse.Namespace) -> int:
+    """Build (or resume) a library; one status line per gait and a progress bar."""
+    from tqdm import tqdm
+
+    from exotools.gait_library import GaitLibrary
+    from gait_opt.library_build import build_library, compatible, new_library, parse_velocities
+    from gait_opt.options import load_options
+
+    output = check_writable(args.output)
+    velocities = parse_velocities(args.velocities)
+    if args.jobs < 1:
+        raise ExotoolsError("--jobs must be at least 1")
+    options = load_options(args.options)
+    library = new_library(model_spec_from(args), options)
+    if output.exists():
+        existing = GaitLibrary.load(output)
+        reason = compatible(existing, library)
+        if reason:
+            raise ExotoolsError(f"{output} exists and {reason}; choose another output or remove it")
+        library = existing
+        done = [v for v in velocities if v in library.velocities]
+        if done:
+            print(f"resuming {output}: {len(done)} of {len(velocities)} gaits already there")
+    todo = [v for v in velocities if v not in library.velocities]
+    bar = tqdm(total=len(todo), unit="gait", desc="gaits", file=sys.stderr, dynamic_ncols=True)
+
+    def report(message: dict) -> None:
+        bar.write(message["line"])
+        bar.update(1)
+
+    try:
+        results = build_library(library, velocities, output, jobs=args.jobs, on_result=report)
+    finally:
+        bar.close()
+    failed = [r for r in results if r["gait"] is None]
+    stored = len(library.gaits)
+    if failed:
+        listing = ", ".join(f"{r['velocity']:g} m/s ({r['status']})" for r in failed)
+        print(f"{len(failed)} of {len(results)} gaits not stored: {listing}")
+    if stored:
+        print(f"{output}: {stored} gaits, {library.velocities[0]:g} to {library.velocities[-1]:g} m/s")
+    else:
+        print("no gait stored; no library written")
+    return 1 if failed else 0
+
+
+def run_check(args: argparse.Namespace) -> int:
+    """Check a library; exit 0 when every gait passes, 1 otherwise."""
+    from exotools.gait_check import check_library
+    from exotools.gait_library import GaitLibrary
+
+    library = GaitLibrary.load(args.library)
+    if not library.gaits:
+        raise ExotoolsError(f"{args.library}: the library holds no gaits")
+    checks = check_library(library)
+    for c in checks:
+        print(c.line())
+    passed = sum(c.ok for c in checks)
+    vs = library.velocities
+    print(f"{passed}/{len(checks)} gaits pass the physical check (velocities {vs[0]:.3f}..{vs[-1]:.3f} m/s)")
+    return 0 if passed == len(checks) else 1
+
+
+def _stored_gait(library, velocity: float):
+    try:
+        return library.gait(velocity)
+    except ExotoolsError:
+        listing = ", ".join(f"{v:g}" for v in library.velocities)
+        raise ExotoolsError(f"no gait at {velocity:g} m/s; the library has {listing}") from None
+
+
+def run_show(args: argparse.Namespace) -> int:
+    """Export a Meshcat animation of one stored gait."""
+    from exotools.atomic import atomic_write_text
+    from exotools.gait_library import GaitLibrary
+    from exotools.gait_playback import sample_gait
+    from exotools.meshcat_html import animation_html
+    from exotools.model.loaders import load_pinocchio
+
+    check_writable(args.output)
+    library = GaitLibrary.load(args.library)
+    gait = _stored_gait(library, args.velocity)
+    urdf = library.model["urdf"]
+    times, configs = sample_gait(load_pinocchio(urdf), gait, cycles=max(1, args.cycles))
+    atomic_write_text(args.output, animation_html(urdf, times, configs))
+    print(f"wrote {args.output}")
+    return 0
+
+
+def run_plot(args: argparse.Namespace) -> int:
+    """Plot one stored gait into a PNG (or any format matplotlib knows by the extension)."""
+    from exotools.gait_library import GaitLibrary
+    from exotools.gait_plot import plot_gait
+
+    check_writable(args.output)
+    library = GaitLibrary.load(args.library)
+    gait = _stored_gait(library, args.velocity)
+    plot_gait(library, gait, Path(args.output))
+    print(f"wrote {args.output}")
+    return 0

@@ -1,0 +1,119 @@
+"""Figures of one gait: joint angles with their Bezier curves, torques against limits, sole
+wrenches and centres of pressure inside the sole, and the swing height against its profile."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pinocchio as pin  # noqa: E402
+
+from exotools.atomic import atomic_write_bytes  # noqa: E402
+from exotools.gait_library import Gait, GaitLibrary  # noqa: E402
+from gait_opt.bezier import evaluate  # noqa: E402
+
+ROLES = ("hip_frontal", "hip_transverse", "hip_sagittal", "knee", "ankle_sagittal", "ankle_frontal")
+
+
+def save_figure(fig, path: Path) -> None:
+    """Save a figure atomically, in the format its extension names."""
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format=path.suffix.lstrip(".") or "png", dpi=120)
+    plt.close(fig)
+    atomic_write_bytes(path, buffer.getvalue())
+
+
+def _domain_edges(ax, gait: Gait) -> None:
+    t = 0.0
+    for d in gait.domains:
+        if len(d.stance) == 2:
+            ax.axvspan(t, t + d.duration, color="0.92", zorder=0)
+        t += d.duration
+
+
+def plot_gait(library: GaitLibrary, gait: Gait, path: Path) -> None:
+    """Write the six-panel figure of `gait` to `path`."""
+    model = pin.buildModelFromXML(library.model["urdf"], pin.JointModelFreeFlyer())
+    data = model.createData()
+    names = library.joint_names
+    effort = np.array([model.effortLimit[model.joints[model.getJointId(n)].idx_v] for n in names])
+    frames = {s: model.getFrameId(library.contact["frames"][s]) for s in ("left", "right")}
+    X, Y = library.contact["sole_half_length"], library.contact["sole_half_width"]
+    fig, axes = plt.subplots(2, 3, figsize=(16, 8.5), constrained_layout=True)
+    fig.suptitle(
+        f"Gait at {gait.velocity:.3f} m/s: period {gait.period:.2f} s, step {gait.step_length:.3f} m "
+        "(grey: double support)"
+    )
+    colors = plt.cm.tab10(np.arange(6))
+    for col, side in enumerate(("left", "right")):
+        ax = axes[0, col]
+        _domain_edges(ax, gait)
+        for j, role in enumerate(ROLES):
+            idx = names.index(f"{side}_{role}")
+            for d in gait.domains:
+                t = np.asarray(d.knots["t"])
+                tau = np.linspace(0, 1, 50)
+                ax.plot(t[0] + tau * d.duration, np.degrees(evaluate(d.bezier, tau)[:, idx]), color=colors[j])
+                ax.plot(t, np.degrees(np.asarray(d.knots["q"])[:, 7 + idx]), "o", ms=3, color=colors[j])
+            ax.plot([], [], "-o", ms=3, color=colors[j], label=role)
+        ax.set(title=f"{side} leg: Bezier (lines) and knots (dots)", xlabel="t [s]", ylabel="angle [deg]")
+        ax.legend(fontsize=7, ncol=2)
+    ax = axes[0, 2]
+    _domain_edges(ax, gait)
+    for j, name in enumerate(names):
+        t = np.concatenate([d.knots["t"] for d in gait.domains])
+        u = np.concatenate([np.asarray(d.knots["u"])[:, j] for d in gait.domains])
+        ax.plot(t, u / effort[j], color=colors[j % 6], ls="-" if j < 6 else "--", lw=1)
+    ax.axhline(1, color="k", lw=0.8)
+    ax.axhline(-1, color="k", lw=0.8)
+    ax.set(title="torque / limit (solid left, dashed right)", xlabel="t [s]", ylim=(-1.1, 1.1))
+    ax = axes[1, 0]
+    _domain_edges(ax, gait)
+    for side, color in (("left", "tab:blue"), ("right", "tab:red")):
+        for d in gait.domains:
+            if side in d.stance:
+                ax.plot(d.knots["t"], np.asarray(d.knots["wrench"][side])[:, 2], "-o", ms=3, color=color)
+        ax.plot([], [], color=color, label=f"{side} sole")
+    weight = pin.computeTotalMass(model) * 9.81
+    ax.axhline(weight, color="k", lw=0.8, ls=":", label="body weight")
+    ax.set(title="normal force of each sole", xlabel="t [s]", ylabel="fz [N]")
+    ax.legend(fontsize=8)
+    ax = axes[1, 1]
+    ax.add_patch(plt.Rectangle((-X, -Y), 2 * X, 2 * Y, fill=False, lw=1.5, color="k"))
+    for side, color in (("left", "tab:blue"), ("right", "tab:red")):
+        cop = []
+        for d in gait.domains:
+            if side in d.stance:
+                w = np.asarray(d.knots["wrench"][side])
+                loaded = w[:, 2] > 1e-3 * weight
+                cop += list(np.column_stack([-w[loaded, 4] / w[loaded, 2], w[loaded, 3] / w[loaded, 2]]))
+        cop = np.array(cop)
+        if len(cop):
+            ax.plot(cop[:, 0], cop[:, 1], "o", ms=3, color=color, label=f"{side} sole")
+    ax.set(title="centre of pressure in the sole frame", xlabel="x [m]", ylabel="y [m]", aspect="equal")
+    ax.set_xlim(-1.2 * X, 1.2 * X)
+    ax.legend(fontsize=8)
+    ax = axes[1, 2]
+    swing = library.options.get("swing", {})
+    for d in gait.domains:
+        if len(d.stance) != 1:
+            continue
+        side = "right" if d.stance[0] == "left" else "left"
+        heights = []
+        for q in np.asarray(d.knots["q"]):
+            pin.framesForwardKinematics(model, data, q)
+            heights.append(data.oMf[frames[side]].translation[2])
+        tau = (np.asarray(d.knots["t"]) - d.knots["t"][0]) / d.duration
+        ax.plot(tau, heights, "-o", ms=3, label=f"{side} sole ({d.name})")
+    if swing:
+        tau = np.linspace(0, 1, 100)
+        ax.plot(tau, swing["min_height_peak_m"] * np.sin(np.pi * tau) ** 2, "k--", lw=1, label="h_min")
+        ax.plot(tau, swing["max_height_peak_m"] * np.sin(np.pi * tau) + 0.005, "k:", lw=1, label="h_max")
+    ax.set(title="swing sole height", xlabel="phase τ of the single support", ylabel="z [m]")
+    ax.legend(fontsize=8)
+    save_figure(fig, path)
