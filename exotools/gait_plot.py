@@ -58,10 +58,20 @@ def plot_gait(library: GaitLibrary, gait: Gait, path: Path) -> None:
             for d in gait.domains:
                 t = np.asarray(d.knots["t"])
                 tau = np.linspace(0, 1, 50)
-                ax.plot(t[0] + tau * d.duration, np.degrees(evaluate(d.bezier, tau)[:, idx]), color=colors[j])
-                ax.plot(t, np.degrees(np.asarray(d.knots["q"])[:, 7 + idx]), "o", ms=3, color=colors[j])
+                ax.plot(
+                    t[0] + tau * d.duration,
+                    np.degrees(evaluate(d.bezier, tau)[:, idx]),
+                    color=colors[j],
+                )
+                ax.plot(
+                    t, np.degrees(np.asarray(d.knots["q"])[:, 7 + idx]), "o", ms=3, color=colors[j]
+                )
             ax.plot([], [], "-o", ms=3, color=colors[j], label=role)
-        ax.set(title=f"{side} leg: Bezier (lines) and knots (dots)", xlabel="t [s]", ylabel="angle [deg]")
+        ax.set(
+            title=f"{side} leg: Bezier (lines) and knots (dots)",
+            xlabel="t [s]",
+            ylabel="angle [deg]",
+        )
         ax.legend(fontsize=7, ncol=2)
     ax = axes[0, 2]
     _domain_edges(ax, gait)
@@ -77,7 +87,9 @@ def plot_gait(library: GaitLibrary, gait: Gait, path: Path) -> None:
     for side, color in (("left", "tab:blue"), ("right", "tab:red")):
         for d in gait.domains:
             if side in d.stance:
-                ax.plot(d.knots["t"], np.asarray(d.knots["wrench"][side])[:, 2], "-o", ms=3, color=color)
+                ax.plot(
+                    d.knots["t"], np.asarray(d.knots["wrench"][side])[:, 2], "-o", ms=3, color=color
+                )
         ax.plot([], [], color=color, label=f"{side} sole")
     weight = pin.computeTotalMass(model) * 9.81
     ax.axhline(weight, color="k", lw=0.8, ls=":", label="body weight")
@@ -91,11 +103,15 @@ def plot_gait(library: GaitLibrary, gait: Gait, path: Path) -> None:
             if side in d.stance:
                 w = np.asarray(d.knots["wrench"][side])
                 loaded = w[:, 2] > 1e-3 * weight
-                cop += list(np.column_stack([-w[loaded, 4] / w[loaded, 2], w[loaded, 3] / w[loaded, 2]]))
+                cop += list(
+                    np.column_stack([-w[loaded, 4] / w[loaded, 2], w[loaded, 3] / w[loaded, 2]])
+                )
         cop = np.array(cop)
         if len(cop):
             ax.plot(cop[:, 0], cop[:, 1], "o", ms=3, color=color, label=f"{side} sole")
-    ax.set(title="centre of pressure in the sole frame", xlabel="x [m]", ylabel="y [m]", aspect="equal")
+    ax.set(
+        title="centre of pressure in the sole frame", xlabel="x [m]", ylabel="y [m]", aspect="equal"
+    )
     ax.set_xlim(-1.2 * X, 1.2 * X)
     ax.legend(fontsize=8)
     ax = axes[1, 2]
@@ -112,8 +128,12 @@ def plot_gait(library: GaitLibrary, gait: Gait, path: Path) -> None:
         ax.plot(tau, heights, "-o", ms=3, label=f"{side} sole ({d.name})")
     if swing:
         tau = np.linspace(0, 1, 100)
-        ax.plot(tau, swing["min_height_peak_m"] * np.sin(np.pi * tau) ** 2, "k--", lw=1, label="h_min")
-        ax.plot(tau, swing["max_height_peak_m"] * np.sin(np.pi * tau) + 0.005, "k:", lw=1, label="h_max")
+        ax.plot(
+            tau, swing["min_height_peak_m"] * np.sin(np.pi * tau) ** 2, "k--", lw=1, label="h_min"
+        )
+        ax.plot(
+            tau, swing["max_height_peak_m"] * np.sin(np.pi * tau) + 0.005, "k:", lw=1, label="h_max"
+        )
     ax.set(title="swing sole height", xlabel="phase τ of the single support", ylabel="z [m]")
     ax.legend(fontsize=8)
     save_figure(fig, path)

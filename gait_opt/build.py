@@ -11,7 +11,7 @@ import pinocchio as pin
 from exotools.gait_check import LibraryChecker
 from exotools.gait_library import Domain, Gait, GaitLibrary
 from gait_opt.bezier import fit
-from gait_opt.initial_guess import initial_guess
+from gait_opt.initial_guess import StepOutOfReach, initial_guess
 from gait_opt.solver import SolveReport, solve
 from gait_opt.trajectory import GaitTrajectory
 from gait_opt.transcription import ContactModel, GaitProblem
@@ -78,14 +78,20 @@ def solve_gait(
     """
     start = time.perf_counter()
     contact = contact_model(model, library.contact)
-    guess = warm if warm is not None else initial_guess(model, contact.frames, velocity, options)
+    try:
+        guess = (
+            warm if warm is not None else initial_guess(model, contact.frames, velocity, options)
+        )
+    except StepOutOfReach as e:
+        status = "infeasible" if e.shortest else "failed"
+        return GaitOutcome(velocity, status, f"{e}; no gait stored", None, None, None, 0.0)
     problem = GaitProblem(model, contact, options, velocity, guess)
     report = solve(problem.prog, options["solver"])
     traj = problem.trajectory(report.x)
     elapsed = time.perf_counter() - start
     tolerance = 10 * float(options["solver"]["constraint_tolerance"]) + 1e-6
     if not report.success or report.max_constraint_violation > tolerance:
-        infeasible = "Infeasible" in report.status or report.max_constraint_violation > 1e-3
+        infeasible = "infeasib" in report.status.lower()
         status = "infeasible" if infeasible else "failed"
         message = f"{report.status}; no gait stored"
         return GaitOutcome(velocity, status, message, report, traj, None, elapsed)

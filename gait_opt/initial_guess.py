@@ -16,6 +16,24 @@ from gait_opt.hybrid import CYCLE, SIDES
 from gait_opt.trajectory import DomainTrajectory, GaitTrajectory, knot_counts
 
 
+class StepOutOfReach(ExotoolsError):
+    """The guess's steps are longer than the legs reach."""
+
+    def __init__(self, velocity: float, step: float, step_time: float, shortest: bool):
+        """Record the step the guess needed, and whether no shorter step time is allowed."""
+        self.velocity, self.step, self.step_time, self.shortest = (
+            velocity,
+            step,
+            step_time,
+            shortest,
+        )
+        why = "even the shortest allowed step time" if shortest else "the initial guess's step time"
+        super().__init__(
+            f"at {velocity:g} m/s {why} ({step_time:.2f} s) needs {step:.2f} m steps, "
+            "beyond the legs' reach"
+        )
+
+
 def _smoothstep(s: np.ndarray | float) -> np.ndarray | float:
     return s**3 * (10 - 15 * s + 6 * s**2)
 
@@ -59,7 +77,21 @@ class LegIK:
 def initial_guess(
     model: pin.Model, sole_frames: dict[str, int], velocity: float, options: dict
 ) -> GaitTrajectory:
-    """The default kinematic guess for a gait at `velocity` (m/s)."""
+    """The default kinematic guess for a gait at `velocity` (m/s).
+
+    Its step time grows with the step length; if those steps are out of the legs' reach it
+    falls back to the shortest step time the bounds allow, and raises StepOutOfReach if even
+    those steps are too long.
+    """
+    try:
+        return _guess(model, sole_frames, velocity, options, shortest=False)
+    except StepOutOfReach:
+        return _guess(model, sole_frames, velocity, options, shortest=True)
+
+
+def _guess(
+    model: pin.Model, sole_frames: dict[str, int], velocity: float, options: dict, shortest: bool
+) -> GaitTrajectory:
     g, tr = options["guess"], options["transcription"]
     data = model.createData()
     pin.framesForwardKinematics(model, data, pin.neutral(model))
@@ -74,6 +106,8 @@ def initial_guess(
     t_step = step / max(velocity, 1e-3)
     ss = np.clip((1 - g["double_support_fraction"]) * t_step, *tr["single_support_duration_s"])
     ds = np.clip(g["double_support_fraction"] * t_step, *tr["double_support_duration_s"])
+    if shortest:
+        ss, ds = tr["single_support_duration_s"][0], tr["double_support_duration_s"][0]
     durations = [ss if dom.single else ds for dom in CYCLE]
     period = float(sum(durations))
     stride = velocity * period
@@ -111,6 +145,11 @@ def initial_guess(
             q = ik.solve(q, side, pin.SE3(np.eye(3), np.array([x, y, z])))
         return q
 
+    try:
+        pose(durations[0] / 2)
+        pose(durations[0] + durations[1] / 2)
+    except ExotoolsError:
+        raise StepOutOfReach(velocity, stride / 2, period / 2, shortest) from None
     counts = knot_counts(options)
     delta = 1e-3
     domains = []

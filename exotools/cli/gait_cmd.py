@@ -19,11 +19,15 @@ def register(subparsers) -> None:
     build = sub.add_parser("build", help="optimize gaits over a range of velocities into a library")
     add_model_options(build)
     build.add_argument(
-        "--velocities", required=True, metavar="START:STOP:STEP",
+        "--velocities",
+        required=True,
+        metavar="START:STOP:STEP",
         help="forward velocities in m/s, STOP included (or one number)",
     )
     build.add_argument("--jobs", type=int, default=1, metavar="N", help="parallel worker processes")
-    build.add_argument("--options", metavar="TOML", help="optimization options (see gait_opt/defaults.toml)")
+    build.add_argument(
+        "--options", metavar="TOML", help="optimization options (see gait_opt/defaults.toml)"
+    )
     build.add_argument("-o", "--output", required=True, metavar="LIBRARY.json")
     build.set_defaults(run=run_build)
 
@@ -38,7 +42,9 @@ def register(subparsers) -> None:
     show.add_argument("-o", "--output", required=True, metavar="GAIT.html")
     show.set_defaults(run=run_show)
 
-    plot = sub.add_parser("plot", help="joint angles, torques, wrenches and swing height of one gait")
+    plot = sub.add_parser(
+        "plot", help="joint angles, torques, wrenches and swing height of one gait"
+    )
     plot.add_argument("library", metavar="LIBRARY.json")
     plot.add_argument("--velocity", type=float, required=True, metavar="V")
     plot.add_argument("-o", "--output", required=True, metavar="GAIT.png")
@@ -85,7 +91,9 @@ def run_build(args: argparse.Namespace) -> int:
         listing = ", ".join(f"{r['velocity']:g} m/s ({r['status']})" for r in failed)
         print(f"{len(failed)} of {len(results)} gaits not stored: {listing}")
     if stored:
-        print(f"{output}: {stored} gaits, {library.velocities[0]:g} to {library.velocities[-1]:g} m/s")
+        print(
+            f"{output}: {stored} gaits, {library.velocities[0]:g} to {library.velocities[-1]:g} m/s"
+        )
     else:
         print("no gait stored; no library written")
     return 1 if failed else 0
@@ -104,7 +112,9 @@ def run_check(args: argparse.Namespace) -> int:
         print(c.line())
     passed = sum(c.ok for c in checks)
     vs = library.velocities
-    print(f"{passed}/{len(checks)} gaits pass the physical check (velocities {vs[0]:.3f}..{vs[-1]:.3f} m/s)")
+    print(
+        f"{passed}/{len(checks)} gaits pass the physical check (velocities {vs[0]:.3f}..{vs[-1]:.3f} m/s)"
+    )
     return 0 if passed == len(checks) else 1
 
 
