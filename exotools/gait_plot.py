@@ -9,13 +9,13 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pinocchio as pin  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import pinocchio as pin
 
-from exotools.atomic import atomic_write_bytes  # noqa: E402
-from exotools.gait_library import Gait, GaitLibrary  # noqa: E402
-from gait_opt.bezier import evaluate  # noqa: E402
+from exotools.atomic import atomic_write_bytes
+from exotools.gait_library import Gait, GaitLibrary
+from gait_opt.bezier import evaluate
 
 ROLES = ("hip_frontal", "hip_transverse", "hip_sagittal", "knee", "ankle_sagittal", "ankle_frontal")
 
@@ -46,8 +46,8 @@ def plot_gait(library: GaitLibrary, gait: Gait, path: Path) -> None:
     X, Y = library.contact["sole_half_length"], library.contact["sole_half_width"]
     fig, axes = plt.subplots(2, 3, figsize=(16, 8.5), constrained_layout=True)
     fig.suptitle(
-        f"Gait at {gait.velocity:.3f} m/s: period {gait.period:.2f} s, step {gait.step_length:.3f} m "
-        "(grey: double support)"
+        f"Gait at {gait.velocity:.3f} m/s: period {gait.period:.2f} s, "
+        f"step {gait.step_length:.3f} m (grey: double support)"
     )
     colors = plt.cm.tab10(np.arange(6))
     for col, side in enumerate(("left", "right")):
@@ -75,7 +75,7 @@ def plot_gait(library: GaitLibrary, gait: Gait, path: Path) -> None:
         ax.legend(fontsize=7, ncol=2)
     ax = axes[0, 2]
     _domain_edges(ax, gait)
-    for j, name in enumerate(names):
+    for j in range(len(names)):
         t = np.concatenate([d.knots["t"] for d in gait.domains])
         u = np.concatenate([np.asarray(d.knots["u"])[:, j] for d in gait.domains])
         ax.plot(t, u / effort[j], color=colors[j % 6], ls="-" if j < 6 else "--", lw=1)

@@ -11,7 +11,7 @@ import pinocchio as pin
 from exotools.gait_check import LibraryChecker
 from exotools.gait_library import Domain, Gait, GaitLibrary
 from gait_opt.bezier import fit
-from gait_opt.initial_guess import StepOutOfReach, initial_guess
+from gait_opt.initial_guess import StepOutOfReachError, initial_guess
 from gait_opt.solver import SolveReport, solve
 from gait_opt.trajectory import GaitTrajectory
 from gait_opt.transcription import ContactModel, GaitProblem
@@ -82,7 +82,7 @@ def solve_gait(
         guess = (
             warm if warm is not None else initial_guess(model, contact.frames, velocity, options)
         )
-    except StepOutOfReach as e:
+    except StepOutOfReachError as e:
         status = "infeasible" if e.shortest else "failed"
         return GaitOutcome(velocity, status, f"{e}; no gait stored", None, None, None, 0.0)
     problem = GaitProblem(model, contact, options, velocity, guess)

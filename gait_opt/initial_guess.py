@@ -16,7 +16,7 @@ from gait_opt.hybrid import CYCLE, SIDES
 from gait_opt.trajectory import DomainTrajectory, GaitTrajectory, knot_counts
 
 
-class StepOutOfReach(ExotoolsError):
+class StepOutOfReachError(ExotoolsError):
     """The guess's steps are longer than the legs reach."""
 
     def __init__(self, velocity: float, step: float, step_time: float, shortest: bool):
@@ -80,12 +80,12 @@ def initial_guess(
     """The default kinematic guess for a gait at `velocity` (m/s).
 
     Its step time grows with the step length; if those steps are out of the legs' reach it
-    falls back to the shortest step time the bounds allow, and raises StepOutOfReach if even
+    falls back to the shortest step time the bounds allow, and raises StepOutOfReachError if even
     those steps are too long.
     """
     try:
         return _guess(model, sole_frames, velocity, options, shortest=False)
-    except StepOutOfReach:
+    except StepOutOfReachError:
         return _guess(model, sole_frames, velocity, options, shortest=True)
 
 
@@ -149,7 +149,7 @@ def _guess(
         pose(durations[0] / 2)
         pose(durations[0] + durations[1] / 2)
     except ExotoolsError:
-        raise StepOutOfReach(velocity, stride / 2, period / 2, shortest) from None
+        raise StepOutOfReachError(velocity, stride / 2, period / 2, shortest) from None
     counts = knot_counts(options)
     delta = 1e-3
     domains = []
