@@ -113,7 +113,8 @@ def run_check(args: argparse.Namespace) -> int:
     passed = sum(c.ok for c in checks)
     vs = library.velocities
     print(
-        f"{passed}/{len(checks)} gaits pass the physical check (velocities {vs[0]:.3f}..{vs[-1]:.3f} m/s)"
+        f"{passed}/{len(checks)} gaits pass the physical check "
+        f"(velocities {vs[0]:.3f}..{vs[-1]:.3f} m/s)"
     )
     return 0 if passed == len(checks) else 1
 
