@@ -1,0 +1,193 @@
+"""The gait library file: format, validation, interpolation, and the CLI around it."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from exotools.gait_check import check_library
+from exotools.gait_library import Domain, Gait, GaitLibrary, GaitLibraryError
+from gait_opt.library_build import new_library, parse_velocities
+from gait_opt.options import load_options
+
+SHARED_CHECKER = Path(__file__).resolve().parents[2] / "shared" / "tools" / "check_gait_library.py"
+COARSE_TOML = """
+[transcription]
+knots_single_support = 5
+knots_double_support = 3
+"""
+
+
+def _synthetic_gait(velocity: float, scale: float) -> Gait:
+    domains = []
+    for name, stance in (
+        ("left_single_support", ("left",)),
+        ("double_support", ("left", "right")),
+        ("right_single_support", ("right",)),
+        ("double_support", ("left", "right")),
+    ):
+        knots = {
+            "t": np.linspace(0, 1, 3),
+            "q": np.zeros((3, 19)),
+            "v": np.zeros((3, 18)),
+            "a": np.zeros((3, 18)),
+            "u": np.zeros((3, 12)),
+            "wrench": {s: np.zeros((3, 6)) for s in stance},
+        }
+        domains.append(Domain(name, stance, 0.5 * scale, np.full((12, 4), scale), knots))
+    return Gait(velocity, 2.0 * scale, 0.1, {}, domains)
+
+
+@pytest.fixture(scope="module")
+def library(spec):
+    lib = new_library(spec, load_options())
+    lib.add(_synthetic_gait(0.2, 2.0))
+    lib.add(_synthetic_gait(0.1, 1.0))
+    return lib
+
+
+def test_at_interpolates_linearly_and_refuses_outside(library):
+    assert library.velocities == [0.1, 0.2]
+    mid = library.at(0.125)
+    assert mid.domains[0].duration == pytest.approx(0.5 * 1.25)
+    np.testing.assert_allclose(mid.domains[2].bezier, 1.25)
+    with pytest.raises(GaitLibraryError, match="outside the library's range"):
+        library.at(0.3)
+    assert library.at(0.3, clamp=True).domains[0].duration == pytest.approx(1.0)
+
+
+def test_round_trip_and_atomic_write(library, tmp_path):
+    path = tmp_path / "lib.json"
+    library.save(path)
+    again = GaitLibrary.load(path)
+    assert again.velocities == library.velocities
+    assert again.model["urdf"] == library.model["urdf"]
+    np.testing.assert_array_equal(
+        again.gaits[1].domains[0].bezier, library.gaits[1].domains[0].bezier
+    )
+    assert [p.name for p in tmp_path.iterdir()] == ["lib.json"]
+
+
+@pytest.mark.parametrize(
+    ("mutate", "message"),
+    [
+        (lambda t: t[: len(t) // 2], "not valid JSON"),
+        (lambda t: "{" + t[40:], "not valid JSON"),
+        (lambda t: t.replace('"version":1', '"version":2'), "unsupported gait library version 2"),
+        (
+            lambda t: t.replace('"format":"exotools.gait_library"', '"format":"x"'),
+            "not a gait library",
+        ),
+        (lambda t: t.replace('"joint_names"', '"joints"'), "missing field 'joint_names'"),
+        (lambda t: t.replace('"duration":0.5', '"duration":"x"', 1), "wrong type"),
+    ],
+)
+def test_bad_files_give_clear_errors(library, tmp_path, mutate, message):
+    path = tmp_path / "lib.json"
+    library.save(path)
+    path.write_text(mutate(path.read_text()))
+    with pytest.raises(GaitLibraryError, match=message):
+        GaitLibrary.load(path)
+
+
+def test_nan_and_shape_errors_name_the_field(library, tmp_path):
+    raw = library.to_json()
+    raw["gaits"][0]["domains"][1]["knots"]["q"][1][3] = float("nan")
+    with pytest.raises(GaitLibraryError, match=r"gaits\[0\].domains\[1\].knots.q contains NaN"):
+        GaitLibrary.from_json(json.loads(json.dumps(raw)))
+    raw = library.to_json()
+    raw["gaits"][1]["domains"][0]["knots"]["u"] = [[0.0] * 11] * 3
+    with pytest.raises(GaitLibraryError, match=r"knots.u has shape"):
+        GaitLibrary.from_json(raw)
+
+
+def test_parse_velocities():
+    assert parse_velocities("0.05:0.25:0.025") == pytest.approx(np.arange(0.05, 0.2501, 0.025))
+    assert parse_velocities("0.15") == [0.15]
+    for bad in ("0.1:0.05:0.01", "a:b:c", "0.1:0.2", "-0.1", "0.1:0.2:0"):
+        with pytest.raises(GaitLibraryError):
+            parse_velocities(bad)
+
+
+def test_checker_rejects_a_non_solution(library):
+    checks = check_library(library)
+    assert not any(c.ok for c in checks)
+    assert "dynamics" in checks[0].failures  # zero torques and wrenches cannot hold the robot
+
+
+def _exotools(*args, cwd=None):
+    return subprocess.run(
+        [sys.executable, "-m", "exotools.cli.main", *args],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        cwd=cwd,
+    )
+
+
+def test_cli_builds_a_coarse_gait_that_passes_both_checkers(tmp_path):
+    """The whole `gait build` path on a small problem: solve, store, check, resume, plot, show."""
+    options = tmp_path / "coarse.toml"
+    options.write_text(COARSE_TOML)
+    lib = tmp_path / "library.json"
+    out = _exotools(
+        "gait", "build", "--velocities", "0.15", "--options", str(options), "-o", str(lib)
+    )
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "v=0.150 m/s  solved" in out.stderr + out.stdout
+    check = _exotools("gait", "check", str(lib))
+    assert check.returncode == 0 and "1/1 gaits pass" in check.stdout, check.stdout
+    if SHARED_CHECKER.exists():
+        shared = subprocess.run(
+            [sys.executable, str(SHARED_CHECKER), str(lib)], capture_output=True, text=True
+        )
+        assert shared.returncode == 0, shared.stdout
+    library = GaitLibrary.load(lib)
+    gait = library.gaits[0]
+    assert gait.solver["bezier_fit_error"] <= 5e-3
+    assert gait.solver["max_constraint_violation"] < 1e-5
+    # a rerun finds the gait and solves nothing
+    again = _exotools(
+        "gait", "build", "--velocities", "0.15", "--options", str(options), "-o", str(lib)
+    )
+    assert again.returncode == 0 and "resuming" in again.stdout
+    # figures and the animation
+    png = tmp_path / "gait.png"
+    assert _exotools("gait", "plot", str(lib), "--velocity", "0.15", "-o", str(png)).returncode == 0
+    assert png.stat().st_size > 50_000
+    html = tmp_path / "gait.html"
+    shown = _exotools(
+        "gait", "show", str(lib), "--velocity", "0.15", "--cycles", "1", "-o", str(html)
+    )
+    assert shown.returncode == 0 and html.stat().st_size > 100_000
+    bad = _exotools("gait", "show", str(lib), "--velocity", "0.2", "-o", str(tmp_path / "x.html"))
+    assert bad.returncode == 2 and "no gait at 0.2 m/s" in bad.stderr
+
+
+def test_cli_reports_an_infeasible_speed_and_stores_nothing(tmp_path):
+    lib = tmp_path / "library.json"
+    out = _exotools("gait", "build", "--velocities", "2.0", "-o", str(lib))
+    assert out.returncode == 1
+    assert "infeasible" in out.stdout + out.stderr and "Traceback" not in out.stderr
+    assert not lib.exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["gait", "check", "missing.json"], "does not exist"),
+        (["gait", "build", "--velocities", "x", "-o", "l.json"], "expected START:STOP:STEP"),
+        (["gait", "build", "--velocities", "0.1", "--jobs", "0", "-o", "l.json"], "--jobs"),
+    ],
+)
+def test_cli_bad_input(tmp_path, args, message):
+    out = _exotools(*args, cwd=tmp_path)
+    assert (
+        out.returncode == 2 and message in out.stderr and len(out.stderr.strip().splitlines()) == 1
+    )
+    assert list(tmp_path.iterdir()) == []

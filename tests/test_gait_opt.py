@@ -1,0 +1,165 @@
+"""Gait optimization: exact Jacobians, the wrench cone, and a coarse gait that really walks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
+
+from gait_opt.bezier import evaluate, fit
+from gait_opt.cone import cone_violation, wrench_cone_matrix
+from gait_opt.initial_guess import StepOutOfReachError, initial_guess
+from gait_opt.knot_functions import KnotFunctions, SoleGeometry
+from gait_opt.options import load_options
+from gait_opt.transcription import ContactModel, GaitProblem
+from tests.conftest import random_configuration
+
+COARSE = {"transcription.knots_single_support": 4, "transcription.knots_double_support": 3}
+
+
+@pytest.fixture(scope="module")
+def soles(pin_model):
+    frames = {s: pin_model.getFrameId(f"{s}_sole") for s in ("left", "right")}
+    return frames
+
+
+@pytest.fixture(scope="module")
+def coarse_problem(pin_model, soles):
+    options = load_options(overrides=COARSE)
+    guess = initial_guess(pin_model, soles, 0.15, options)
+    return GaitProblem(pin_model, ContactModel(soles, 0.1375, 0.0595, 0.7), options, 0.15, guess)
+
+
+def test_cone_rows_agree_with_closed_form():
+    rng = np.random.default_rng(3)
+    mu, X, Y = 0.7, 0.1375, 0.0595
+    A = wrench_cone_matrix(mu, X, Y)
+    inside = outside = 0
+    for _ in range(4000):
+        w = rng.normal(size=6) * [60, 60, 400, 20, 40, 15]
+        w[2] = abs(w[2])
+        linear = float(np.max(A @ w))
+        closed = cone_violation(w, mu, X, Y)
+        assert (linear <= 0) == (closed <= 0)
+        # each row is one branch of the closed form: the worst row is the closed form itself
+        assert linear == pytest.approx(closed, abs=1e-9)
+        inside += closed <= 0
+        outside += closed > 0
+    assert inside > 100 and outside > 100  # both sides of the boundary were exercised
+
+
+def test_knot_function_jacobians_match_finite_differences(pin_model, soles):
+    kf = KnotFunctions(pin_model, SoleGeometry(soles, 0.1375, 0.0595))
+    rng = np.random.default_rng(11)
+    q = random_configuration(pin_model, rng)
+    v, a = rng.normal(size=18), rng.normal(size=18)
+    u = rng.normal(size=12) * 50
+    w = {"left": rng.normal(size=6) * 100, "right": rng.normal(size=6) * 100}
+    impulse = rng.normal(size=12) * 10
+
+    def fd_q(f):
+        eps = 1e-6
+        cols = []
+        for i in range(pin_model.nv):
+            e = np.zeros(pin_model.nv)
+            e[i] = eps
+            cols.append(
+                (f(pin.integrate(pin_model, q, e)) - f(pin.integrate(pin_model, q, -e))) / (2 * eps)
+            )
+        return np.column_stack(cols)
+
+    def fd_x(f, x):
+        eps = 1e-6
+        cols = []
+        for i in range(len(x)):
+            e = np.zeros(len(x))
+            e[i] = eps
+            cols.append((f(x + e) - f(x - e)) / (2 * eps))
+        return np.column_stack(cols)
+
+    def close(A, B):
+        return np.max(np.abs(A - B)) <= 1e-6 * max(1.0, np.max(np.abs(B)))
+
+    _, J = kf.dynamics(q, v, a, u, w)
+    assert close(J["q"], fd_q(lambda x: kf.dynamics(x, v, a, u, w, False)[0]))
+    assert close(J["v"], fd_x(lambda x: kf.dynamics(q, x, a, u, w, False)[0], v))
+    assert close(J["a"], fd_x(lambda x: kf.dynamics(q, v, x, u, w, False)[0], a))
+    assert close(
+        J["left"], fd_x(lambda x: kf.dynamics(q, v, a, u, {**w, "left": x}, False)[0], w["left"])
+    )
+    stance = ("left", "right")
+    _, J = kf.impact(q, v, a, impulse, stance)
+    assert close(J["q"], fd_q(lambda x: kf.impact(x, v, a, impulse, stance, False)[0]))
+    assert close(J["impulse"], fd_x(lambda x: kf.impact(q, v, a, x, stance, False)[0], impulse))
+    for name in ("sole_pose", "corner_heights"):
+        f = getattr(kf, name)
+        assert close(f(q, "left")[1]["q"], fd_q(lambda x, f=f: f(x, "left", jac=False)[0]))
+    assert close(kf.sole_lateral_gap(q)[1]["q"], fd_q(lambda x: kf.sole_lateral_gap(x, False)[0]))
+    assert close(kf.base_rpy(q)[1]["q"], fd_q(lambda x: kf.base_rpy(x, False)[0]))
+    for name in ("sole_velocity", "sole_vertical_velocity"):
+        f = getattr(kf, name)
+        _, J = f(q, v, "right")
+        assert close(J["q"], fd_q(lambda x, f=f: f(x, v, "right", jac=False)[0]))
+        assert close(J["v"], fd_x(lambda x, f=f: f(q, x, "right", jac=False)[0], v))
+    _, J = kf.sole_acceleration(q, v, a, "right")
+    assert close(J["q"], fd_q(lambda x: kf.sole_acceleration(x, v, a, "right", False)[0]))
+    assert close(J["v"], fd_x(lambda x: kf.sole_acceleration(q, x, a, "right", False)[0], v))
+    assert close(J["a"], fd_x(lambda x: kf.sole_acceleration(q, v, x, "right", False)[0], a))
+
+
+def test_every_program_constraint_jacobian_matches_finite_differences(coarse_problem):
+    """Each custom constraint of the transcription, as Drake sees it (AutoDiff in, AutoDiff out)."""
+    prog = coarse_problem.prog
+    rng = np.random.default_rng(5)
+    x0 = prog.initial_guess() + rng.normal(scale=1e-2, size=prog.num_vars())
+    checked = set()
+    for binding in prog.GetAllConstraints():
+        c = binding.evaluator()
+        name = c.get_description().split("[")[0]
+        if not name:
+            continue  # Drake's own linear and bounding-box constraints
+        x = x0[prog.FindDecisionVariableIndices(binding.variables())]
+        analytic = ExtractGradient(c.Eval(InitializeAutoDiff(x)))
+        eps = 1e-6
+        numeric = np.column_stack(
+            [(c.Eval(x + eps * e) - c.Eval(x - eps * e)) / (2 * eps) for e in np.eye(len(x))]
+        )
+        scale = max(1.0, np.max(np.abs(numeric)))
+        assert np.max(np.abs(analytic - numeric)) < 1e-6 * scale, name
+        # the declared sparsity pattern covers every non-zero entry
+        pattern = np.zeros_like(analytic, dtype=bool)
+        for i, j in c.gradient_sparsity_pattern():
+            pattern[i, j] = True
+        assert not np.any((np.abs(analytic) > 1e-12) & ~pattern), name
+        checked.add(name)
+    assert checked >= {
+        "dynamics",
+        "sole_position",
+        "sole_velocity",
+        "sole_acceleration",
+        "collocation_q",
+        "collocation_v",
+        "impact",
+        "impact_speed",
+        "periodicity",
+        "torso",
+        "swing",
+    }
+
+
+def test_bezier_fit_keeps_the_ends_and_reports_its_error():
+    tau = np.linspace(0, 1, 9)
+    values = np.column_stack([np.sin(2 * tau), tau**3 - tau])
+    coeffs, error = fit(tau, values, degree=6)
+    np.testing.assert_allclose(evaluate(coeffs, [0.0, 1.0]), values[[0, -1]], atol=1e-14)
+    assert error == pytest.approx(np.max(np.abs(evaluate(coeffs, tau) - values)))
+    assert error < 1e-4
+    few = np.linspace(0, 1, 4)
+    exact, err = fit(few, np.column_stack([np.sin(2 * few), few]), degree=6)  # fewer knots
+    assert exact.shape[1] == 4 and err < 1e-12
+
+
+def test_unreachable_speed_is_reported_not_guessed(pin_model, soles):
+    with pytest.raises(StepOutOfReachError, match="shortest allowed step time"):
+        initial_guess(pin_model, soles, 2.0, load_options())
