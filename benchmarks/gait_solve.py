@@ -16,7 +16,7 @@ import copy
 import time
 
 import numpy as np
-from pydrake.autodiffutils import InitializeAutoDiff
+from pydrake.autodiffutils import AutoDiffXd, InitializeAutoDiff
 from pydrake.multibody.tree import MultibodyForces_
 
 from exotools.conventions import StateConverter
@@ -77,13 +77,13 @@ def dynamics_per_knot(repeat: int) -> None:
     ctx = plant.CreateDefaultContext()
     n = model.nq + 2 * model.nv
     x = np.concatenate([conv.q_to_drake(q), conv.v_to_drake(q, v), a])
-    ad = InitializeAutoDiff(x)
+    ad = InitializeAutoDiff(x).ravel()
 
     def drake_autodiff():
         plant.SetPositions(ctx, ad[: model.nq])
         plant.SetVelocities(ctx, ad[model.nq : model.nq + model.nv])
         plant.CalcInverseDynamics(
-            ctx, ad[model.nq + model.nv : n], MultibodyForces_[type(ad[0])](plant)
+            ctx, ad[model.nq + model.nv : n], MultibodyForces_[AutoDiffXd](plant)
         )
 
     drake = timeit(drake_autodiff, max(5, repeat // 10))
