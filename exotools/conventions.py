@@ -109,6 +109,11 @@ class StateConverter:
         q = self.q_from_drake(x[: self.nq])
         return q, self.v_from_drake(q, x[self.nq :])
 
+    @property
+    def actuation_order(self) -> np.ndarray:
+        """Indices: u_drake = u_pinocchio[actuation_order]."""
+        return self._actuation_order.copy()
+
     def actuation_to_drake(self, u: np.ndarray) -> np.ndarray:
         """Joint torques in Pinocchio joint order -> the plant's actuation-input order."""
         return np.asarray(u)[self._actuation_order]

@@ -77,12 +77,16 @@ class Gait:
 
 @dataclass(frozen=True)
 class DomainReference:
-    """What a controller needs of one domain: stance, duration and Bezier coefficients."""
+    """What a controller needs of one domain: stance, duration, Bezier coefficients, and the
+    optimized joint torques at the knots' phases (for feedforward)."""
 
     name: str
     stance: tuple[str, ...]
     duration: float
     bezier: np.ndarray
+    tau_knots: np.ndarray
+    torque_knots: np.ndarray
+    pelvis_rp_knots: np.ndarray  # pelvis roll and pitch at the knots
 
 
 @dataclass(frozen=True)
@@ -163,12 +167,21 @@ class GaitLibrary:
                     f"gaits at {lo.velocity:g} and {hi.velocity:g} m/s "
                     "have different Bezier degrees"
                 )
+            tau = (np.asarray(dl.knots["t"]) - dl.knots["t"][0]) / dl.duration
+            u_lo, u_hi = np.asarray(dl.knots["u"]), np.asarray(dh.knots["u"])
+            if u_lo.shape != u_hi.shape:
+                raise GaitLibraryError(
+                    f"gaits at {lo.velocity:g} and {hi.velocity:g} m/s have different knot counts"
+                )
             domains.append(
                 DomainReference(
                     dl.name,
                     dl.stance,
                     (1 - s) * dl.duration + s * dh.duration,
                     (1 - s) * dl.bezier + s * dh.bezier,
+                    tau,
+                    (1 - s) * u_lo + s * u_hi,
+                    (1 - s) * _pelvis_roll_pitch(dl) + s * _pelvis_roll_pitch(dh),
                 )
             )
         return GaitReference(float(velocity), tuple(domains))
@@ -247,6 +260,15 @@ class GaitLibrary:
             gaits=gaits,
             created_by=str(raw.get("created_by", "")),
         )
+
+
+def _pelvis_roll_pitch(domain: Domain) -> np.ndarray:
+    """Roll and pitch of the pelvis at each knot of a domain, (N, 2)."""
+    quats = np.asarray(domain.knots["q"])[:, 3:7]
+    x, y, z, w = quats.T
+    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
+    return np.column_stack([roll, pitch])
 
 
 def _field(table: dict, key: str, kind, where: str = ""):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 from exotools import __version__
-from exotools.cli import gait_cmd, model_cmd
+from exotools.cli import gait_cmd, model_cmd, simulate_cmd
 from exotools.cli.common import Parser, UsageError, fail
 from exotools.errors import ExotoolsError
 
@@ -20,6 +20,7 @@ def build_parser() -> Parser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     model_cmd.register(sub)
     gait_cmd.register(sub)
+    simulate_cmd.register(sub)
     return parser
 
 

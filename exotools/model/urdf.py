@@ -25,6 +25,7 @@ CHILD_LINK = {
     "ankle_frontal": "foot",
 }
 _AXES = {"x": np.array([1.0, 0, 0]), "y": np.array([0, 1.0, 0]), "z": np.array([0, 0, 1.0])}
+SOLE_SPHERE_RADIUS = 0.005
 _COLORS = {"frame": "0.55 0.6 0.68 0.9", "sole": "0.15 0.15 0.18 1", "skin": "0.93 0.76 0.62 1"}
 
 
@@ -53,13 +54,28 @@ def _inertial(link: ET.Element, inertia: LinkInertia) -> None:
     )
 
 
-def _box_visual(link, name, size, center, material, collision=False) -> None:
-    for tag in ("visual", "collision") if collision else ("visual",):
-        el = ET.SubElement(link, tag, name=f"{name}_{tag}")
-        _origin(el, center)
-        ET.SubElement(ET.SubElement(el, "geometry"), "box", size=_fmt(size))
-        if tag == "visual":
-            ET.SubElement(el, "material", name=material)
+def _box_visual(link, name, size, center, material) -> None:
+    el = ET.SubElement(link, "visual", name=f"{name}_visual")
+    _origin(el, center)
+    ET.SubElement(ET.SubElement(el, "geometry"), "box", size=_fmt(size))
+    ET.SubElement(el, "material", name=material)
+
+
+def _sole_corner_collisions(link, side: str, center, half_length: float, half_width: float) -> None:
+    """Four small spheres whose lowest points are the sole's corners.
+
+    A box on a half-space gives a point-contact solver one contact point (its deepest corner),
+    which cannot carry a flat foot's wrench; one sphere per corner gives four.
+    """
+    x0, _, z0 = center
+    for sx, sy in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
+        el = ET.SubElement(
+            link,
+            "collision",
+            name=f"{side}_sole_corner_{'f' if sx > 0 else 'b'}{'l' if sy > 0 else 'r'}",
+        )
+        _origin(el, (x0 + sx * half_length, sy * half_width, z0 + SOLE_SPHERE_RADIUS))
+        ET.SubElement(ET.SubElement(el, "geometry"), "sphere", radius=_fmt([SOLE_SPHERE_RADIUS]))
 
 
 def link_name(role: str, side: str | None) -> str:
@@ -108,7 +124,14 @@ def build_urdf(spec: ModelSpec, mannequin: bool = True) -> str:
         if role == "foot":
             sole = (geo.sole_length, geo.sole_width, geo.sole_thickness)
             at = (geo.sole_forward_offset, 0.0, -geo.ankle_height + 0.5 * geo.sole_thickness)
-            _box_visual(link, f"{side}_sole_plate", sole, at, "sole", collision=True)
+            _box_visual(link, f"{side}_sole_plate", sole, at, "sole")
+            _sole_corner_collisions(
+                link,
+                side,
+                (geo.sole_forward_offset, 0.0, -geo.ankle_height),
+                0.5 * geo.sole_length - SOLE_SPHERE_RADIUS,
+                0.5 * geo.sole_width - SOLE_SPHERE_RADIUS,
+            )
         for v in visuals:
             if v.link_role == role and (v.side == side or v.side is None):
                 el = ET.SubElement(link, "visual")

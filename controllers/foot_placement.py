@@ -1,0 +1,158 @@
+"""The heuristic foot-placement regulator (paper, eq. for δq_x, δq_y; DESIGN.md).
+
+Once per step, at the lift-off that starts a single support, it measures the step-averaged
+forward velocity (over the step that just ended) and the lateral velocity averaged over the
+middle of the last single support, and computes
+
+    δq_x[k] = Kpx (v_x^d − v_x[k]) + Kdx (v_x[k] − v_x[k−1])     (swing hip sagittal)
+    δq_y[k] = Kpy (v_y^d − v_y[k]) + Kdy (v_y[k] − v_y[k−1])     (swing sole sideways)
+
+Each hip's offset moves only while its leg swings: from the value it held to the new one, along
+a smooth step over the single support, and it is held through the leg's next stance, so the
+desired trajectories never jump. The forward part switches on at `forward_on_at_s`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
+
+# discrete state layout
+HELD = slice(0, 4)  # held offsets: left sagittal, right sagittal, left lateral, right lateral
+START, TARGET = slice(4, 6), slice(6, 8)  # blend of the current swing: (sagittal, lateral)
+VX, VX_PREV, VY, VY_PREV = 8, 9, 10, 11
+SUM_VX, N_VX, SUM_VY, N_VY = 12, 13, 14, 15
+LAST_DOMAIN, STEP, SWING, LAST_TAU, PSI_X, PSI_Y = 16, 17, 18, 19, 20, 21
+STATE_SIZE = 22
+
+
+def smoothstep(s: float) -> float:
+    """0 → 1 with zero slope at both ends."""
+    s = min(max(s, 0.0), 1.0)
+    return s * s * (3.0 - 2.0 * s)
+
+
+class FootPlacementRegulator(LeafSystem):
+    """Offsets δq on the swing hip's sagittal and frontal joints from step-averaged velocities.
+
+    Input ports: `phase` (from the controller), `velocity` (pelvis velocity in the world frame;
+    ground truth or the estimator, behind the same port), `torso` (roll, pitch). Output ports:
+    `joint_offsets` (12, file joint order) and `regulator` (dq_x, dq_y, v_x[k], v_y[k], Ψ_x, Ψ_y,
+    step).
+    """
+
+    def __init__(
+        self,
+        joint_names: list[str],
+        target_velocity: tuple[float, float],
+        gains: dict,
+        period: float,
+        extra_state: int = 0,
+    ):
+        """Declare ports and the discrete state (plus `extra_state` entries for subclasses)."""
+        super().__init__()
+        self._vd = np.asarray(target_velocity, dtype=float)
+        g = gains
+        self._kp = np.array([g["kp_x"], g["kp_y"]], dtype=float)
+        self._kd = np.array([g["kd_x"], g["kd_y"]], dtype=float)
+        self._max = float(g["max_offset"])
+        self._on = np.array([g["forward_on_at_s"], g["lateral_on_at_s"]], dtype=float)
+        self._window = tuple(g["mid_step_window"])
+        self._sag = [joint_names.index(f"{s}_hip_sagittal") for s in ("left", "right")]
+        self._front = [joint_names.index(f"{s}_hip_frontal") for s in ("left", "right")]
+        self._nj = len(joint_names)
+        self.phase_port = self.DeclareVectorInputPort("phase", 4)
+        self.velocity_port = self.DeclareVectorInputPort("velocity", 3)
+        self.torso_port = self.DeclareVectorInputPort("torso", 2)
+        initial = np.zeros(STATE_SIZE + extra_state)
+        initial[LAST_DOMAIN] = -1.0
+        self._state = self.DeclareDiscreteState(initial)
+        self._extra = slice(STATE_SIZE, STATE_SIZE + extra_state)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        only_state_and_phase = {self.discrete_state_ticket(self._state), self.phase_port.ticket()}
+        self.offsets_port = self.DeclareVectorOutputPort(
+            "joint_offsets",
+            self._nj,
+            self._calc_offsets,
+            prerequisites_of_calc=only_state_and_phase,
+        )
+        self.regulator_port = self.DeclareVectorOutputPort(
+            "regulator",
+            7,
+            self._calc_info,
+            prerequisites_of_calc={self.discrete_state_ticket(self._state)},
+        )
+
+    # -------------------------------------------------------------- hooks for the adaptive one
+    def correction(self, s: np.ndarray, error: np.ndarray, context) -> np.ndarray:
+        """Extra offset (Ψ_x, Ψ_y) added at each step; the heuristic regulator adds none."""
+        return np.zeros(2)
+
+    # -------------------------------------------------------------- per-step logic
+    def _update(self, context, discrete_state) -> EventStatus:
+        s = context.get_discrete_state(self._state).get_value().copy()
+        domain, tau, _, swing = self.phase_port.Eval(context)
+        v = self.velocity_port.Eval(context)
+        s[SUM_VX] += v[0]
+        s[N_VX] += 1.0
+        if swing != 0.0 and self._window[0] <= tau <= self._window[1]:
+            s[SUM_VY] += v[1]
+            s[N_VY] += 1.0
+        if domain != s[LAST_DOMAIN]:
+            if s[SWING] != 0.0:  # a single support just ended: hold where its swing hip got to
+                side = 0 if s[SWING] > 0 else 1
+                blend = smoothstep(s[LAST_TAU])
+                current = s[START] + (s[TARGET] - s[START]) * blend
+                s[HELD][[side, 2 + side]] = current
+                s[SWING] = 0.0
+            if swing != 0.0 and s[LAST_DOMAIN] >= 0:  # lift-off: a new step starts
+                self._new_step(s, swing, context)
+            s[LAST_DOMAIN] = domain
+        s[LAST_TAU] = tau
+        discrete_state.get_mutable_vector(self._state).SetFromVector(s)
+        return EventStatus.Succeeded()
+
+    def _new_step(self, s: np.ndarray, swing: float, context) -> None:
+        t = context.get_time()
+        s[VX_PREV], s[VY_PREV] = s[VX], s[VY]
+        s[VX] = s[SUM_VX] / max(s[N_VX], 1.0)
+        s[VY] = s[SUM_VY] / s[N_VY] if s[N_VY] > 0 else 0.0
+        s[SUM_VX] = s[N_VX] = s[SUM_VY] = s[N_VY] = 0.0
+        s[STEP] += 1.0
+        v = np.array([s[VX], s[VY]])
+        v_prev = np.array([s[VX_PREV], s[VY_PREV]])
+        error = self._vd - v
+        derivative = (v - v_prev) if s[STEP] >= 2 else np.zeros(2)
+        delta = self._kp * error + self._kd * derivative
+        psi = self.correction(s, error, context)
+        active = t >= self._on
+        delta = np.where(active, np.clip(delta + psi, -self._max, self._max), 0.0)
+        s[PSI_X], s[PSI_Y] = np.where(active, psi, 0.0)
+        side = 0 if swing > 0 else 1
+        s[START] = s[HELD][[side, 2 + side]]
+        s[TARGET] = delta
+        s[SWING] = swing
+
+    # -------------------------------------------------------------- outputs
+    def offsets(self, s: np.ndarray, tau: float) -> np.ndarray:
+        """Joint offsets (file order) for state `s` at phase τ."""
+        sag = s[HELD][:2].copy()
+        lat = s[HELD][2:].copy()
+        if s[SWING] != 0.0:
+            side = 0 if s[SWING] > 0 else 1
+            current = s[START] + (s[TARGET] - s[START]) * smoothstep(tau)
+            sag[side], lat[side] = current
+        out = np.zeros(self._nj)
+        out[self._sag] = sag
+        out[self._front] = lat * np.array([1.0, -1.0])  # abduct left / adduct right = move left
+        return out
+
+    def _calc_offsets(self, context, output: BasicVector) -> None:
+        s = context.get_discrete_state(self._state).get_value()
+        output.SetFromVector(self.offsets(s, float(self.phase_port.Eval(context)[1])))
+
+    def _calc_info(self, context, output: BasicVector) -> None:
+        s = context.get_discrete_state(self._state).get_value()
+        output.SetFromVector(
+            [s[TARGET][0], s[TARGET][1], s[VX], s[VY], s[PSI_X], s[PSI_Y], s[STEP]]
+        )

@@ -1,0 +1,156 @@
+"""The virtual-constraint PD controller with domain scheduling (paper, section II-C)."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
+
+from exotools.gait_library import GaitReference
+from gait_opt.bezier import derivative_coefficients, evaluate
+
+DOMAIN, START, STEPS = 0, 1, 2
+
+
+class VirtualConstraintController(LeafSystem):
+    """u = u_ff(τ) − Kp (q − q_d(τ) − δq) − Kd (q̇ − q̇_d(τ)), saturated at the torque limits.
+
+    u_ff is the gait's optimized torque, interpolated in τ, when `feedforward` is set (the
+    paper's controller is the PD alone).
+
+    Balance corrections (gains 0 give the paper's pure joint-space virtual constraints): the
+    stance hips' frontal and sagittal targets absorb the pelvis roll/pitch error
+    (`torso_gain`), and the swing ankle's targets keep the swing sole level despite it
+    (`swing_foot_gain`), so the landing sole meets the ground flat.
+
+    q_d(τ) are the Bezier virtual constraints of the gait for the commanded velocity, with
+    τ = (t − t_start)/T of the current domain. The domain switches when τ ≥ 1, or from single
+    support to double support as soon as the swing sole touches down after
+    `early_touchdown_after_tau`. The domain index, its start time and a step counter are the
+    system's discrete state.
+
+    Input ports: `joint_state` (q, q̇ of the 12 joints, file order), `contact` (left, right
+    flags), `joint_offsets` (δq, 12). Output ports: `torque` (the plant's actuation order) and
+    `phase` (domain index, τ, steps, swing side: +1 left, −1 right, 0 none).
+    """
+
+    def __init__(
+        self,
+        gait: GaitReference,
+        kp: np.ndarray,
+        kd: np.ndarray,
+        effort_limit: np.ndarray,
+        actuation_order: np.ndarray,
+        period: float,
+        early_touchdown_after_tau: float,
+        feedforward: bool = False,
+        joint_names: list[str] | None = None,
+        torso_gain: float = 0.0,
+        swing_foot_gain: float = 0.0,
+    ):
+        """Declare ports and state; gains and limits are per joint, in file order."""
+        super().__init__()
+        self._domains = gait.domains
+        self._coeffs = [d.bezier for d in gait.domains]
+        self._dcoeffs = [derivative_coefficients(d.bezier) for d in gait.domains]
+        self._swing = [
+            0.0 if len(d.stance) == 2 else (-1.0 if d.stance == ("left",) else 1.0)
+            for d in gait.domains
+        ]
+        self._kp, self._kd = np.asarray(kp, float), np.asarray(kd, float)
+        self._limit = np.asarray(effort_limit, float)
+        self._order = np.asarray(actuation_order)
+        self._early = float(early_touchdown_after_tau)
+        self._feedforward = bool(feedforward)
+        self._torso_gain, self._swing_gain = float(torso_gain), float(swing_foot_gain)
+        names = joint_names or []
+        index = {n: i for i, n in enumerate(names)}
+        self._legs = {
+            side: {
+                role: index.get(f"{side}_{role}")
+                for role in ("hip_frontal", "hip_sagittal", "ankle_frontal", "ankle_sagittal")
+            }
+            for side in ("left", "right")
+        }
+        n = len(kp)
+        self._n = n
+        self.joint_state_port = self.DeclareVectorInputPort("joint_state", 2 * n)
+        self.contact_port = self.DeclareVectorInputPort("contact", 2)
+        self.offsets_port = self.DeclareVectorInputPort("joint_offsets", n)
+        self.pelvis_orientation_port = self.DeclareVectorInputPort("pelvis_orientation", 2)
+        self._state = self.DeclareDiscreteState(3)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._schedule)
+        self.torque_port = self.DeclareVectorOutputPort("torque", n, self._calc_torque)
+        self.phase_port = self.DeclareVectorOutputPort(
+            "phase",
+            4,
+            self._calc_phase,
+            prerequisites_of_calc={self.time_ticket(), self.discrete_state_ticket(self._state)},
+        )
+
+    def _tau(self, context) -> tuple[int, float]:
+        s = context.get_discrete_state(self._state).get_value()
+        d = int(s[DOMAIN])
+        return d, (context.get_time() - s[START]) / self._domains[d].duration
+
+    def _schedule(self, context, discrete_state) -> EventStatus:
+        d, tau = self._tau(context)
+        swing = self._swing[d]
+        touched = False
+        if swing != 0.0 and tau >= self._early:
+            contact = self.contact_port.Eval(context)
+            touched = contact[0 if swing > 0 else 1] > 0.5
+        if tau >= 1.0 or touched:
+            s = discrete_state.get_mutable_vector(self._state).get_mutable_value()
+            s[DOMAIN] = (d + 1) % len(self._domains)
+            s[START] = context.get_time()
+            s[STEPS] += 1.0 if swing != 0.0 else 0.0
+        return EventStatus.Succeeded()
+
+    def desired(self, domain: int, tau: float) -> tuple[np.ndarray, np.ndarray]:
+        """q_d and q̇_d of the gait at phase τ of `domain` (τ clipped to [0, 1])."""
+        tau = min(max(tau, 0.0), 1.0)
+        q_d = evaluate(self._coeffs[domain], tau)[0]
+        qd_d = evaluate(self._dcoeffs[domain], tau)[0] / self._domains[domain].duration
+        return q_d, qd_d
+
+    def balance_offsets(self, domain: int, tau: float, roll_pitch: np.ndarray) -> np.ndarray:
+        """Joint target corrections for a pelvis roll/pitch error (see the class docstring)."""
+        dom = self._domains[domain]
+        tau = min(max(tau, 0.0), 1.0)
+        ref = np.array([np.interp(tau, dom.tau_knots, c) for c in dom.pelvis_rp_knots.T])
+        error = np.asarray(roll_pitch) - ref  # measured minus reference
+        out = np.zeros(self._n)
+        for side, sign in (("left", 1.0), ("right", -1.0)):
+            leg = self._legs[side]
+            if side in dom.stance:  # rotate the pelvis back through the stance hip
+                out[leg["hip_frontal"]] += sign * self._torso_gain * error[0]
+                out[leg["hip_sagittal"]] += self._torso_gain * error[1]
+            else:  # keep the swing sole level: undo the pelvis error at the ankle
+                out[leg["ankle_frontal"]] -= sign * self._swing_gain * error[0]
+                out[leg["ankle_sagittal"]] -= self._swing_gain * error[1]
+        return out
+
+    def feedforward(self, domain: int, tau: float) -> np.ndarray:
+        """The gait's joint torques at phase τ (linear between knots)."""
+        dom = self._domains[domain]
+        tau = min(max(tau, 0.0), 1.0)
+        return np.array([np.interp(tau, dom.tau_knots, column) for column in dom.torque_knots.T])
+
+    def _calc_torque(self, context, output: BasicVector) -> None:
+        d, tau = self._tau(context)
+        q_d, qd_d = self.desired(d, tau)
+        x = self.joint_state_port.Eval(context)
+        offsets = self.offsets_port.Eval(context)
+        if self._torso_gain or self._swing_gain:
+            offsets = offsets + self.balance_offsets(
+                d, tau, self.pelvis_orientation_port.Eval(context)
+            )
+        u = -self._kp * (x[: self._n] - q_d - offsets) - self._kd * (x[self._n :] - qd_d)
+        if self._feedforward:
+            u += self.feedforward(d, tau)
+        output.SetFromVector(np.clip(u, -self._limit, self._limit)[self._order])
+
+    def _calc_phase(self, context, output: BasicVector) -> None:
+        d, tau = self._tau(context)
+        steps = context.get_discrete_state(self._state).get_value()[STEPS]
+        output.SetFromVector([d, min(tau, 1.0), steps, self._swing[d]])

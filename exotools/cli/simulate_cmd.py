@@ -1,0 +1,168 @@
+"""`exotools simulate`: walk the model in Drake and write logs, summary, figure, recording."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from exotools.cli.common import model_spec_from
+from exotools.errors import ExotoolsError
+
+
+def register(subparsers) -> None:
+    """Add the `simulate` command."""
+    from exotools import paths
+    from exotools.simulation.diagram import REGULATORS
+
+    p = subparsers.add_parser("simulate", help="closed-loop walking simulation in Drake")
+    p.add_argument("--library", required=True, metavar="LIBRARY.json")
+    p.add_argument("--velocity", type=float, required=True, metavar="V", help="commanded m/s")
+    p.add_argument("--regulator", choices=REGULATORS, default="foot-placement")
+    p.add_argument("--duration", type=float, default=60.0, metavar="S")
+    p.add_argument(
+        "--push",
+        action="append",
+        default=[],
+        metavar="T:DURATION:FX[,FY]",
+        help="pelvis push: start s, duration s, force N (forward[,left]); repeatable",
+    )
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--gains", metavar="TOML", help="controller gains (see controllers/gains.toml)")
+    p.add_argument("--html", action="store_true", help="also write recording.html (Meshcat)")
+    p.add_argument("--out", required=True, metavar="DIR")
+    g = p.add_argument_group("simulated model (default: the library's own model)")
+    g.add_argument("--patient-mass", type=float, metavar="KG")
+    g.add_argument("--patient-height", type=float, metavar="M")
+    g.add_argument("--pelvis-mass-delta", type=float, metavar="KG")
+    g.add_argument("--pelvis-com-offset", type=float, metavar="M")
+    g.add_argument("--allow-overweight", action="store_true")
+    p.set_defaults(
+        run=run, device_file=str(paths.DEVICE_FILE), patient_file=str(paths.PATIENT_FILE)
+    )
+
+
+def parse_push(text: str):
+    """'T:DURATION:FX[,FY]' -> Push."""
+    from controllers.push import Push
+
+    try:
+        start, duration, force = text.split(":")
+        components = [float(f) for f in force.split(",")]
+        if len(components) not in (1, 2):
+            raise ValueError
+        values = [float(start), float(duration), *components]
+    except ValueError:
+        raise ExotoolsError(
+            f"malformed push {text!r}: expected T:DURATION:FX[,FY] in s, s, N"
+        ) from None
+    if not all(math.isfinite(x) for x in values) or values[0] < 0 or values[1] <= 0:
+        raise ExotoolsError(f"malformed push {text!r}: need T >= 0 and DURATION > 0")
+    fy = components[1] if len(components) == 2 else 0.0
+    return Push(values[0], values[1], (components[0], fy, 0.0))
+
+
+def _simulated_urdf(args, library) -> tuple[str, dict]:
+    options = (
+        args.patient_mass,
+        args.patient_height,
+        args.pelvis_mass_delta,
+        args.pelvis_com_offset,
+    )
+    if all(o is None for o in options):
+        return library.model["urdf"], {"source": "library"}
+    from exotools.model.urdf import build_urdf
+
+    spec = model_spec_from(args)
+    return build_urdf(spec), {
+        "source": "options",
+        "patient": {"mass_kg": spec.patient.mass_kg, "height_m": spec.patient.height_m},
+        "variant": spec.variant.as_dict(),
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    """Validate everything, simulate, then move the finished outputs into DIR."""
+    from tqdm import tqdm
+
+    from exotools.gait_library import GaitLibrary
+    from exotools.simulation.diagram import SimulationConfig
+    from exotools.simulation.plots import plot_velocity
+    from exotools.simulation.run import run_simulation
+
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ExotoolsError(f"--out {out} exists and is not a folder")
+    parent = out.parent if str(out.parent) else Path(".")
+    if not parent.is_dir():
+        raise ExotoolsError(f"--out {out}: folder {parent} does not exist")
+    if not args.duration > 0 or not math.isfinite(args.duration):
+        raise ExotoolsError("--duration must be a positive number of seconds")
+    pushes = [parse_push(p) for p in args.push]
+    library = GaitLibrary.load(args.library)
+    library.at(args.velocity)  # raises a clear error outside the library's range
+    urdf, model_info = _simulated_urdf(args, library)
+    config = SimulationConfig(
+        velocity=args.velocity,
+        regulator=args.regulator,
+        duration=args.duration,
+        pushes=pushes,
+        seed=args.seed,
+        record=args.html,
+        gains_file=args.gains,
+    )
+    bar = tqdm(
+        total=round(args.duration, 2),
+        unit="sim s",
+        file=sys.stderr,
+        dynamic_ncols=True,
+        bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} s [{elapsed}<{remaining}]",
+    )
+
+    def progress(t: float) -> None:
+        bar.update(round(t - bar.n, 3))
+
+    try:
+        result = run_simulation(library, urdf, config, progress)
+    finally:
+        bar.close()
+    summary = dict(result.summary)
+    summary.update(
+        regulator=args.regulator,
+        seed=args.seed,
+        model=model_info,
+        pushes=[
+            {"start_s": p.start, "duration_s": p.duration, "force_n": list(p.force)} for p in pushes
+        ],
+    )
+    staging = Path(tempfile.mkdtemp(prefix=".exotools_sim_", dir=parent))
+    try:
+        arrays = {}
+        for name, (times, data) in result.logs.items():
+            arrays[f"{name}_t"] = times
+            arrays[name] = data
+        np.savez_compressed(staging / "log.npz", **arrays)
+        (staging / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+        regulator_on = summary.get("regulator_on_at_s")
+        plot_velocity(result.logs, args.velocity, pushes, regulator_on, staging / "velocity.png")
+        if result.recording_html is not None:
+            (staging / "recording.html").write_text(result.recording_html)
+        out.mkdir(exist_ok=True)
+        for f in staging.iterdir():
+            f.replace(out / f.name)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    fell = f"fell at {summary['fell_at_s']:.2f} s" if summary["fell"] else "did not fall"
+    print(
+        f"{out}: {fell}; mean velocity over the last 10 steps "
+        f"{summary['mean_velocity_last_10_steps']:.4f} m/s "
+        f"(target {args.velocity:g}, error {summary['steady_state_error']:+.4f}); "
+        f"real-time factor {summary['real_time_factor']:.2f}"
+    )
+    return 0

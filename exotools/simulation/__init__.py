@@ -1,0 +1,1 @@
+"""The closed-loop walking simulation: diagram, runs, summaries and figures."""

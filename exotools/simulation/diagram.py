@@ -1,0 +1,207 @@
+"""Assemble the closed-loop Drake diagram: plant, sensors, controller, regulator, pushes, logs."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.geometry import Box, HalfSpace, ProximityProperties, Role, RoleAssign
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import (
+    AddMultibodyPlant,
+    CoulombFriction,
+    MultibodyPlant,
+    MultibodyPlantConfig,
+)
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, VectorLogSink
+
+from controllers.config import load_gains
+from controllers.foot_placement import FootPlacementRegulator
+from controllers.push import PelvisPush, Push
+from controllers.sensing import JointEncoders, PelvisTruth, SoleContactSensor
+from controllers.virtual_constraint import VirtualConstraintController
+from exotools.conventions import StateConverter
+from exotools.gait_library import GaitLibrary
+from exotools.model.loaders import add_to_plant, load_pinocchio
+
+REGULATORS = ("none", "foot-placement", "adaptive")
+
+
+@dataclass
+class SimulationConfig:
+    """Everything that defines one closed-loop run."""
+
+    velocity: float
+    regulator: str = "foot-placement"
+    duration: float = 60.0
+    time_step: float = 1e-3
+    pushes: list[Push] = field(default_factory=list)
+    seed: int = 0
+    record: bool = False
+    gains_file: str | None = None
+    log_period: float = 0.01
+
+
+@dataclass
+class Simulation:
+    """The built diagram and the handles a run needs."""
+
+    diagram: Diagram
+    plant: MultibodyPlant
+    converter: StateConverter
+    controller: VirtualConstraintController
+    regulator: FootPlacementRegulator | None
+    logs: dict[str, VectorLogSink]
+    meshcat: object | None
+    visualizer: object | None
+    gains: dict
+
+
+def _set_sole_friction(plant: MultibodyPlant, scene_graph, mu: float) -> None:
+    """Give every collision geometry of the plant the friction coefficient `mu`."""
+    inspector = scene_graph.model_inspector()
+    for gid in inspector.GetAllGeometryIds(Role.kProximity):
+        if inspector.GetFrameId(gid) == scene_graph.world_frame_id():
+            continue
+        props = ProximityProperties(inspector.GetProximityProperties(gid))
+        if props.HasProperty("material", "coulomb_friction"):
+            props.UpdateProperty("material", "coulomb_friction", CoulombFriction(mu, mu))
+        else:
+            props.AddProperty("material", "coulomb_friction", CoulombFriction(mu, mu))
+        scene_graph.AssignRole(plant.get_source_id(), gid, props, RoleAssign.kReplace)
+
+
+def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) -> Simulation:
+    """The closed loop for `config`, on the model `urdf`, walking the library's gaits."""
+    if config.regulator not in REGULATORS:
+        raise ValueError(f"unknown regulator {config.regulator!r}")
+    gains = load_gains(config.gains_file)
+    mu = float(library.contact["friction"])
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(
+        MultibodyPlantConfig(
+            time_step=config.time_step, discrete_contact_approximation="sap", contact_model="point"
+        ),
+        builder,
+    )
+    add_to_plant(plant, urdf)
+    plant.RegisterCollisionGeometry(
+        plant.world_body(), RigidTransform(), HalfSpace(), "ground", CoulombFriction(mu, mu)
+    )
+    plant.RegisterVisualGeometry(
+        plant.world_body(),
+        RigidTransform([0, 0, -0.005]),
+        Box(60, 6, 0.01),
+        "ground_visual",
+        np.array([0.78, 0.78, 0.75, 1.0]),
+    )
+    plant.Finalize()
+    _set_sole_friction(plant, scene_graph, mu)
+    model = load_pinocchio(urdf)
+    converter = StateConverter(plant, model)
+    joint_names = library.joint_names
+    if joint_names != converter.joint_names:
+        raise ValueError("the simulated model's joints differ from the library's")
+    dt = config.time_step
+    weight = plant.CalcTotalMass(plant.CreateDefaultContext()) * 9.81
+
+    encoders = builder.AddNamedSystem("encoders", JointEncoders(converter))
+    truth = builder.AddNamedSystem("pelvis_truth", PelvisTruth(converter))
+    contact = builder.AddNamedSystem(
+        "contact_sensor",
+        SoleContactSensor(
+            plant,
+            {"left": "left_foot", "right": "right_foot"},
+            gains["contact"]["on_fraction"] * weight,
+            gains["contact"]["off_fraction"] * weight,
+            dt,
+        ),
+    )
+    roles = [n.split("_", 1)[1] for n in joint_names]
+    kp = np.array([gains["pd"]["kp"][r] for r in roles])
+    kd = np.array([gains["pd"]["kd"][r] for r in roles])
+    effort = np.array(
+        [model.effortLimit[model.joints[model.getJointId(n)].idx_v] for n in joint_names]
+    )
+    controller = builder.AddNamedSystem(
+        "controller",
+        VirtualConstraintController(
+            library.at(config.velocity),
+            kp,
+            kd,
+            effort,
+            converter.actuation_order,
+            dt,
+            gains["scheduling"]["early_touchdown_after_tau"],
+            gains["pd"]["feedforward"],
+            joint_names,
+            gains["balance"]["torso_gain"],
+            gains["balance"]["swing_foot_gain"],
+        ),
+    )
+    for src, dst in (
+        (plant.get_state_output_port(), encoders.plant_state_port),
+        (plant.get_state_output_port(), truth.plant_state_port),
+        (plant.get_contact_results_output_port(), contact.contact_results_port),
+        (encoders.joint_state_port, controller.joint_state_port),
+        (contact.contact_port, controller.contact_port),
+        (truth.torso_port, controller.pelvis_orientation_port),
+        (controller.torque_port, plant.get_actuation_input_port()),
+    ):
+        builder.Connect(src, dst)
+
+    regulator = None
+    if config.regulator == "none":
+        zero = builder.AddNamedSystem(
+            "no_regulator", ConstantVectorSource(np.zeros(len(joint_names)))
+        )
+        builder.Connect(zero.get_output_port(), controller.offsets_port)
+    else:
+        regulator = builder.AddNamedSystem(
+            "regulator",
+            _make_regulator(config, joint_names, gains, dt),
+        )
+        builder.Connect(controller.phase_port, regulator.phase_port)
+        builder.Connect(truth.velocity_port, regulator.velocity_port)
+        builder.Connect(truth.torso_port, regulator.torso_port)
+        builder.Connect(regulator.offsets_port, controller.offsets_port)
+
+    push = builder.AddNamedSystem("push", PelvisPush(plant, config.pushes))
+    builder.Connect(push.spatial_forces_port, plant.get_applied_spatial_force_input_port())
+
+    period = config.log_period
+    logs = {
+        "plant_state": LogVectorOutput(plant.get_state_output_port(), builder, period),
+        "pelvis": LogVectorOutput(truth.pelvis_port, builder, period),
+        "torque": LogVectorOutput(controller.torque_port, builder, period),
+        "phase": LogVectorOutput(controller.phase_port, builder, period),
+        "normal_force": LogVectorOutput(contact.normal_force_port, builder, period),
+    }
+    if regulator is not None:
+        logs["regulator"] = LogVectorOutput(regulator.regulator_port, builder, period)
+        logs["joint_offsets"] = LogVectorOutput(regulator.offsets_port, builder, period)
+
+    meshcat = visualizer = None
+    if config.record:
+        from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
+
+        from exotools.meshcat_html import local_meshcat
+
+        meshcat = local_meshcat()
+        visualizer = MeshcatVisualizer.AddToBuilder(
+            builder, scene_graph, meshcat, MeshcatVisualizerParams(publish_period=1 / 30)
+        )
+    diagram = builder.Build()
+    return Simulation(
+        diagram, plant, converter, controller, regulator, logs, meshcat, visualizer, gains
+    )
+
+
+def _make_regulator(config: SimulationConfig, joint_names: list[str], gains: dict, dt: float):
+    target = (config.velocity, 0.0)
+    if config.regulator == "foot-placement":
+        return FootPlacementRegulator(joint_names, target, gains["foot_placement"], dt)
+    from controllers.adaptive import AdaptiveRegulator
+
+    return AdaptiveRegulator(joint_names, target, gains["foot_placement"], gains["adaptive"], dt)

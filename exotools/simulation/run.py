@@ -1,0 +1,107 @@
+"""Run one closed-loop simulation and collect its logs, summary and recording."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import EventStatus
+
+from exotools.gait_library import GaitLibrary
+from exotools.simulation.diagram import SimulationConfig, build_simulation
+from exotools.simulation.summary import summarize
+from gait_opt.bezier import derivative_coefficients, evaluate
+
+FALL_HEIGHT_FRACTION = 0.6  # of the starting pelvis height
+FALL_TILT_RAD = 0.8
+
+
+@dataclass
+class RunResult:
+    """Logs (name -> (times, samples)), summary and optional recording of one run."""
+
+    logs: dict[str, tuple[np.ndarray, np.ndarray]]
+    summary: dict
+    recording_html: str | None
+
+
+def initial_state(library: GaitLibrary, velocity: float) -> tuple[np.ndarray, np.ndarray]:
+    """The gait's first knot: base from the nearest stored gait, joints from the (interpolated)
+    virtual constraints at τ = 0 of the left single support."""
+    nearest = min(library.gaits, key=lambda g: abs(g.velocity - velocity))
+    q = np.array(nearest.domains[0].knots["q"][0], dtype=float)
+    v = np.array(nearest.domains[0].knots["v"][0], dtype=float)
+    first = library.at(velocity).domains[0]
+    q[7:] = evaluate(first.bezier, 0.0)[0]
+    v[6:] = evaluate(derivative_coefficients(first.bezier), 0.0)[0] / first.duration
+    return q, v
+
+
+def run_simulation(
+    library: GaitLibrary,
+    urdf: str,
+    config: SimulationConfig,
+    on_progress: Callable[[float], None] | None = None,
+) -> RunResult:
+    """Simulate `config.duration` seconds (or until a fall) and summarize."""
+    sim = build_simulation(library, urdf, config)
+    simulator = Simulator(sim.diagram)
+    context = simulator.get_mutable_context()
+    plant_context = sim.plant.GetMyMutableContextFromRoot(context)
+    q0, v0 = initial_state(library, config.velocity)
+    sim.plant.SetPositionsAndVelocities(plant_context, sim.converter.x_to_drake(q0, v0))
+    z0 = q0[2]
+    fell_at: list[float] = []
+
+    def monitor(root_context) -> EventStatus:
+        x = sim.plant.GetPositionsAndVelocities(sim.plant.GetMyContextFromRoot(root_context))
+        q, _ = sim.converter.x_from_drake(x)
+        R = sim.converter.base_rotation(q)
+        tilt = np.arccos(np.clip(R[2, 2], -1.0, 1.0))
+        if q[2] < FALL_HEIGHT_FRACTION * z0 or tilt > FALL_TILT_RAD:
+            fell_at.append(root_context.get_time())
+            return EventStatus.ReachedTermination(sim.diagram, "fell")
+        return EventStatus.Succeeded()
+
+    simulator.set_monitor(monitor)
+    if sim.visualizer is not None:
+        sim.visualizer.StartRecording(set_transforms_while_recording=False)
+    simulator.Initialize()
+    start = time.perf_counter()
+    chunk = 0.25
+    t = 0.0
+    while t < config.duration - 1e-9 and not fell_at:
+        t = min(t + chunk, config.duration)
+        status = simulator.AdvanceTo(t)
+        if on_progress is not None:
+            on_progress(context.get_time())
+        if status.reason() == status.ReturnReason.kReachedTerminationCondition:
+            break
+    wall = time.perf_counter() - start
+    logs = {}
+    for name, sink in sim.logs.items():
+        log = sink.FindLog(context)
+        logs[name] = (np.array(log.sample_times()), np.array(log.data()).T)
+    recording = None
+    if sim.visualizer is not None:
+        sim.visualizer.StopRecording()
+        sim.visualizer.PublishRecording()
+        recording = sim.meshcat.StaticHtml()
+    times, pelvis = logs["pelvis"]
+    regulator_on = None
+    if config.regulator != "none":
+        regulator_on = float(sim.gains["foot_placement"]["forward_on_at_s"])
+    summary = summarize(
+        times,
+        pelvis,
+        logs["phase"][1],
+        config.velocity,
+        fell_at[0] if fell_at else None,
+        config.duration,
+        wall,
+        regulator_on,
+    )
+    return RunResult(logs, summary, recording)

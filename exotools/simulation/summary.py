@@ -1,0 +1,62 @@
+"""Numbers of a run: did it fall, how well did it track the velocity."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def step_velocities(
+    times: np.ndarray, pelvis: np.ndarray, phase: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Forward velocity averaged over each step (lift-off to lift-off) and the step end times."""
+    swing = phase[:, 3]
+    liftoffs = np.nonzero((swing[1:] != 0) & (swing[:-1] == 0))[0] + 1
+    if len(liftoffs) < 2:
+        return np.zeros(0), np.zeros(0)
+    t, x = times[liftoffs], pelvis[liftoffs, 0]
+    return np.diff(x) / np.diff(t), t[1:]
+
+
+def summarize(
+    times: np.ndarray,
+    pelvis: np.ndarray,
+    phase: np.ndarray,
+    target: float,
+    fell_at: float | None,
+    duration: float,
+    wall_time: float,
+    regulator_on_at: float | None = None,
+) -> dict:
+    """The run's summary (summary.json)."""
+    v_step, t_step = step_velocities(times, pelvis, phase)
+    last = v_step[-10:]
+    if len(v_step) >= 1:
+        # distance over time across the last (up to) 10 steps
+        swing = phase[:, 3]
+        liftoffs = np.nonzero((swing[1:] != 0) & (swing[:-1] == 0))[0] + 1
+        first = liftoffs[max(0, len(liftoffs) - 1 - len(last))]
+        end = liftoffs[-1]
+        mean_last = float((pelvis[end, 0] - pelvis[first, 0]) / (times[end] - times[first]))
+    else:
+        mean_last = float("nan")
+    errors = target - v_step
+    summary = {
+        "fell": fell_at is not None,
+        "fell_at_s": fell_at,
+        "duration_s": float(times[-1]) if len(times) else 0.0,
+        "requested_duration_s": duration,
+        "target_velocity": target,
+        "mean_velocity_last_10_steps": mean_last,
+        "steady_state_error": target - mean_last,
+        "velocity_rms_error": float(np.sqrt(np.mean(errors**2))) if len(errors) else float("nan"),
+        "steps": len(v_step),
+        "wall_time_s": wall_time,
+        "real_time_factor": (float(times[-1]) / wall_time) if wall_time > 0 and len(times) else 0.0,
+    }
+    if regulator_on_at is not None:
+        summary["regulator_on_at_s"] = regulator_on_at
+        after = errors[t_step >= regulator_on_at]
+        summary["velocity_rms_error_after_regulator_on"] = (
+            float(np.sqrt(np.mean(after**2))) if len(after) else float("nan")
+        )
+    return summary
