@@ -1,8 +1,8 @@
 """The heuristic foot-placement regulator (paper, eq. for δq_x, δq_y; DESIGN.md).
 
-Once per step, at the lift-off that starts a single support, it measures the step-averaged
-forward velocity (over the step that just ended) and the lateral velocity averaged over the
-middle of the last single support, and computes
+Once per step, at the lift-off that starts a single support, it measures the forward velocity
+averaged over the step that just ended and the lateral velocity averaged over the last two steps
+(one stride: the side-to-side sway cancels, so a straight gait reads zero), and computes
 
     δq_x[k] = Kpx (v_x^d − v_x[k]) + Kdx (v_x[k] − v_x[k−1])     (swing hip sagittal)
     δq_y[k] = Kpy (v_y^d − v_y[k]) + Kdy (v_y[k] − v_y[k−1])     (swing sole sideways)
@@ -23,7 +23,8 @@ START, TARGET = slice(4, 6), slice(6, 8)  # blend of the current swing: (sagitta
 VX, VX_PREV, VY, VY_PREV = 8, 9, 10, 11
 SUM_VX, N_VX, SUM_VY, N_VY = 12, 13, 14, 15
 LAST_DOMAIN, STEP, SWING, LAST_TAU, PSI_X, PSI_Y = 16, 17, 18, 19, 20, 21
-STATE_SIZE = 22
+PREV_SUM_VY, PREV_N_VY = 22, 23
+STATE_SIZE = 24
 
 
 def smoothstep(s: float) -> float:
@@ -57,7 +58,6 @@ class FootPlacementRegulator(LeafSystem):
         self._kd = np.array([g["kd_x"], g["kd_y"]], dtype=float)
         self._max = float(g["max_offset"])
         self._on = np.array([g["forward_on_at_s"], g["lateral_on_at_s"]], dtype=float)
-        self._window = tuple(g["mid_step_window"])
         self._sag = [joint_names.index(f"{s}_hip_sagittal") for s in ("left", "right")]
         self._front = [joint_names.index(f"{s}_hip_frontal") for s in ("left", "right")]
         self._nj = len(joint_names)
@@ -95,9 +95,8 @@ class FootPlacementRegulator(LeafSystem):
         v = self.velocity_port.Eval(context)
         s[SUM_VX] += v[0]
         s[N_VX] += 1.0
-        if swing != 0.0 and self._window[0] <= tau <= self._window[1]:
-            s[SUM_VY] += v[1]
-            s[N_VY] += 1.0
+        s[SUM_VY] += v[1]
+        s[N_VY] += 1.0
         if domain != s[LAST_DOMAIN]:
             if s[SWING] != 0.0:  # a single support just ended: hold where its swing hip got to
                 side = 0 if s[SWING] > 0 else 1
@@ -116,7 +115,8 @@ class FootPlacementRegulator(LeafSystem):
         t = context.get_time()
         s[VX_PREV], s[VY_PREV] = s[VX], s[VY]
         s[VX] = s[SUM_VX] / max(s[N_VX], 1.0)
-        s[VY] = s[SUM_VY] / s[N_VY] if s[N_VY] > 0 else 0.0
+        s[VY] = (s[SUM_VY] + s[PREV_SUM_VY]) / max(s[N_VY] + s[PREV_N_VY], 1.0)
+        s[PREV_SUM_VY], s[PREV_N_VY] = s[SUM_VY], s[N_VY]
         s[SUM_VX] = s[N_VX] = s[SUM_VY] = s[N_VY] = 0.0
         s[STEP] += 1.0
         v = np.array([s[VX], s[VY]])

@@ -1,0 +1,235 @@
+"""The closed-loop simulation: it walks, pushes and variants act, runs are reproducible."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+
+from controllers.push import PelvisPush, Push
+from exotools.gait_library import GaitLibrary
+from exotools.model.loaders import add_to_plant
+from exotools.model.urdf import build_urdf
+from exotools.simulation.diagram import SimulationConfig, build_simulation
+from exotools.simulation.run import run_simulation
+from exotools.simulation.summary import summarize
+from gait_opt.library_build import build_library, new_library
+from gait_opt.options import load_options
+
+
+@pytest.fixture(scope="session")
+def library_file(tmp_path_factory, spec) -> Path:
+    """A one-gait library at 0.15 m/s, built with the default options (~20 s)."""
+    path = tmp_path_factory.mktemp("library") / "library.json"
+    results = build_library(new_library(spec, load_options()), [0.15], path)
+    assert results[0]["status"] == "solved", results[0]["line"]
+    return path
+
+
+@pytest.fixture(scope="session")
+def library(library_file) -> GaitLibrary:
+    return GaitLibrary.load(library_file)
+
+
+def test_it_walks_with_the_foot_placement_regulator(library):
+    result = run_simulation(
+        library, library.model["urdf"], SimulationConfig(velocity=0.15, duration=12.0)
+    )
+    s = result.summary
+    assert not s["fell"], s
+    assert s["steps"] >= 8
+    assert abs(s["steady_state_error"]) < 0.03, s
+    times, pelvis = result.logs["pelvis"]
+    assert pelvis[-1, 0] - pelvis[0, 0] > 1.2  # it went somewhere: ~0.14 m/s for 12 s
+    assert np.all(pelvis[:, 2] > 0.85)  # and stayed upright
+
+
+def test_same_seed_gives_identical_logs(library):
+    config = SimulationConfig(velocity=0.15, duration=2.0, seed=7)
+    a = run_simulation(library, library.model["urdf"], config)
+    b = run_simulation(library, library.model["urdf"], config)
+    for name in a.logs:
+        np.testing.assert_array_equal(a.logs[name][1], b.logs[name][1])
+
+
+def test_push_delivers_its_impulse_to_the_pelvis(urdf):
+    """A floating robot without gravity or ground: its momentum change is the push impulse."""
+    builder = DiagramBuilder()
+    plant = builder.AddSystem(MultibodyPlant(0.0))
+    add_to_plant(plant, urdf)
+    plant.mutable_gravity_field().set_gravity_vector([0, 0, 0])
+    plant.Finalize()
+    push = Push(start=0.05, duration=0.1, force=(400.0, -120.0, 0.0))
+    pusher = builder.AddSystem(PelvisPush(plant, [push]))
+    builder.Connect(pusher.spatial_forces_port, plant.get_applied_spatial_force_input_port())
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    plant.get_actuation_input_port().FixValue(plant_context, np.zeros(12))
+    simulator.AdvanceTo(0.3)
+    momentum = plant.CalcSpatialMomentumInWorldAboutPoint(
+        plant_context, np.zeros(3)
+    ).translational()
+    np.testing.assert_allclose(momentum, push.impulse, rtol=1e-3, atol=1e-3)
+    assert np.allclose(push.impulse, [40.0, -12.0, 0.0])
+
+
+@pytest.mark.parametrize(
+    ("option", "value"), [("pelvis_mass_delta_kg", 30.0), ("pelvis_com_offset_m", 0.1)]
+)
+def test_variant_reaches_the_simulated_plant(library, spec, option, value):
+    nominal = build_simulation(library, library.model["urdf"], SimulationConfig(velocity=0.15))
+    varied = build_simulation(
+        library, build_urdf(spec.with_options(**{option: value})), SimulationConfig(velocity=0.15)
+    )
+
+    def pelvis_inertia(sim):
+        body = sim.plant.GetBodyByName("pelvis")
+        inertia = body.CalcSpatialInertiaInBodyFrame(sim.plant.CreateDefaultContext())
+        return inertia.get_mass(), inertia.get_com()
+
+    m0, c0 = pelvis_inertia(nominal)
+    m1, c1 = pelvis_inertia(varied)
+    if option == "pelvis_mass_delta_kg":
+        assert m1 == pytest.approx(m0 + value)
+        np.testing.assert_allclose(c1, c0, atol=1e-9)
+    else:
+        assert m1 == pytest.approx(m0)
+        np.testing.assert_allclose(c1 - c0, [value, 0, 0], atol=1e-9)
+
+
+def test_summary_of_a_known_motion():
+    times = np.arange(0.0, 20.0, 0.01)
+    pelvis = np.zeros((len(times), 12))
+    pelvis[:, 0] = 0.12 * times
+    phase = np.zeros((len(times), 4))
+    phase[(times % 1.0) < 0.6, 3] = 1.0  # a lift-off every second
+    s = summarize(times, pelvis, phase, 0.15, None, 20.0, 4.0)
+    assert s["mean_velocity_last_10_steps"] == pytest.approx(0.12)
+    assert s["steady_state_error"] == pytest.approx(0.03)
+    assert s["velocity_rms_error"] == pytest.approx(0.03)
+    assert (
+        s["steps"] == 18
+        and not s["fell"]
+        and s["real_time_factor"] == pytest.approx(20.0 / 4.0, rel=1e-3)
+    )
+
+
+def _exotools(*args, cwd=None):
+    return subprocess.run(
+        [sys.executable, "-m", "exotools.cli.main", *args],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        cwd=cwd,
+    )
+
+
+def test_cli_writes_logs_summary_figure_and_recording(library_file, tmp_path):
+    out = tmp_path / "run"
+    r = _exotools(
+        "simulate",
+        "--library",
+        str(library_file),
+        "--velocity",
+        "0.15",
+        "--duration",
+        "3",
+        "--push",
+        "1.0:0.1:100",
+        "--html",
+        "--out",
+        str(out),
+    )
+    assert r.returncode == 0, r.stderr
+    assert sorted(p.name for p in out.iterdir()) == [
+        "log.npz",
+        "recording.html",
+        "summary.json",
+        "velocity.png",
+    ]
+    summary = json.loads((out / "summary.json").read_text())
+    for key in (
+        "fell",
+        "fell_at_s",
+        "duration_s",
+        "target_velocity",
+        "mean_velocity_last_10_steps",
+        "steady_state_error",
+        "velocity_rms_error",
+        "steps",
+        "wall_time_s",
+        "real_time_factor",
+    ):
+        assert key in summary
+    with np.load(out / "log.npz", allow_pickle=False) as log:
+        assert log["plant_state"].shape[1] == 37 and len(log["pelvis_t"]) > 250
+    html = (out / "recording.html").read_text()
+    assert len(html) > 200_000 and "animation" in html.lower()
+    chromium = shutil.which("chromium")
+    if chromium is None:
+        pytest.skip("headless Chromium not installed")
+    shot = tmp_path / "shot.png"
+    subprocess.run(
+        [
+            chromium,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--no-first-run",
+            "--disable-quic",
+            f"--user-data-dir={tmp_path / 'profile'}",
+            "--window-size=800,600",
+            "--virtual-time-budget=6000",
+            f"--screenshot={shot}",
+            (out / "recording.html").as_uri(),
+        ],
+        capture_output=True,
+        timeout=120,
+        check=False,
+    )
+    import matplotlib.image
+
+    img = matplotlib.image.imread(shot)[..., :3]
+    skin = (img[..., 0] - img[..., 2] > 0.15) & (img[..., 0] > 0.4)
+    assert skin.mean() > 0.003
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--library", "missing.json"], "does not exist"),
+        (["--library", "{bad}"], "not valid JSON"),
+        (["--library", "{lib}", "--velocity", "0.5"], "outside the library's range"),
+        (["--library", "{lib}", "--regulator", "magic"], "invalid choice: 'magic'"),
+        (["--library", "{lib}", "--push", "30:0.1"], "malformed push"),
+        (["--library", "{lib}", "--push", "30:-1:400"], "malformed push"),
+    ],
+)
+def test_cli_bad_input_is_one_line_and_writes_nothing(library_file, tmp_path, args, message):
+    bad = tmp_path / "bad.json"
+    bad.write_text(library_file.read_text()[:1000])
+    args = [a.replace("{lib}", str(library_file)).replace("{bad}", str(bad)) for a in args]
+    if "--velocity" not in args:
+        args += ["--velocity", "0.15"]
+    out = tmp_path / "run"
+    r = _exotools("simulate", *args, "--duration", "1", "--out", str(out), cwd=tmp_path)
+    assert r.returncode == 2, r.stderr
+    assert (
+        message in r.stderr
+        and len(r.stderr.strip().splitlines()) == 1
+        and "Traceback" not in r.stderr
+    )
+    assert not out.exists()
