@@ -49,12 +49,11 @@ class PelvisTruth(LeafSystem):
         output.SetFromVector(np.concatenate([q[:3], pin.rpy.matrixToRpy(R), R @ v[:3], R @ v[3:6]]))
 
     def _calc_torso(self, context, output: BasicVector) -> None:
-        q, _ = self._conv.x_from_drake(self.plant_state_port.Eval(context))
-        output.SetFromVector(pin.rpy.matrixToRpy(StateConverter.base_rotation(q))[:2])
+        quat = self._conv.base_quaternion_xyzw(self.plant_state_port.Eval(context))
+        output.SetFromVector(pin.rpy.matrixToRpy(pin.Quaternion(quat).toRotationMatrix())[:2])
 
     def _calc_velocity(self, context, output: BasicVector) -> None:
-        q, v = self._conv.x_from_drake(self.plant_state_port.Eval(context))
-        output.SetFromVector(StateConverter.base_rotation(q) @ v[:3])
+        output.SetFromVector(self._conv.base_world_velocity(self.plant_state_port.Eval(context)))
 
 
 class SoleContactSensor(LeafSystem):

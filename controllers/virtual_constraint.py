@@ -6,7 +6,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from exotools.gait_library import GaitReference
-from gait_opt.bezier import derivative_coefficients, evaluate
+from gait_opt.bezier import BezierEvaluator, interpolate_rows
 
 DOMAIN, START, STEPS = 0, 1, 2
 
@@ -50,8 +50,7 @@ class VirtualConstraintController(LeafSystem):
         """Declare ports and state; gains and limits are per joint, in file order."""
         super().__init__()
         self._domains = gait.domains
-        self._coeffs = [d.bezier for d in gait.domains]
-        self._dcoeffs = [derivative_coefficients(d.bezier) for d in gait.domains]
+        self._bezier = [BezierEvaluator(d.bezier) for d in gait.domains]
         self._swing = [
             0.0 if len(d.stance) == 2 else (-1.0 if d.stance == ("left",) else 1.0)
             for d in gait.domains
@@ -109,15 +108,14 @@ class VirtualConstraintController(LeafSystem):
     def desired(self, domain: int, tau: float) -> tuple[np.ndarray, np.ndarray]:
         """q_d and q̇_d of the gait at phase τ of `domain` (τ clipped to [0, 1])."""
         tau = min(max(tau, 0.0), 1.0)
-        q_d = evaluate(self._coeffs[domain], tau)[0]
-        qd_d = evaluate(self._dcoeffs[domain], tau)[0] / self._domains[domain].duration
-        return q_d, qd_d
+        curve = self._bezier[domain]
+        return curve.value(tau), curve.derivative(tau) / self._domains[domain].duration
 
     def balance_offsets(self, domain: int, tau: float, roll_pitch: np.ndarray) -> np.ndarray:
         """Joint target corrections for a pelvis roll/pitch error (see the class docstring)."""
         dom = self._domains[domain]
         tau = min(max(tau, 0.0), 1.0)
-        ref = np.array([np.interp(tau, dom.tau_knots, c) for c in dom.pelvis_rp_knots.T])
+        ref = interpolate_rows(dom.tau_knots, dom.pelvis_rp_knots, tau)
         error = np.asarray(roll_pitch) - ref  # measured minus reference
         out = np.zeros(self._n)
         for side, sign in (("left", 1.0), ("right", -1.0)):
@@ -134,7 +132,7 @@ class VirtualConstraintController(LeafSystem):
         """The gait's joint torques at phase τ (linear between knots)."""
         dom = self._domains[domain]
         tau = min(max(tau, 0.0), 1.0)
-        return np.array([np.interp(tau, dom.tau_knots, column) for column in dom.torque_knots.T])
+        return interpolate_rows(dom.tau_knots, dom.torque_knots, tau)
 
     def _calc_torque(self, context, output: BasicVector) -> None:
         d, tau = self._tau(context)

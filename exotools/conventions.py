@@ -99,6 +99,17 @@ class StateConverter:
         """T(q) with v_drake = T v_pin. Generalized forces map back as tau_pin = T^T tau_drake."""
         return np.column_stack([self.v_to_drake(q, e) for e in np.eye(self.nv)])
 
+    # -- the floating base straight from a Drake state (no full conversion) --
+    def base_world_velocity(self, x: np.ndarray) -> np.ndarray:
+        """Linear velocity of the base origin in the world frame, from a Drake state."""
+        b = self.nq + self._bv
+        return np.asarray(x[b + 3 : b + 6], dtype=float)
+
+    def base_quaternion_xyzw(self, x: np.ndarray) -> np.ndarray:
+        """Base orientation quaternion [x, y, z, w] (normalised), from a Drake state."""
+        quat = np.asarray(x[self._bq : self._bq + 4], dtype=float)
+        return np.append(quat[1:4], quat[0]) / np.linalg.norm(quat)
+
     # -- whole states --
     def x_to_drake(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Pinocchio (q, v) -> Drake state [q; v]."""

@@ -15,6 +15,44 @@ def bernstein(degree: int, tau: np.ndarray) -> np.ndarray:
     )
 
 
+class BezierEvaluator:
+    """Fast repeated evaluation of one set of Bezier outputs and their phase derivative.
+
+    Built once per domain; each call is a couple of small vector operations (a controller
+    tick evaluates it at 1 kHz).
+    """
+
+    def __init__(self, coeffs: np.ndarray):
+        """coeffs: (n_outputs, M+1)."""
+        self.coeffs = np.asarray(coeffs, dtype=float)
+        m = self.coeffs.shape[1] - 1
+        self._k = np.arange(m + 1)
+        self._binom = np.array([comb(m, k) for k in range(m + 1)], dtype=float)
+        self._m = m
+        self._dcoeffs = derivative_coefficients(self.coeffs)
+        self._dk = np.arange(m)
+        self._dbinom = np.array([comb(m - 1, k) for k in range(m)], dtype=float)
+
+    def value(self, tau: float) -> np.ndarray:
+        """y(τ)."""
+        basis = self._binom * tau**self._k * (1.0 - tau) ** (self._m - self._k)
+        return self.coeffs @ basis
+
+    def derivative(self, tau: float) -> np.ndarray:
+        """dy/dτ."""
+        if self._m == 0:
+            return np.zeros(self.coeffs.shape[0])
+        basis = self._dbinom * tau**self._dk * (1.0 - tau) ** (self._m - 1 - self._dk)
+        return self._dcoeffs @ basis
+
+
+def interpolate_rows(x: np.ndarray, rows: np.ndarray, at: float) -> np.ndarray:
+    """Piecewise-linear interpolation of the rows of a table sampled at ascending x."""
+    i = int(np.clip(np.searchsorted(x, at, side="right") - 1, 0, len(x) - 2))
+    s = (at - x[i]) / (x[i + 1] - x[i])
+    return (1.0 - s) * rows[i] + s * rows[i + 1]
+
+
 def evaluate(coeffs: np.ndarray, tau: np.ndarray | float) -> np.ndarray:
     """Outputs at phase τ: coeffs (n_outputs, M+1) -> (len(tau), n_outputs)."""
     return bernstein(coeffs.shape[1] - 1, tau) @ coeffs.T

@@ -192,6 +192,8 @@ def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) 
         visualizer = MeshcatVisualizer.AddToBuilder(
             builder, scene_graph, meshcat, MeshcatVisualizerParams(publish_period=1 / 30)
         )
+        ahead = 0.5 * config.velocity * config.duration
+        meshcat.SetCameraPose([ahead + 1.2, -2.6, 1.3], [ahead, 0.0, 0.6])
     diagram = builder.Build()
     return Simulation(
         diagram, plant, converter, controller, regulator, logs, meshcat, visualizer, gains
