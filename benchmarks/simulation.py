@@ -18,33 +18,40 @@ from exotools.simulation.diagram import SimulationConfig, build_simulation
 from exotools.simulation.run import initial_state, run_simulation
 
 
-def controller_tick(library: GaitLibrary, repeat: int = 2000) -> tuple[float, float, float]:
-    """Mean seconds of: the PD torque output, the regulator's discrete update, and both."""
-    sim = build_simulation(library, library.model["urdf"], SimulationConfig(velocity=0.15))
+def controller_tick(library: GaitLibrary, repeat: int = 2000) -> dict[str, float]:
+    """Mean seconds of one tick of each controller system, on the diagram's own context."""
+    q, v = initial_state(library, 0.15)
+    sim = build_simulation(
+        library, library.model["urdf"], SimulationConfig(velocity=0.15, initial_state=(q, v))
+    )
     context = sim.diagram.CreateDefaultContext()
     plant_context = sim.plant.GetMyMutableContextFromRoot(context)
-    q, v = initial_state(library, 0.15)
     sim.plant.SetPositionsAndVelocities(plant_context, sim.converter.x_to_drake(q, v))
-    controller_context = sim.controller.GetMyMutableContextFromRoot(context)
-    regulator_context = sim.regulator.GetMyMutableContextFromRoot(context)
+    sensor = sim.diagram.GetSubsystemByName("contact_sensor")
+    sensor.GetMyMutableContextFromRoot(context).SetDiscreteState([1.0, 0.0])  # left stance
     torque = sim.controller.torque_port
-    events = sim.regulator.AllocateDiscreteVariables()
 
     def pd():
-        controller_context.SetTime(controller_context.get_time() + 1e-3)  # invalidates the cache
-        torque.Eval(controller_context)
+        context.SetTime(context.get_time() + 1e-3)  # invalidates the cached torque
+        torque.Eval(sim.controller.GetMyContextFromRoot(context))
 
-    def reg():
-        sim.regulator.CalcForcedDiscreteVariableUpdate(regulator_context, events)
+    def periodic(system):
+        sub = system.GetMyContextFromRoot(context)
+        state = system.AllocateDiscreteVariables()
+        return lambda: system._update(sub, state)  # the periodic discrete update itself
 
-    out = []
-    for fn in (pd, reg):
+    timings = {}
+    for name, fn in (
+        ("PD torque", pd),
+        ("regulator update", periodic(sim.regulator)),
+        ("InEKF update", periodic(sim.estimator)),
+    ):
         fn()
         start = time.perf_counter()
         for _ in range(repeat):
             fn()
-        out.append((time.perf_counter() - start) / repeat)
-    return out[0], out[1], out[0] + out[1]
+        timings[name] = (time.perf_counter() - start) / repeat
+    return timings
 
 
 def main() -> None:
@@ -69,12 +76,11 @@ def main() -> None:
         "recording costs "
         f"{results[False]['real_time_factor'] / results[True]['real_time_factor']:.2f}x"
     )
-    pd, reg, both = controller_tick(library)
-    print(
-        f"controller tick: PD torque {pd * 1e6:.0f} us + regulator update {reg * 1e6:.0f} us"
-        f" = {both * 1e6:.0f} us"
-        "  (target <= 150 us, estimator not yet in)"
-    )
+    timings = controller_tick(library)
+    total = sum(timings.values())
+    parts = " + ".join(f"{k} {t * 1e6:.0f} us" for k, t in timings.items())
+    print(f"controller tick: {parts} = {total * 1e6:.0f} us  (target <= 150 us)")
+    print(f"  estimator share of the tick: {timings['InEKF update'] / total:.0%}")
 
 
 if __name__ == "__main__":

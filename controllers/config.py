@@ -9,6 +9,16 @@ from pathlib import Path
 from exotools.errors import ExotoolsError
 
 GAINS_FILE = Path(__file__).with_name("gains.toml")
+ESTIMATOR_FILE = Path(__file__).with_name("estimator.toml")
+
+
+def load_estimator_config(path: str | Path | None = None) -> dict:
+    """IMU noise and filter settings (controllers/estimator.toml, or `path`)."""
+    try:
+        with open(path or ESTIMATOR_FILE, "rb") as f:
+            return tomllib.load(f)
+    except (OSError, tomllib.TOMLDecodeError) as e:
+        raise ExotoolsError(f"cannot read estimator settings {str(path)!r}: {e}") from None
 
 
 def load_gains(path: str | Path | None = None) -> dict:

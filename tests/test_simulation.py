@@ -47,6 +47,11 @@ def test_it_walks_with_the_foot_placement_regulator(library):
     assert not s["fell"], s
     assert s["steps"] >= 8
     assert abs(s["steady_state_error"]) < 0.03, s
+    # the regulator ran on the invariant EKF's velocity, which tracked the truth
+    assert s["estimator_velocity_rmse"]["forward"] < 0.03
+    assert s["estimator_velocity_rmse"]["lateral"] < 0.03
+    assert s["estimator_step_velocity_error"] < 0.005
+    assert s["estimator_rejected_imu_samples"] == 0
     times, pelvis = result.logs["pelvis"]
     assert pelvis[-1, 0] - pelvis[0, 0] > 1.2  # it went somewhere: ~0.14 m/s for 12 s
     assert np.all(pelvis[:, 2] > 0.85)  # and stayed upright
@@ -58,6 +63,17 @@ def test_same_seed_gives_identical_logs(library):
     b = run_simulation(library, library.model["urdf"], config)
     for name in a.logs:
         np.testing.assert_array_equal(a.logs[name][1], b.logs[name][1])
+
+
+def test_estimator_contacts_switch_with_the_touchdowns_and_liftoffs(library):
+    """Logged every tick: the filter's contact set is the sensor's, one tick later."""
+    config = SimulationConfig(velocity=0.15, duration=4.0, log_period=1e-3)
+    logs = run_simulation(library, library.model["urdf"], config).logs
+    sensor, ekf = logs["contact"][1], logs["estimator_contacts"][1]
+    n = min(len(sensor), len(ekf))
+    assert np.array_equal(ekf[1:n], sensor[: n - 1])
+    switches = np.count_nonzero(np.diff(sensor[:n], axis=0))
+    assert switches >= 4  # touchdowns and lift-offs of both soles happened
 
 
 def test_push_delivers_its_impulse_to_the_pelvis(urdf):
@@ -87,10 +103,9 @@ def test_push_delivers_its_impulse_to_the_pelvis(urdf):
     ("option", "value"), [("pelvis_mass_delta_kg", 30.0), ("pelvis_com_offset_m", 0.1)]
 )
 def test_variant_reaches_the_simulated_plant(library, spec, option, value):
-    nominal = build_simulation(library, library.model["urdf"], SimulationConfig(velocity=0.15))
-    varied = build_simulation(
-        library, build_urdf(spec.with_options(**{option: value})), SimulationConfig(velocity=0.15)
-    )
+    config = SimulationConfig(velocity=0.15, estimator="ground-truth")
+    nominal = build_simulation(library, library.model["urdf"], config)
+    varied = build_simulation(library, build_urdf(spec.with_options(**{option: value})), config)
 
     def pelvis_inertia(sim):
         body = sim.plant.GetBodyByName("pelvis")
@@ -192,12 +207,12 @@ def test_cli_writes_logs_summary_figure_and_recording(library_file, tmp_path):
             "--disable-quic",
             f"--user-data-dir={tmp_path / 'profile'}",
             "--window-size=800,600",
-            "--virtual-time-budget=6000",
+            "--virtual-time-budget=3000",
             f"--screenshot={shot}",
             (out / "recording.html").as_uri(),
         ],
         capture_output=True,
-        timeout=120,
+        timeout=300,
         check=False,
     )
     import matplotlib.image

@@ -19,12 +19,18 @@ from exotools.errors import ExotoolsError
 def register(subparsers) -> None:
     """Add the `simulate` command."""
     from exotools import paths
-    from exotools.simulation.diagram import REGULATORS
+    from exotools.simulation.diagram import ESTIMATORS, REGULATORS
 
     p = subparsers.add_parser("simulate", help="closed-loop walking simulation in Drake")
     p.add_argument("--library", required=True, metavar="LIBRARY.json")
     p.add_argument("--velocity", type=float, required=True, metavar="V", help="commanded m/s")
     p.add_argument("--regulator", choices=REGULATORS, default="foot-placement")
+    p.add_argument(
+        "--estimator",
+        choices=ESTIMATORS,
+        default="inekf",
+        help="pelvis velocity for the regulators: invariant EKF or ground truth",
+    )
     p.add_argument("--duration", type=float, default=60.0, metavar="S")
     p.add_argument(
         "--push",

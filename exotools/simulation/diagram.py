@@ -26,6 +26,7 @@ from exotools.gait_library import GaitLibrary
 from exotools.model.loaders import add_to_plant, load_pinocchio
 
 REGULATORS = ("none", "foot-placement", "adaptive")
+ESTIMATORS = ("inekf", "ground-truth")
 
 
 @dataclass
@@ -41,6 +42,9 @@ class SimulationConfig:
     record: bool = False
     gains_file: str | None = None
     log_period: float = 0.01
+    estimator: str = "inekf"
+    estimator_file: str | None = None
+    initial_state: tuple[np.ndarray, np.ndarray] | None = None  # (q, v), for the estimator
 
 
 @dataclass
@@ -52,6 +56,7 @@ class Simulation:
     converter: StateConverter
     controller: VirtualConstraintController
     regulator: FootPlacementRegulator | None
+    estimator: object | None
     logs: dict[str, VectorLogSink]
     meshcat: object | None
     visualizer: object | None
@@ -146,10 +151,20 @@ def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) 
         (plant.get_contact_results_output_port(), contact.contact_results_port),
         (encoders.joint_state_port, controller.joint_state_port),
         (contact.contact_port, controller.contact_port),
-        (truth.torso_port, controller.pelvis_orientation_port),
         (controller.torque_port, plant.get_actuation_input_port()),
     ):
         builder.Connect(src, dst)
+    # what the controller and the regulator believe about the pelvis
+    estimator = None
+    velocity_source, torso_source = truth.velocity_port, truth.torso_port
+    if config.estimator == "inekf":
+        estimator, imu = _add_estimator(builder, plant, model, joint_names, config, dt)
+        builder.Connect(encoders.joint_state_port, estimator.joint_state_port)
+        builder.Connect(contact.contact_port, estimator.contact_port)
+        velocity_source, torso_source = estimator.velocity_port, estimator.torso_port
+    elif config.estimator != "ground-truth":
+        raise ValueError(f"unknown estimator {config.estimator!r}")
+    builder.Connect(torso_source, controller.pelvis_orientation_port)
 
     regulator = None
     if config.regulator == "none":
@@ -163,8 +178,8 @@ def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) 
             _make_regulator(config, joint_names, gains, dt),
         )
         builder.Connect(controller.phase_port, regulator.phase_port)
-        builder.Connect(truth.velocity_port, regulator.velocity_port)
-        builder.Connect(truth.torso_port, regulator.torso_port)
+        builder.Connect(velocity_source, regulator.velocity_port)
+        builder.Connect(torso_source, regulator.torso_port)
         builder.Connect(regulator.offsets_port, controller.offsets_port)
 
     push = builder.AddNamedSystem("push", PelvisPush(plant, config.pushes))
@@ -177,7 +192,15 @@ def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) 
         "torque": LogVectorOutput(controller.torque_port, builder, period),
         "phase": LogVectorOutput(controller.phase_port, builder, period),
         "normal_force": LogVectorOutput(contact.normal_force_port, builder, period),
+        "contact": LogVectorOutput(contact.contact_port, builder, period),
     }
+    if estimator is not None:
+        logs["estimate"] = LogVectorOutput(estimator.estimate_port, builder, period)
+        logs["covariance"] = LogVectorOutput(estimator.covariance_port, builder, period)
+        logs["rejected"] = LogVectorOutput(estimator.rejected_port, builder, period)
+        logs["estimator_contacts"] = LogVectorOutput(estimator.contacts_port, builder, period)
+        logs["imu"] = LogVectorOutput(imu.imu_port, builder, period)
+        logs["imu_bias"] = LogVectorOutput(imu.bias_port, builder, period)
     if regulator is not None:
         logs["regulator"] = LogVectorOutput(regulator.regulator_port, builder, period)
         logs["joint_offsets"] = LogVectorOutput(regulator.offsets_port, builder, period)
@@ -196,8 +219,53 @@ def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) 
         meshcat.SetCameraPose([ahead + 1.2, -2.6, 1.3], [ahead, 0.0, 0.6])
     diagram = builder.Build()
     return Simulation(
-        diagram, plant, converter, controller, regulator, logs, meshcat, visualizer, gains
+        diagram,
+        plant,
+        converter,
+        controller,
+        regulator,
+        estimator,
+        logs,
+        meshcat,
+        visualizer,
+        gains,
     )
+
+
+def _add_estimator(builder, plant, model, joint_names, config: SimulationConfig, dt: float):
+    """The pelvis IMU and the invariant EKF, started at the run's initial state."""
+    from controllers.config import load_estimator_config
+    from controllers.imu import add_pelvis_imu
+    from controllers.invariant_ekf import InvariantEKF
+
+    settings = load_estimator_config(config.estimator_file)
+    imu_cfg = settings["imu"]
+    rng = np.random.default_rng(config.seed)
+    bias = np.concatenate(
+        [
+            rng.normal(scale=imu_cfg["initial_gyro_bias_std"], size=3),
+            rng.normal(scale=imu_cfg["initial_accel_bias_std"], size=3),
+        ]
+    )
+    imu = add_pelvis_imu(builder, plant, imu_cfg, dt, bias)
+    if config.initial_state is None:
+        raise ValueError("the estimator needs the run's initial state")
+    q0, v0 = config.initial_state
+    R0 = StateConverter.base_rotation(q0)
+    estimator = builder.AddNamedSystem(
+        "estimator",
+        InvariantEKF(
+            model,
+            joint_names,
+            settings["filter"],
+            dt,
+            (R0, R0 @ v0[:3], np.asarray(q0[:3], dtype=float)),
+            settings["initial_std"],
+            (imu_cfg["max_rate_rad_s"], imu_cfg["max_accel_m_s2"]),
+        ),
+    )
+    builder.Connect(imu.imu_port, estimator.imu_port)
+    return estimator, imu
 
 
 def _make_regulator(config: SimulationConfig, joint_names: list[str], gains: dict, dt: float):

@@ -22,10 +22,14 @@ def plot_velocity(
     times, pelvis = logs["pelvis"]
     v_step, t_step = step_velocities(times, pelvis, logs["phase"][1])
     fig, (ax_x, ax_y) = plt.subplots(2, 1, figsize=(11, 6.5), sharex=True, constrained_layout=True)
-    ax_x.plot(times, pelvis[:, 6], color="0.7", lw=0.8, label="pelvis (instantaneous)")
+    ax_x.plot(times, pelvis[:, 6], color="0.7", lw=0.8, label="truth (instantaneous)")
+    if "estimate" in logs:
+        est = logs["estimate"][1]
+        ax_x.plot(times, est[:, 3], color="tab:orange", lw=0.6, alpha=0.8, label="estimate (InEKF)")
+        ax_y.plot(times, est[:, 4], color="tab:orange", lw=0.6, alpha=0.8, label="estimate (InEKF)")
     ax_x.plot(t_step, v_step, "o-", color="tab:blue", ms=3, label="step average")
     ax_x.axhline(target, color="k", ls="--", lw=1, label=f"target {target:g} m/s")
-    ax_y.plot(times, pelvis[:, 7], color="0.7", lw=0.8, label="pelvis (instantaneous)")
+    ax_y.plot(times, pelvis[:, 7], color="0.7", lw=0.8, label="truth (instantaneous)")
     ax_y.axhline(0.0, color="k", ls="--", lw=1)
     for ax in (ax_x, ax_y):
         for push in pushes:
@@ -38,7 +42,7 @@ def plot_velocity(
         ax_x.plot([], [], color="tab:green", lw=1, label="forward regulator on")
     ax_x.set(ylabel="forward velocity [m/s]", title="Pelvis velocity")
     ax_y.set(ylabel="lateral velocity [m/s]", xlabel="t [s]")
-    ax_x.legend(fontsize=8, loc="lower right")
+    ax_x.legend(fontsize=8, loc="lower right", ncol=2)
     lo = min(np.min(v_step) if len(v_step) else target, target)
     hi = max(np.max(v_step) if len(v_step) else target, target)
     ax_x.set_ylim(min(lo - 0.05, -0.02), hi + 0.08)

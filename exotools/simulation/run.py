@@ -2,17 +2,19 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import EventStatus
 
 from exotools.gait_library import GaitLibrary
 from exotools.simulation.diagram import SimulationConfig, build_simulation
-from exotools.simulation.summary import summarize
+from exotools.simulation.summary import estimator_summary, summarize
 from gait_opt.bezier import derivative_coefficients, evaluate
 
 FALL_HEIGHT_FRACTION = 0.6  # of the starting pelvis height
@@ -47,11 +49,13 @@ def run_simulation(
     on_progress: Callable[[float], None] | None = None,
 ) -> RunResult:
     """Simulate `config.duration` seconds (or until a fall) and summarize."""
+    q0, v0 = initial_state(library, config.velocity)
+    config = dataclasses.replace(config, initial_state=(q0, v0))
     sim = build_simulation(library, urdf, config)
     simulator = Simulator(sim.diagram)
     context = simulator.get_mutable_context()
+    sim.diagram.SetRandomContext(context, RandomGenerator(config.seed))
     plant_context = sim.plant.GetMyMutableContextFromRoot(context)
-    q0, v0 = initial_state(library, config.velocity)
     sim.plant.SetPositionsAndVelocities(plant_context, sim.converter.x_to_drake(q0, v0))
     z0 = q0[2]
     fell_at: list[float] = []
@@ -104,4 +108,10 @@ def run_simulation(
         wall,
         regulator_on,
     )
+    if "estimate" in logs:
+        summary.update(
+            estimator_summary(
+                times, pelvis, logs["phase"][1], logs["estimate"][1], logs["rejected"][1]
+            )
+        )
     return RunResult(logs, summary, recording)

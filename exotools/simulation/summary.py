@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 
@@ -60,3 +62,29 @@ def summarize(
             float(np.sqrt(np.mean(after**2))) if len(after) else float("nan")
         )
     return summary
+
+
+def estimator_summary(
+    times: np.ndarray,
+    pelvis: np.ndarray,
+    phase: np.ndarray,
+    estimate: np.ndarray,
+    rejected: np.ndarray,
+) -> dict:
+    """How well the estimate tracked the truth: instantaneous velocity RMSE (forward, lateral),
+    step-averaged forward velocity error (what the regulators use), final position drift."""
+    v_true, v_est = pelvis[:, 6:8], estimate[:, 3:5]
+    rmse = np.sqrt(np.mean((v_est - v_true) ** 2, axis=0))
+    swing = phase[:, 3]
+    liftoffs = np.nonzero((swing[1:] != 0) & (swing[:-1] == 0))[0] + 1
+    step_errors = [
+        np.mean(v_est[a:b, 0]) - np.mean(v_true[a:b, 0]) for a, b in itertools.pairwise(liftoffs)
+    ]
+    return {
+        "estimator_velocity_rmse": {"forward": float(rmse[0]), "lateral": float(rmse[1])},
+        "estimator_step_velocity_error": float(np.sqrt(np.mean(np.square(step_errors))))
+        if step_errors
+        else float("nan"),
+        "estimator_position_drift": float(np.linalg.norm(estimate[-1, 6:8] - pelvis[-1, 0:2])),
+        "estimator_rejected_imu_samples": int(rejected[-1, 0]) if len(rejected) else 0,
+    }
