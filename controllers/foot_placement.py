@@ -7,9 +7,11 @@ averaged over the step that just ended and the lateral velocity averaged over th
     δq_x[k] = Kpx (v_x^d − v_x[k]) + Kdx (v_x[k] − v_x[k−1])     (swing hip sagittal)
     δq_y[k] = Kpy (v_y^d − v_y[k]) + Kdy (v_y[k] − v_y[k−1])     (swing sole sideways)
 
-Each hip's offset moves only while its leg swings: from the value it held to the new one, along
-a smooth step over the single support, and it is held through the leg's next stance, so the
-desired trajectories never jump. The forward part switches on at `forward_on_at_s`.
+During each single support the swing hip's offsets move from the values they held to the new
+ones along a smooth step, and in double support they are held, so the desired trajectories
+never jump. The stance hip either keeps its offset (`stance_offset = "hold"`) or returns to its
+nominal trajectory over that single support (`"release"`). The forward part switches on at
+`forward_on_at_s`.
 """
 
 from __future__ import annotations
@@ -17,14 +19,14 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
-# discrete state layout
-HELD = slice(0, 4)  # held offsets: left sagittal, right sagittal, left lateral, right lateral
-START, TARGET = slice(4, 6), slice(6, 8)  # blend of the current swing: (sagittal, lateral)
-VX, VX_PREV, VY, VY_PREV = 8, 9, 10, 11
-SUM_VX, N_VX, SUM_VY, N_VY = 12, 13, 14, 15
-LAST_DOMAIN, STEP, SWING, LAST_TAU, PSI_X, PSI_Y = 16, 17, 18, 19, 20, 21
-PREV_SUM_VY, PREV_N_VY = 22, 23
-STATE_SIZE = 24
+# discrete state layout; offsets are ordered (left sagittal, right sagittal, left lateral,
+# right lateral)
+HELD, START, TARGET = slice(0, 4), slice(4, 8), slice(8, 12)
+VX, VX_PREV, VY, VY_PREV = 12, 13, 14, 15
+SUM_VX, N_VX, SUM_VY, N_VY = 16, 17, 18, 19
+LAST_DOMAIN, STEP, SWING, LAST_TAU, PSI_X, PSI_Y = 20, 21, 22, 23, 24, 25
+PREV_SUM_VY, PREV_N_VY = 26, 27
+STATE_SIZE = 28
 
 
 def smoothstep(s: float) -> float:
@@ -39,7 +41,7 @@ class FootPlacementRegulator(LeafSystem):
     Input ports: `phase` (from the controller), `velocity` (pelvis velocity in the world frame;
     ground truth or the estimator, behind the same port), `torso` (roll, pitch). Output ports:
     `joint_offsets` (12, file joint order) and `regulator` (dq_x, dq_y, v_x[k], v_y[k], Ψ_x, Ψ_y,
-    step).
+    step, |Ŵ_x|, |Ŵ_y|).
     """
 
     def __init__(
@@ -48,9 +50,9 @@ class FootPlacementRegulator(LeafSystem):
         target_velocity: tuple[float, float],
         gains: dict,
         period: float,
-        extra_state: int = 0,
+        extra_state: np.ndarray | None = None,
     ):
-        """Declare ports and the discrete state (plus `extra_state` entries for subclasses)."""
+        """Declare ports and the discrete state (plus the `extra_state` of subclasses)."""
         super().__init__()
         self._vd = np.asarray(target_velocity, dtype=float)
         g = gains
@@ -58,16 +60,20 @@ class FootPlacementRegulator(LeafSystem):
         self._kd = np.array([g["kd_x"], g["kd_y"]], dtype=float)
         self._max = float(g["max_offset"])
         self._on = np.array([g["forward_on_at_s"], g["lateral_on_at_s"]], dtype=float)
+        if g["stance_offset"] not in ("hold", "release"):
+            raise ValueError("foot_placement.stance_offset must be 'hold' or 'release'")
+        self._hold = g["stance_offset"] == "hold"
         self._sag = [joint_names.index(f"{s}_hip_sagittal") for s in ("left", "right")]
         self._front = [joint_names.index(f"{s}_hip_frontal") for s in ("left", "right")]
         self._nj = len(joint_names)
         self.phase_port = self.DeclareVectorInputPort("phase", 4)
         self.velocity_port = self.DeclareVectorInputPort("velocity", 3)
         self.torso_port = self.DeclareVectorInputPort("torso", 2)
-        initial = np.zeros(STATE_SIZE + extra_state)
+        extra = np.zeros(0) if extra_state is None else np.asarray(extra_state, dtype=float)
+        initial = np.concatenate([np.zeros(STATE_SIZE), extra])
         initial[LAST_DOMAIN] = -1.0
         self._state = self.DeclareDiscreteState(initial)
-        self._extra = slice(STATE_SIZE, STATE_SIZE + extra_state)
+        self._extra = slice(STATE_SIZE, STATE_SIZE + len(extra))
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         only_state_and_phase = {self.discrete_state_ticket(self._state), self.phase_port.ticket()}
         self.offsets_port = self.DeclareVectorOutputPort(
@@ -88,6 +94,14 @@ class FootPlacementRegulator(LeafSystem):
         """Extra offset (Ψ_x, Ψ_y) added at each step; the heuristic regulator adds none."""
         return np.zeros(2)
 
+    def weight_norms(self, s: np.ndarray) -> np.ndarray:
+        """Norms of any learned weights (none here)."""
+        return np.zeros(2)
+
+    def state_vector(self, context) -> np.ndarray:
+        """The regulator's whole discrete state in a (root or own) context."""
+        return self.GetMyContextFromRoot(context).get_discrete_state(self._state).get_value().copy()
+
     # -------------------------------------------------------------- per-step logic
     def _update(self, context, discrete_state) -> EventStatus:
         s = context.get_discrete_state(self._state).get_value().copy()
@@ -98,11 +112,8 @@ class FootPlacementRegulator(LeafSystem):
         s[SUM_VY] += v[1]
         s[N_VY] += 1.0
         if domain != s[LAST_DOMAIN]:
-            if s[SWING] != 0.0:  # a single support just ended: hold where its swing hip got to
-                side = 0 if s[SWING] > 0 else 1
-                blend = smoothstep(s[LAST_TAU])
-                current = s[START] + (s[TARGET] - s[START]) * blend
-                s[HELD][[side, 2 + side]] = current
+            if s[SWING] != 0.0:  # a single support just ended: hold where the blends got to
+                s[HELD] = s[START] + (s[TARGET] - s[START]) * smoothstep(s[LAST_TAU])
                 s[SWING] = 0.0
             if swing != 0.0 and s[LAST_DOMAIN] >= 0:  # lift-off: a new step starts
                 self._new_step(s, swing, context)
@@ -129,22 +140,22 @@ class FootPlacementRegulator(LeafSystem):
         delta = np.where(active, np.clip(delta + psi, -self._max, self._max), 0.0)
         s[PSI_X], s[PSI_Y] = np.where(active, psi, 0.0)
         side = 0 if swing > 0 else 1
-        s[START] = s[HELD][[side, 2 + side]]
-        s[TARGET] = delta
+        # the stance hip keeps its offset ("hold") or returns to its nominal trajectory
+        target = s[HELD].copy() if self._hold else np.zeros(4)
+        target[[side, 2 + side]] = delta
+        s[START] = s[HELD]
+        s[TARGET] = target
         s[SWING] = swing
 
     # -------------------------------------------------------------- outputs
     def offsets(self, s: np.ndarray, tau: float) -> np.ndarray:
         """Joint offsets (file order) for state `s` at phase τ."""
-        sag = s[HELD][:2].copy()
-        lat = s[HELD][2:].copy()
+        current = s[HELD]
         if s[SWING] != 0.0:
-            side = 0 if s[SWING] > 0 else 1
             current = s[START] + (s[TARGET] - s[START]) * smoothstep(tau)
-            sag[side], lat[side] = current
         out = np.zeros(self._nj)
-        out[self._sag] = sag
-        out[self._front] = lat * np.array([1.0, -1.0])  # abduct left / adduct right = move left
+        out[self._sag] = current[:2]
+        out[self._front] = current[2:] * np.array([1.0, -1.0])  # abduct left / adduct right = left
         return out
 
     def _calc_offsets(self, context, output: BasicVector) -> None:

@@ -41,6 +41,11 @@ def register(subparsers) -> None:
     )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--gains", metavar="TOML", help="controller gains (see controllers/gains.toml)")
+    p.add_argument(
+        "--adaptive-weights",
+        metavar="NPZ",
+        help="start the adaptive regulator from weights saved by an earlier run",
+    )
     p.add_argument("--html", action="store_true", help="also write recording.html (Meshcat)")
     p.add_argument("--out", required=True, metavar="DIR")
     g = p.add_argument_group("simulated model (default: the library's own model)")
@@ -93,6 +98,16 @@ def _simulated_urdf(args, library) -> tuple[str, dict]:
     }
 
 
+def _load_weights(path: str) -> np.ndarray:
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            if int(data["format_version"]) != 1:
+                raise ExotoolsError(f"{path}: unsupported adaptive-weights version")
+            return np.asarray(data["weights"], dtype=float)
+    except (OSError, KeyError, ValueError) as e:
+        raise ExotoolsError(f"cannot read adaptive weights {path!r}: {e}") from None
+
+
 def run(args: argparse.Namespace) -> int:
     """Validate everything, simulate, then move the finished outputs into DIR."""
     from tqdm import tqdm
@@ -114,6 +129,7 @@ def run(args: argparse.Namespace) -> int:
     library = GaitLibrary.load(args.library)
     library.at(args.velocity)  # raises a clear error outside the library's range
     urdf, model_info = _simulated_urdf(args, library)
+    weights = _load_weights(args.adaptive_weights) if args.adaptive_weights else None
     config = SimulationConfig(
         velocity=args.velocity,
         regulator=args.regulator,
@@ -122,6 +138,8 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         record=args.html,
         gains_file=args.gains,
+        estimator=args.estimator,
+        adaptive_weights=weights,
     )
     bar = tqdm(
         total=round(args.duration, 2),
@@ -141,6 +159,7 @@ def run(args: argparse.Namespace) -> int:
     summary = dict(result.summary)
     summary.update(
         regulator=args.regulator,
+        estimator=args.estimator,
         seed=args.seed,
         model=model_info,
         pushes=[
@@ -157,6 +176,10 @@ def run(args: argparse.Namespace) -> int:
         (staging / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
         regulator_on = summary.get("regulator_on_at_s")
         plot_velocity(result.logs, args.velocity, pushes, regulator_on, staging / "velocity.png")
+        if result.adaptive_weights is not None:
+            np.savez(
+                staging / "adaptive_weights.npz", weights=result.adaptive_weights, format_version=1
+            )
         if result.recording_html is not None:
             (staging / "recording.html").write_text(result.recording_html)
         out.mkdir(exist_ok=True)

@@ -45,6 +45,7 @@ class SimulationConfig:
     estimator: str = "inekf"
     estimator_file: str | None = None
     initial_state: tuple[np.ndarray, np.ndarray] | None = None  # (q, v), for the estimator
+    adaptive_weights: np.ndarray | None = None  # (2, neurons), learned in an earlier run
 
 
 @dataclass
@@ -274,4 +275,6 @@ def _make_regulator(config: SimulationConfig, joint_names: list[str], gains: dic
         return FootPlacementRegulator(joint_names, target, gains["foot_placement"], dt)
     from controllers.adaptive import AdaptiveRegulator
 
-    return AdaptiveRegulator(joint_names, target, gains["foot_placement"], gains["adaptive"], dt)
+    return AdaptiveRegulator(
+        joint_names, target, gains["foot_placement"], gains["adaptive"], dt, config.adaptive_weights
+    )

@@ -28,6 +28,7 @@ class RunResult:
     logs: dict[str, tuple[np.ndarray, np.ndarray]]
     summary: dict
     recording_html: str | None
+    adaptive_weights: np.ndarray | None = None
 
 
 def initial_state(library: GaitLibrary, velocity: float) -> tuple[np.ndarray, np.ndarray]:
@@ -114,4 +115,8 @@ def run_simulation(
                 times, pelvis, logs["phase"][1], logs["estimate"][1], logs["rejected"][1]
             )
         )
-    return RunResult(logs, summary, recording)
+    weights = None
+    if sim.regulator is not None and hasattr(sim.regulator, "weights"):
+        weights = sim.regulator.weights(sim.regulator.state_vector(context))
+        summary["adaptive_weight_norm"] = [float(x) for x in np.linalg.norm(weights, axis=1)]
+    return RunResult(logs, summary, recording, weights)
