@@ -248,3 +248,68 @@ def test_cli_bad_input_is_one_line_and_writes_nothing(library_file, tmp_path, ar
         and "Traceback" not in r.stderr
     )
     assert not out.exists()
+
+
+def test_adaptive_delta_rule(urdf):
+    from controllers.adaptive import AdaptiveRegulator
+    from controllers.config import load_gains
+    from exotools.model.params import joint_names
+
+    gains = load_gains()
+    reg = AdaptiveRegulator(
+        joint_names(), (0.15, 0.0), gains["foot_placement"], gains["adaptive"], 1e-3
+    )
+    context = reg.CreateDefaultContext()
+    context.SetTime(25.0)  # both parts switched on
+    reg.torso_port.FixValue(context, [0.02, 0.05])
+    s = reg.state_vector(context)
+    s[12], s[14] = 0.14, 0.01  # step-averaged v_x, v_y
+    error = np.array([0.01, -0.01])
+    before = reg.weights(s).copy()
+    psi = reg.correction(s, error, context)
+    after = reg.weights(s)
+    gamma, k = (
+        gains["adaptive"]["learning_rate"],
+        np.array([gains["adaptive"]["k_x"], gains["adaptive"]["k_y"]]),
+    )
+    for i, (v, angle) in enumerate(((0.14, 0.05), (0.01, 0.02))):
+        h = reg.hidden(i, v, angle, error[i])
+        np.testing.assert_allclose(after[i] - before[i], -gamma * error[i] * h)
+        assert psi[i] == pytest.approx(k[i] * after[i] @ h)
+        assert np.all((h > 0) & (h < 1)) and len(h) == 1000
+
+
+def test_adaptive_regulator_learns_reduces_the_error_and_reloads(library, tmp_path):
+    gains = tmp_path / "gains.toml"
+    gains.write_text("[foot_placement]\nforward_on_at_s = 4.0\n")
+    runs = {}
+    for regulator in ("foot-placement", "adaptive"):
+        config = SimulationConfig(
+            velocity=0.15,
+            regulator=regulator,
+            duration=26.0,
+            estimator="ground-truth",
+            gains_file=str(gains),
+        )
+        runs[regulator] = run_simulation(library, library.model["urdf"], config)
+    adaptive = runs["adaptive"]
+    assert not adaptive.summary["fell"]
+    assert adaptive.adaptive_weights.shape == (2, 1000)
+    assert adaptive.summary["adaptive_weight_norm"][0] > 0
+    psi_x = adaptive.logs["regulator"][1][:, 4]
+    assert np.max(np.abs(psi_x)) > 1e-3  # the network's offset really acted
+    heuristic_error = abs(runs["foot-placement"].summary["steady_state_error"])
+    assert abs(adaptive.summary["steady_state_error"]) < heuristic_error
+    # a new run starts from the learned weights
+    sim = build_simulation(
+        library,
+        library.model["urdf"],
+        SimulationConfig(
+            velocity=0.15,
+            regulator="adaptive",
+            estimator="ground-truth",
+            adaptive_weights=adaptive.adaptive_weights,
+        ),
+    )
+    start = sim.regulator.weights(sim.regulator.state_vector(sim.diagram.CreateDefaultContext()))
+    np.testing.assert_array_equal(start, adaptive.adaptive_weights)

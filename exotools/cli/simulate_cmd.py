@@ -3,11 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import shutil
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -114,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
 
     from exotools.gait_library import GaitLibrary
     from exotools.simulation.diagram import SimulationConfig
-    from exotools.simulation.plots import plot_velocity
+    from exotools.simulation.outputs import push_records, write_run
     from exotools.simulation.run import run_simulation
 
     out = Path(args.out)
@@ -162,31 +159,9 @@ def run(args: argparse.Namespace) -> int:
         estimator=args.estimator,
         seed=args.seed,
         model=model_info,
-        pushes=[
-            {"start_s": p.start, "duration_s": p.duration, "force_n": list(p.force)} for p in pushes
-        ],
+        pushes=push_records(pushes),
     )
-    staging = Path(tempfile.mkdtemp(prefix=".exotools_sim_", dir=parent))
-    try:
-        arrays = {}
-        for name, (times, data) in result.logs.items():
-            arrays[f"{name}_t"] = times
-            arrays[name] = data
-        np.savez_compressed(staging / "log.npz", **arrays)
-        (staging / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
-        regulator_on = summary.get("regulator_on_at_s")
-        plot_velocity(result.logs, args.velocity, pushes, regulator_on, staging / "velocity.png")
-        if result.adaptive_weights is not None:
-            np.savez(
-                staging / "adaptive_weights.npz", weights=result.adaptive_weights, format_version=1
-            )
-        if result.recording_html is not None:
-            (staging / "recording.html").write_text(result.recording_html)
-        out.mkdir(exist_ok=True)
-        for f in staging.iterdir():
-            f.replace(out / f.name)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
+    write_run(out, result, args.velocity, pushes, summary)
     fell = f"fell at {summary['fell_at_s']:.2f} s" if summary["fell"] else "did not fall"
     print(
         f"{out}: {fell}; mean velocity over the last 10 steps "

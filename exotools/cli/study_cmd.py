@@ -1,0 +1,119 @@
+"""`exotools study run|report`: the paper's experiments from one command each."""
+
+from __future__ import annotations
+
+import argparse
+import base64
+import html
+import json
+import sys
+from pathlib import Path
+
+from exotools.errors import ExotoolsError
+
+
+def register(subparsers) -> None:
+    """Add the `study` command."""
+    study = subparsers.add_parser("study", help="run studies (TOML files of simulation cases)")
+    sub = study.add_subparsers(dest="study_command", required=True, metavar="{run,report}")
+    run = sub.add_parser("run", help="run every case of a study, then write figures and results.md")
+    run.add_argument("study", metavar="STUDY.toml")
+    run.add_argument("--jobs", type=int, default=1, metavar="N", help="cases in parallel")
+    run.add_argument("--out", required=True, metavar="DIR")
+    run.set_defaults(run=run_study_cmd)
+    report = sub.add_parser("report", help="gather study folders into one self-contained HTML")
+    report.add_argument("folders", nargs="+", metavar="DIR")
+    report.add_argument("-o", "--output", required=True, metavar="REPORT.html")
+    report.set_defaults(run=run_report)
+
+
+def run_study_cmd(args: argparse.Namespace) -> int:
+    """Run a study with a progress bar and a line per finished case."""
+    from tqdm import tqdm
+
+    from exotools.studies import load_study, run_study
+
+    if args.jobs < 1:
+        raise ExotoolsError("--jobs must be at least 1")
+    study = load_study(args.study)
+    for case in study.cases:
+        if not Path(case["library"]).exists():
+            raise ExotoolsError(f"case {case['name']!r}: library {case['library']} does not exist")
+    bar = tqdm(total=len(study.cases), unit="case", file=sys.stderr, dynamic_ncols=True)
+
+    def report(r: dict) -> None:
+        if r["ok"]:
+            s = r["summary"]
+            fell = f"fell at {s['fell_at_s']:.1f} s" if s["fell"] else "walked"
+            bar.write(
+                f"{r['case']['name']}: {fell}, steady-state error {s['steady_state_error']:+.4f} m/s"
+            )
+        else:
+            bar.write(f"{r['case']['name']}: FAILED {r['error']}")
+        bar.update(1)
+
+    try:
+        results = run_study(study, Path(args.out), args.jobs, report)
+    finally:
+        bar.close()
+    failed = [r for r in results if not r["ok"]]
+    print(
+        f"{args.out}: {len(results) - len(failed)}/{len(results)} cases ran; results.md and {study.name}.png/.svg written"
+    )
+    return 1 if failed else 0
+
+
+def _markdown_table_html(text: str) -> str:
+    rows = [
+        line for line in text.splitlines() if line.startswith("|") and not line.startswith("|---")
+    ]
+    cells = [[html.escape(c.strip()) for c in row.strip("|").split("|")] for row in rows]
+    if not cells:
+        return ""
+    head = "".join(f"<th>{c}</th>" for c in cells[0])
+    body = "".join("<tr>" + "".join(f"<td>{c}</td>" for c in r) + "</tr>" for r in cells[1:])
+    return f"<table><tr>{head}</tr>{body}</table>"
+
+
+def run_report(args: argparse.Namespace) -> int:
+    """One HTML page: each study's figure (embedded), its table, links to its recordings."""
+    from exotools.atomic import atomic_write_text, check_writable
+
+    check_writable(args.output)
+    out_parent = Path(args.output).resolve().parent
+    parts = [
+        "<html><head><meta charset='utf-8'><title>exotools studies</title><style>"
+        "body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:collapse}"
+        "td,th{border:1px solid #bbb;padding:3px 8px}img{max-width:100%}</style></head><body>",
+        "<h1>exotools studies</h1>",
+    ]
+    for folder in map(Path, args.folders):
+        results_md = folder / "results.md"
+        if not results_md.exists():
+            raise ExotoolsError(f"{folder}: no results.md (run the study first)")
+        text = results_md.read_text()
+        title = text.splitlines()[0].lstrip("# ")
+        parts.append(f"<h2>{html.escape(title)}</h2>")
+        for png in sorted(folder.glob("*.png")):
+            data = base64.b64encode(png.read_bytes()).decode()
+            parts.append(f"<img src='data:image/png;base64,{data}'>")
+        parts.append(_markdown_table_html(text))
+        for rec in sorted(folder.glob("*/recording.html")):
+            rel = (
+                Path(rec).resolve().relative_to(out_parent)
+                if rec.resolve().is_relative_to(out_parent)
+                else rec.resolve()
+            )
+            parts.append(
+                f"<p><a href='{html.escape(str(rel))}'>recording: {html.escape(rec.parent.name)}</a></p>"
+            )
+        results = (
+            json.loads((folder / "results.json").read_text())
+            if (folder / "results.json").exists()
+            else []
+        )
+        parts.append(f"<p>{len(results)} cases.</p>")
+    parts.append("</body></html>")
+    atomic_write_text(args.output, "\n".join(parts))
+    print(f"wrote {args.output}")
+    return 0

@@ -1,0 +1,51 @@
+"""Write one run's folder: log.npz, summary.json, velocity.png, and optional extras."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from controllers.push import Push
+from exotools.simulation.plots import plot_velocity
+from exotools.simulation.run import RunResult
+
+
+def write_run(
+    out: Path, result: RunResult, target: float, pushes: list[Push], summary: dict
+) -> None:
+    """Stage every file beside `out`, then move them in: a failure leaves nothing half-written."""
+    out = Path(out)
+    parent = out.parent if str(out.parent) else Path(".")
+    staging = Path(tempfile.mkdtemp(prefix=".exotools_run_", dir=parent))
+    try:
+        arrays = {}
+        for name, (times, data) in result.logs.items():
+            arrays[f"{name}_t"] = times
+            arrays[name] = data
+        np.savez_compressed(staging / "log.npz", **arrays)
+        (staging / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+        plot_velocity(
+            result.logs, target, pushes, summary.get("regulator_on_at_s"), staging / "velocity.png"
+        )
+        if result.adaptive_weights is not None:
+            np.savez(
+                staging / "adaptive_weights.npz", weights=result.adaptive_weights, format_version=1
+            )
+        if result.recording_html is not None:
+            (staging / "recording.html").write_text(result.recording_html)
+        out.mkdir(exist_ok=True)
+        for f in staging.iterdir():
+            f.replace(out / f.name)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+def push_records(pushes: list[Push]) -> list[dict]:
+    """Pushes as summary.json records."""
+    return [
+        {"start_s": p.start, "duration_s": p.duration, "force_n": list(p.force)} for p in pushes
+    ]

@@ -1,0 +1,304 @@
+"""Studies: TOML files of simulation cases, run in parallel, gathered into figures and tables.
+
+A study file has a `[study]` table (name, title, library, duration_s, estimator, seed, figure,
+recordings) and cases, either listed as `[[case]]` tables or produced by a `[grid]` of lists
+(their product). Case keys: name, velocity, regulator, library, pushes ("T:DURATION:FX[,FY]"),
+pelvis_mass_delta_kg, pelvis_com_offset_m, patient_mass_kg, patient_height_m, seed.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import multiprocessing as mp
+import tomllib
+import traceback
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from exotools.errors import ExotoolsError
+
+CASE_KEYS = {
+    "name",
+    "velocity",
+    "regulator",
+    "library",
+    "pushes",
+    "pelvis_mass_delta_kg",
+    "pelvis_com_offset_m",
+    "patient_mass_kg",
+    "patient_height_m",
+    "seed",
+}
+STUDY_KEYS = {"name", "title", "library", "duration_s", "estimator", "seed", "figure", "recordings"}
+
+
+@dataclass(frozen=True)
+class Study:
+    """A parsed study file."""
+
+    name: str
+    title: str
+    figure: str
+    recordings: tuple[str, ...]
+    cases: tuple[dict, ...]
+    source: Path
+
+
+def _case_name(case: dict) -> str:
+    parts = [f"{case['velocity']:g} m/s", case["regulator"]]
+    for key, label, unit in (
+        ("pelvis_mass_delta_kg", "pelvis mass", "kg"),
+        ("pelvis_com_offset_m", "pelvis COM", "m"),
+        ("patient_mass_kg", "patient", "kg"),
+        ("patient_height_m", "patient", "m"),
+    ):
+        if case.get(key):
+            sign = "+" if key.startswith("pelvis") else ""
+            parts.append(f"{label} {case[key]:{sign}g} {unit}")
+    if case.get("pushes"):
+        parts.append("push " + ",".join(case["pushes"]))
+    return ", ".join(parts)
+
+
+def load_study(path: str | Path) -> Study:
+    """Read and validate a study file; errors name the file and the key."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except OSError as e:
+        raise ExotoolsError(f"cannot read study {str(path)!r}: {e.strerror}") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ExotoolsError(f"study {path.name} is not valid TOML: {e}") from None
+    study = raw.get("study")
+    if not isinstance(study, dict):
+        raise ExotoolsError(f"{path.name}: missing [study] table")
+    unknown = set(study) - STUDY_KEYS
+    if unknown:
+        raise ExotoolsError(f"{path.name}: unknown [study] key {sorted(unknown)[0]!r}")
+    defaults = {
+        "library": study.get("library", "out/library.json"),
+        "duration_s": float(study.get("duration_s", 60.0)),
+        "estimator": study.get("estimator", "inekf"),
+        "seed": int(study.get("seed", 0)),
+    }
+    cases = [dict(c) for c in raw.get("case", [])]
+    grid = raw.get("grid", {})
+    if grid:
+        keys = list(grid)
+        for values in itertools.product(*(grid[k] for k in keys)):
+            cases.append(dict(zip(keys, values, strict=True)))
+    if not cases:
+        raise ExotoolsError(f"{path.name}: no cases ([[case]] tables or a [grid])")
+    out = []
+    for i, case in enumerate(cases):
+        unknown = set(case) - CASE_KEYS
+        if unknown:
+            raise ExotoolsError(f"{path.name}: case {i + 1}: unknown key {sorted(unknown)[0]!r}")
+        for key in ("velocity", "regulator"):
+            if key not in case:
+                raise ExotoolsError(f"{path.name}: case {i + 1}: missing key {key!r}")
+        full = {**defaults, "seed": defaults["seed"], **case}
+        full["pushes"] = list(case.get("pushes", []))
+        full.setdefault("name", _case_name(full))
+        out.append(full)
+    names = [c["name"] for c in out]
+    if len(set(names)) != len(names):
+        raise ExotoolsError(f"{path.name}: two cases have the same name")
+    return Study(
+        name=str(study.get("name", path.stem)),
+        title=str(study.get("title", path.stem)),
+        figure=str(study.get("figure", "velocity")),
+        recordings=tuple(study.get("recordings", [])),
+        cases=tuple(out),
+        source=path,
+    )
+
+
+def case_folder(name: str) -> str:
+    """A file-system-safe folder name for a case."""
+    return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in name).strip("_")
+
+
+def run_case(case: dict, out_dir: str, record: bool) -> dict:
+    """Worker: simulate one case into out_dir/<case>/ and return its summary and step series.
+
+    Pure: configuration in, files and a result record out. Failures come back as records.
+    """
+    from exotools.cli.simulate_cmd import parse_push
+    from exotools.gait_library import GaitLibrary
+    from exotools.model.params import nominal_spec
+    from exotools.model.urdf import build_urdf
+    from exotools.simulation.diagram import SimulationConfig
+    from exotools.simulation.outputs import push_records, write_run
+    from exotools.simulation.run import run_simulation
+    from exotools.simulation.summary import step_velocities
+
+    folder = Path(out_dir) / case_folder(case["name"])
+    try:
+        library = GaitLibrary.load(case["library"])
+        pushes = [parse_push(p) for p in case["pushes"]]
+        model_keys = (
+            "patient_mass_kg",
+            "patient_height_m",
+            "pelvis_mass_delta_kg",
+            "pelvis_com_offset_m",
+        )
+        if any(case.get(k) is not None for k in model_keys):
+            spec = nominal_spec().with_options(**{k: case.get(k) for k in model_keys})
+            urdf = build_urdf(spec)
+        else:
+            urdf = library.model["urdf"]
+        config = SimulationConfig(
+            velocity=float(case["velocity"]),
+            regulator=case["regulator"],
+            duration=float(case["duration_s"]),
+            pushes=pushes,
+            seed=int(case["seed"]),
+            record=record,
+            estimator=case["estimator"],
+        )
+        result = run_simulation(library, urdf, config)
+        summary = dict(result.summary)
+        summary.update(case=case["name"], regulator=case["regulator"], pushes=push_records(pushes))
+        write_run(folder, result, config.velocity, pushes, summary)
+        times, pelvis = result.logs["pelvis"]
+        v_step, t_step = step_velocities(times, pelvis, result.logs["phase"][1])
+        return {
+            "case": case,
+            "ok": True,
+            "summary": summary,
+            "t_step": t_step.tolist(),
+            "v_step": v_step.tolist(),
+        }
+    except Exception as e:  # one failed case must not sink the study
+        return {
+            "case": case,
+            "ok": False,
+            "error": f"{type(e).__name__}: {e}",
+            "trace": traceback.format_exc(),
+        }
+
+
+def settle_time(
+    t_step: np.ndarray, v_step: np.ndarray, target: float, after: float, band: float = 0.01
+) -> float | None:
+    """Seconds after `after` until every later step velocity stays within `band` of target."""
+    t_step, v_step = np.asarray(t_step), np.asarray(v_step)
+    mask = t_step >= after
+    if not np.any(mask):
+        return None
+    inside = np.abs(v_step[mask] - target) <= band
+    if not inside[-1]:
+        return None
+    last_out = np.nonzero(~inside)[0]
+    first = 0 if len(last_out) == 0 else last_out[-1] + 1
+    return float(t_step[mask][first] - after)
+
+
+def run_study(study: Study, out_dir: Path, jobs: int = 1, on_result=None) -> list[dict]:
+    """Run every case (in parallel processes when jobs > 1), then write figures and results.md."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    results = []
+    if jobs <= 1:
+        for case in study.cases:
+            r = run_case(case, str(out_dir), case["name"] in study.recordings)
+            results.append(r)
+            if on_result:
+                on_result(r)
+    else:
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
+            futures = [
+                pool.submit(run_case, case, str(out_dir), case["name"] in study.recordings)
+                for case in study.cases
+            ]
+            for f in as_completed(futures):
+                r = f.result()
+                results.append(r)
+                if on_result:
+                    on_result(r)
+    order = {c["name"]: i for i, c in enumerate(study.cases)}
+    results.sort(key=lambda r: order[r["case"]["name"]])
+    (out_dir / "results.json").write_text(json.dumps(results, indent=1) + "\n")
+    write_figures(study, results, out_dir)
+    write_results_table(study, results, out_dir)
+    return results
+
+
+def write_figures(study: Study, results: list[dict], out_dir: Path) -> None:
+    """The study's figure, PNG and SVG, with the paper's axes."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(10, 5.5), constrained_layout=True)
+    marked_on = set()
+    for r in results:
+        if not r["ok"]:
+            continue
+        t, v = np.asarray(r["t_step"]), np.asarray(r["v_step"])
+        target = r["case"]["velocity"]
+        label = r["case"]["name"]
+        if r["summary"]["fell"]:
+            label += f" (fell at {r['summary']['fell_at_s']:.1f} s)"
+        if study.figure == "rms":
+            errors = target - v
+            y = np.sqrt(np.cumsum(errors**2) / np.arange(1, len(errors) + 1))
+            ax.plot(t, y, "-", label=label)
+        else:
+            (line,) = ax.plot(t, v, "-", marker=".", ms=3, label=label)
+            ax.axhline(target, color=line.get_color(), ls="--", lw=0.8)
+        on = r["summary"].get("regulator_on_at_s")
+        if on is not None and on not in marked_on:
+            ax.axvline(on, color="tab:green", lw=1)
+            marked_on.add(on)
+        for push in r["summary"].get("pushes", []):
+            ax.axvspan(
+                push["start_s"], push["start_s"] + push["duration_s"], color="tab:red", alpha=0.15
+            )
+    if marked_on:
+        ax.plot([], [], color="tab:green", lw=1, label="forward regulator on")
+    ylabel = (
+        "running RMS forward-velocity error [m/s]"
+        if study.figure == "rms"
+        else "forward velocity, step average [m/s]"
+    )
+    ax.set(xlabel="t [s]", ylabel=ylabel, title=study.title)
+    ax.legend(fontsize=8)
+    for ext in ("png", "svg"):
+        fig.savefig(out_dir / f"{study.name}.{ext}", dpi=120)
+    plt.close(fig)
+
+
+def write_results_table(study: Study, results: list[dict], out_dir: Path) -> None:
+    """results.md: one row per case."""
+    lines = [
+        f"# {study.title}",
+        "",
+        f"Study file: `{study.source}`. Steady-state error: target minus the mean velocity over the "
+        "last 10 steps. RMS error: over the steps after the forward regulator switches on. "
+        "Settle: seconds after it switches on until every later step average stays within 0.01 m/s.",
+        "",
+        "| case | fell | fell at [s] | steady-state error [m/s] | RMS error after on [m/s] | settle [s] |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in results:
+        name = r["case"]["name"]
+        if not r["ok"]:
+            lines.append(f"| {name} | run failed: {r['error']} | | | | |")
+            continue
+        s = r["summary"]
+        on = s.get("regulator_on_at_s", 20.0)
+        settle = settle_time(r["t_step"], r["v_step"], r["case"]["velocity"], on)
+        rms = s.get("velocity_rms_error_after_regulator_on", s["velocity_rms_error"])
+        fell = "yes" if s["fell"] else "no"
+        fell_at = f"{s['fell_at_s']:.1f}" if s["fell"] else "–"
+        settled = "–" if settle is None else f"{settle:.1f}"
+        lines.append(
+            f"| {name} | {fell} | {fell_at} | {s['steady_state_error']:+.4f} | {rms:.4f} | {settled} |"
+        )
+    (out_dir / "results.md").write_text("\n".join(lines) + "\n")
