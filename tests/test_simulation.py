@@ -6,7 +6,6 @@ import json
 import shutil
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,28 +14,11 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from controllers.push import PelvisPush, Push
-from exotools.gait_library import GaitLibrary
 from exotools.model.loaders import add_to_plant
 from exotools.model.urdf import build_urdf
 from exotools.simulation.diagram import SimulationConfig, build_simulation
 from exotools.simulation.run import run_simulation
 from exotools.simulation.summary import summarize
-from gait_opt.library_build import build_library, new_library
-from gait_opt.options import load_options
-
-
-@pytest.fixture(scope="session")
-def library_file(tmp_path_factory, spec) -> Path:
-    """A one-gait library at 0.15 m/s, built with the default options (~20 s)."""
-    path = tmp_path_factory.mktemp("library") / "library.json"
-    results = build_library(new_library(spec, load_options()), [0.15], path)
-    assert results[0]["status"] == "solved", results[0]["line"]
-    return path
-
-
-@pytest.fixture(scope="session")
-def library(library_file) -> GaitLibrary:
-    return GaitLibrary.load(library_file)
 
 
 def test_it_walks_with_the_foot_placement_regulator(library):
