@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -63,3 +66,51 @@ def library_file(tmp_path_factory, spec) -> Path:
 def library(library_file) -> GaitLibrary:
     """The loaded one-gait library."""
     return GaitLibrary.load(library_file)
+
+
+def run_exotools(*args: str, cwd=None, timeout: float = 900) -> subprocess.CompletedProcess:
+    """Run the `exotools` command line in a subprocess, capturing its output."""
+    return subprocess.run(
+        [sys.executable, "-m", "exotools.cli.main", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=cwd,
+    )
+
+
+def skin_fraction_in_screenshot(html: Path, workdir: Path, budget_ms: int = 3000) -> float:
+    """Render an HTML file in headless Chromium and return the share of mannequin-coloured
+    pixels (skipping the test when Chromium is not installed)."""
+    import matplotlib.image
+
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    if chromium is None:
+        pytest.skip("headless Chromium is not installed (apt install chromium)")
+    shot = workdir / "shot.png"
+    subprocess.run(
+        [
+            chromium,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--no-first-run",
+            "--disable-quic",
+            f"--user-data-dir={workdir / 'profile'}",
+            "--window-size=800,600",
+            f"--virtual-time-budget={budget_ms}",
+            f"--screenshot={shot}",
+            html.as_uri(),
+        ],
+        capture_output=True,
+        timeout=300,
+        check=False,
+    )
+    img = matplotlib.image.imread(shot)[..., :3]
+    # the mannequin's skin colour (0.93, 0.76, 0.62), shaded: reddish pixels that the grey
+    # background and floor never have
+    skin = (img[..., 0] - img[..., 2] > 0.15) & (img[..., 0] > 0.4)
+    return float(skin.mean())

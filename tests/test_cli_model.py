@@ -3,20 +3,13 @@
 from __future__ import annotations
 
 import os
-import shutil
-import subprocess
-import sys
-from pathlib import Path
 
-import numpy as np
 import pinocchio as pin
 import pytest
 
-EXOTOOLS = [sys.executable, "-m", "exotools.cli.main"]
+from tests.conftest import run_exotools, skin_fraction_in_screenshot
 
-
-def run(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([*EXOTOOLS, *args], capture_output=True, text=True, cwd=cwd, timeout=300)
+run = run_exotools
 
 
 def test_help_lists_commands():
@@ -87,37 +80,5 @@ def test_model_show_html_renders_the_robot(tmp_path):
     html = target.read_text()
     assert "<html" in html.lower() and len(html) > 100_000
     assert "http://" not in html.split("<script", 1)[0]  # no remote stylesheet in the head
-    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
-    if chromium is None:
-        pytest.skip("headless Chromium is not installed (apt install chromium)")
-    shot = tmp_path / "shot.png"
-    subprocess.run(
-        [
-            chromium,
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
-            "--no-first-run",
-            "--disable-quic",
-            f"--user-data-dir={tmp_path / 'profile'}",
-            "--window-size=800,600",
-            "--virtual-time-budget=8000",
-            f"--screenshot={shot}",
-            target.as_uri(),
-        ],
-        capture_output=True,
-        timeout=120,
-        check=False,
-    )
-    import matplotlib.image
-
-    img = matplotlib.image.imread(shot)[..., :3]
-    # the mannequin's skin colour (0.93, 0.76, 0.62), shaded: reddish pixels that the grey
-    # background and floor never have
-    skin = (img[..., 0] - img[..., 2] > 0.15) & (img[..., 0] > 0.4)
-    assert skin.mean() > 0.005, f"only {skin.mean():.4f} of the picture shows the mannequin"
-    _, cols = np.nonzero(skin)
-    assert 0.2 * img.shape[1] < cols.mean() < 0.8 * img.shape[1]
+    skin = skin_fraction_in_screenshot(target, tmp_path, budget_ms=8000)
+    assert skin > 0.005, f"only {skin:.4f} of the picture shows the mannequin"

@@ -14,6 +14,7 @@ from exotools.gait_check import check_library
 from exotools.gait_library import Domain, Gait, GaitLibrary, GaitLibraryError
 from gait_opt.library_build import new_library, parse_velocities
 from gait_opt.options import load_options
+from tests.conftest import run_exotools
 
 SHARED_CHECKER = Path(__file__).resolve().parents[2] / "shared" / "tools" / "check_gait_library.py"
 COARSE_TOML = """
@@ -120,14 +121,7 @@ def test_checker_rejects_a_non_solution(library):
     assert "dynamics" in checks[0].failures  # zero torques and wrenches cannot hold the robot
 
 
-def _exotools(*args, cwd=None):
-    return subprocess.run(
-        [sys.executable, "-m", "exotools.cli.main", *args],
-        capture_output=True,
-        text=True,
-        timeout=900,
-        cwd=cwd,
-    )
+_exotools = run_exotools
 
 
 def test_cli_builds_a_coarse_gait_that_passes_both_checkers(tmp_path):

@@ -3,9 +3,6 @@
 from __future__ import annotations
 
 import json
-import shutil
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -19,6 +16,7 @@ from exotools.model.urdf import build_urdf
 from exotools.simulation.diagram import SimulationConfig, build_simulation
 from exotools.simulation.run import run_simulation
 from exotools.simulation.summary import summarize
+from tests.conftest import run_exotools, skin_fraction_in_screenshot
 
 
 def test_it_walks_with_the_foot_placement_regulator(library):
@@ -121,14 +119,7 @@ def test_summary_of_a_known_motion():
     )
 
 
-def _exotools(*args, cwd=None):
-    return subprocess.run(
-        [sys.executable, "-m", "exotools.cli.main", *args],
-        capture_output=True,
-        text=True,
-        timeout=600,
-        cwd=cwd,
-    )
+_exotools = run_exotools
 
 
 def test_cli_writes_logs_summary_figure_and_recording(library_file, tmp_path):
@@ -172,36 +163,7 @@ def test_cli_writes_logs_summary_figure_and_recording(library_file, tmp_path):
         assert log["plant_state"].shape[1] == 37 and len(log["pelvis_t"]) > 250
     html = (out / "recording.html").read_text()
     assert len(html) > 200_000 and "animation" in html.lower()
-    chromium = shutil.which("chromium")
-    if chromium is None:
-        pytest.skip("headless Chromium not installed")
-    shot = tmp_path / "shot.png"
-    subprocess.run(
-        [
-            chromium,
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
-            "--no-first-run",
-            "--disable-quic",
-            f"--user-data-dir={tmp_path / 'profile'}",
-            "--window-size=800,600",
-            "--virtual-time-budget=3000",
-            f"--screenshot={shot}",
-            (out / "recording.html").as_uri(),
-        ],
-        capture_output=True,
-        timeout=300,
-        check=False,
-    )
-    import matplotlib.image
-
-    img = matplotlib.image.imread(shot)[..., :3]
-    skin = (img[..., 0] - img[..., 2] > 0.15) & (img[..., 0] > 0.4)
-    assert skin.mean() > 0.003
+    assert skin_fraction_in_screenshot(out / "recording.html", tmp_path) > 0.003
 
 
 @pytest.mark.parametrize(
