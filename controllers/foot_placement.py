@@ -84,7 +84,7 @@ class FootPlacementRegulator(LeafSystem):
         )
         self.regulator_port = self.DeclareVectorOutputPort(
             "regulator",
-            7,
+            9,
             self._calc_info,
             prerequisites_of_calc={self.discrete_state_ticket(self._state)},
         )
@@ -164,6 +164,7 @@ class FootPlacementRegulator(LeafSystem):
 
     def _calc_info(self, context, output: BasicVector) -> None:
         s = context.get_discrete_state(self._state).get_value()
-        output.SetFromVector(
-            [s[TARGET][0], s[TARGET][1], s[VX], s[VY], s[PSI_X], s[PSI_Y], s[STEP]]
-        )
+        swing = 0 if s[SWING] >= 0 else 1
+        targets = s[TARGET][[swing, 2 + swing]]
+        norms = self.weight_norms(s)
+        output.SetFromVector([*targets, s[VX], s[VY], s[PSI_X], s[PSI_Y], s[STEP], *norms])

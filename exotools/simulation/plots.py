@@ -21,7 +21,25 @@ def plot_velocity(
     """Forward and lateral velocity vs time, instantaneous and step-averaged, with marks."""
     times, pelvis = logs["pelvis"]
     v_step, t_step = step_velocities(times, pelvis, logs["phase"][1])
-    fig, (ax_x, ax_y) = plt.subplots(2, 1, figsize=(11, 6.5), sharex=True, constrained_layout=True)
+    regulator = logs.get("regulator")
+    adaptive = regulator is not None and np.any(regulator[1][:, 7:9] != 0)
+    rows = 3 if adaptive else 2
+    fig, axes = plt.subplots(
+        rows, 1, figsize=(11, 3.2 * rows), sharex=True, constrained_layout=True
+    )
+    ax_x, ax_y = axes[0], axes[1]
+    if adaptive:
+        ax_n = axes[2]
+        t_reg, reg = regulator
+        ax_n.plot(t_reg, reg[:, 4], label="Ψ_x [rad]")
+        ax_n.plot(t_reg, reg[:, 5], label="Ψ_y [rad]")
+        ax_n.set(ylabel="Ψ [rad]", xlabel="t [s]", title="adaptive regulator")
+        twin = ax_n.twinx()
+        twin.plot(t_reg, reg[:, 7], color="tab:gray", ls="--", label="|Ŵ_x|")
+        twin.plot(t_reg, reg[:, 8], color="tab:olive", ls="--", label="|Ŵ_y|")
+        twin.set(ylabel="weight norm")
+        ax_n.legend(fontsize=8, loc="upper left")
+        twin.legend(fontsize=8, loc="lower left")
     ax_x.plot(times, pelvis[:, 6], color="0.7", lw=0.8, label="truth (instantaneous)")
     if "estimate" in logs:
         est = logs["estimate"][1]
@@ -41,7 +59,7 @@ def plot_velocity(
     if regulator_on_at is not None:
         ax_x.plot([], [], color="tab:green", lw=1, label="forward regulator on")
     ax_x.set(ylabel="forward velocity [m/s]", title="Pelvis velocity")
-    ax_y.set(ylabel="lateral velocity [m/s]", xlabel="t [s]")
+    ax_y.set(ylabel="lateral velocity [m/s]", xlabel="" if adaptive else "t [s]")
     ax_x.legend(fontsize=8, loc="lower right", ncol=2)
     lo = min(np.min(v_step) if len(v_step) else target, target)
     hi = max(np.max(v_step) if len(v_step) else target, target)
