@@ -23,8 +23,8 @@ demo: install
 	$(BIN)/exotools model show -o $(OUT)/model.html
 	$(BIN)/exotools gait build --velocities 0.10:0.20:0.05 -o $(OUT)/demo_library.json
 	$(BIN)/exotools gait plot $(OUT)/demo_library.json --velocity 0.15 -o $(OUT)/gait.png
-	$(BIN)/exotools simulate --library $(OUT)/demo_library.json --velocity 0.15 --duration 40 \
-		--regulator adaptive --estimator inekf --push 30:0.1:400 --html --out $(OUT)/demo_run
+	$(BIN)/exotools simulate --library $(OUT)/demo_library.json --velocity 0.15 --duration 50 \
+		--regulator adaptive --estimator inekf --push 30:0.1:-200 --html --out $(OUT)/demo_run
 
 test: install
 	$(BIN)/python -m pytest -q

@@ -57,12 +57,11 @@ def animation_html(urdf: str, times: np.ndarray, configurations: np.ndarray) -> 
     converter = StateConverter(plant, load_pinocchio(urdf))
     add_ground(meshcat, size=max(4.0, 2.0 * float(np.ptp(configurations[:, 0])) + 2.0))
     meshcat.SetCameraPose([1.6, -2.4, 1.3], [float(configurations[0, 0]), 0.0, 0.6])
-    recording = visualizer.StartRecording(set_transforms_while_recording=False)
+    visualizer.StartRecording(set_transforms_while_recording=False)
     for t, q in zip(times, configurations, strict=True):
         context.SetTime(float(t))
         plant.SetPositions(plant_context, converter.q_to_drake(q))
         diagram.ForcedPublish(context)
     visualizer.StopRecording()
     visualizer.PublishRecording()
-    del recording
     return meshcat.StaticHtml()

@@ -47,13 +47,6 @@ class GaitTrajectory:
         """Forward distance covered by one cycle."""
         return float(self.domains[-1].q[-1, 0] - self.domains[0].q[0, 0])
 
-    def retime(self) -> None:
-        """Recompute knot times from the durations (first knot at t = 0)."""
-        t0 = 0.0
-        for d in self.domains:
-            d.t = t0 + np.linspace(0.0, d.duration, d.knots)
-            t0 += d.duration
-
 
 def knot_counts(options: dict) -> list[int]:
     """Knots per domain of the cycle."""

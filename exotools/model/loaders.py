@@ -51,11 +51,3 @@ def make_plant(urdf: str, time_step: float = 0.0) -> MultibodyPlant:
 def load_pinocchio(urdf: str) -> pin.Model:
     """The Pinocchio model with a free-flyer root joint (the pelvis)."""
     return pin.buildModelFromXML(urdf, pin.JointModelFreeFlyer())
-
-
-def load_pinocchio_visuals(urdf: str) -> tuple[pin.Model, pin.GeometryModel]:
-    """The Pinocchio model and its visual geometry, meshes resolved from example-robot-data."""
-    model = load_pinocchio(urdf)
-    share = str(paths.example_robot_data_dir().parent)
-    visual = pin.buildGeomFromUrdfString(model, urdf, pin.GeometryType.VISUAL, package_dirs=[share])
-    return model, visual
