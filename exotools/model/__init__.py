@@ -1,0 +1,1 @@
+"""Building the lumped human + exoskeleton model: parameters, URDF, loaders, standing."""
