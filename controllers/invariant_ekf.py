@@ -188,13 +188,14 @@ class InvariantEKF(LeafSystem):
         PhiAd = Phi @ Ad
         return Xn, Phi @ P @ Phi.T + (PhiAd * np.diag(Qc)) @ PhiAd.T * dt
 
-    def set_contacts(self, X, P, active, contact, joint_angles):
-        """Add a sole that touched down (at its estimated position), drop one that lifted."""
+    def set_contacts(self, X, P, active, contact, positions):
+        """Add a sole that touched down (at its estimated position), drop one that lifted.
+
+        `positions`: each sole's measured position in the pelvis frame.
+        """
         active = active.copy()
-        positions = None
         for i in range(2):
             if contact[i] > 0.5 and not active[i]:
-                positions = positions or self.sole_positions(joint_angles)
                 X[:3, 5 + i] = X[:3, 4] + X[:3, :3] @ positions[i]
                 # the new contact's error is the position error (right-invariant): copy its rows
                 d = _d(i)
@@ -210,12 +211,11 @@ class InvariantEKF(LeafSystem):
                 active[i] = 0.0
         return X, P, active
 
-    def correct(self, X, b, P, active, joint_angles):
+    def correct(self, X, b, P, active, positions):
         """Leg-kinematics update with every sole in contact (Joseph form)."""
         idx = [i for i in range(2) if active[i]]
         if not idx:
             return X, b, P
-        positions = self.sole_positions(joint_angles)
         R, p = X[:3, :3], X[:3, 4]
         H = np.zeros((3 * len(idx), NE))
         z = np.zeros(3 * len(idx))
@@ -246,9 +246,11 @@ class InvariantEKF(LeafSystem):
         else:
             s[REJ] += 1.0
         X, P = self.propagate(X, b, P, s[IMU_SL], active)
-        joints = self.joint_state_port.Eval(context)[: self._n]
-        X, P, active = self.set_contacts(X, P, active, self.contact_port.Eval(context), joints)
-        X, b, P = self.correct(X, b, P, active, joints)
+        contact = self.contact_port.Eval(context)
+        if np.any(contact > 0.5) or np.any(active):
+            positions = self.sole_positions(self.joint_state_port.Eval(context)[: self._n])
+            X, P, active = self.set_contacts(X, P, active, contact, positions)
+            X, b, P = self.correct(X, b, P, active, positions)
         s[X_SL], s[B_SL], s[P_SL], s[C_SL] = X.ravel(), b, P.ravel(), active
         discrete_state.get_mutable_vector(self._state).SetFromVector(s)
         return EventStatus.Succeeded()

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from exotools.gait_library import DOMAIN_NAMES, DOMAIN_STANCE
+
 SIDES = ("left", "right")
 
 
@@ -25,11 +27,9 @@ class Domain:
         return next(s for s in SIDES if s not in self.stance) if self.single else None
 
 
-CYCLE = (
-    Domain("left_single_support", ("left",)),
-    Domain("double_support", ("left", "right")),
-    Domain("right_single_support", ("right",)),
-    Domain("double_support", ("left", "right")),
+# the cycle as the gait library file defines it
+CYCLE = tuple(
+    Domain(name, stance) for name, stance in zip(DOMAIN_NAMES, DOMAIN_STANCE, strict=True)
 )
 
 

@@ -106,8 +106,9 @@ def _run_synthetic(pin_model, seconds, noise_scale=0.0, seed=0):
         R1, p1, v1, _, _ = _synthetic(t + DT)
         s = R1.T @ (contact - p1) + noise_scale * noise["kinematics"] * rng.normal(size=3)
         joints = np.concatenate([s, np.zeros(9)])
-        X, P, active = ekf.set_contacts(X, P, active, np.array([1.0, 0.0]), joints)
-        X, b, P = ekf.correct(X, b, P, active, joints)
+        positions = ekf.sole_positions(joints)
+        X, P, active = ekf.set_contacts(X, P, active, np.array([1.0, 0.0]), positions)
+        X, b, P = ekf.correct(X, b, P, active, positions)
         truth = np.eye(7)
         truth[:3, :3], truth[:3, 3], truth[:3, 4], truth[:3, 5] = R1, v1, p1, contact
         xi = lg.log(X @ lg.inverse(truth))[:12]  # right-invariant error of R, v, p, d_left
