@@ -10,10 +10,8 @@ from __future__ import annotations
 
 import itertools
 import json
-import multiprocessing as mp
 import tomllib
 import traceback
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -199,27 +197,49 @@ def settle_time(
     return float(t_step[mask][first] - after)
 
 
-def run_study(study: Study, out_dir: Path, jobs: int = 1, on_result=None) -> list[dict]:
-    """Run every case (in parallel processes when jobs > 1), then write figures and results.md."""
+def finished_case(case: dict, out_dir: Path) -> dict | None:
+    """The result record of a case whose folder is complete (a resumed sweep skips it)."""
+    from exotools.simulation.summary import step_velocities
+
+    folder = Path(out_dir) / case_folder(case["name"])
+    summary_file, log_file = folder / "summary.json", folder / "log.npz"
+    if not (summary_file.exists() and log_file.exists()):
+        return None
+    summary = json.loads(summary_file.read_text())
+    with np.load(log_file, allow_pickle=False) as log:
+        v_step, t_step = step_velocities(log["pelvis_t"], log["pelvis"], log["phase"])
+    return {
+        "case": case,
+        "ok": True,
+        "summary": summary,
+        "t_step": t_step.tolist(),
+        "v_step": v_step.tolist(),
+        "resumed": True,
+    }
+
+
+def run_study(
+    study: Study, out_dir: Path, jobs: int = 1, on_result=None, executor=None
+) -> list[dict]:
+    """Run every case not already finished in `out_dir` (local processes, or the given
+    ExecutorChoice), then write figures and results.md."""
+    from exotools.executor import ExecutorChoice, run_all
+
     out_dir.mkdir(parents=True, exist_ok=True)
-    results = []
-    if jobs <= 1:
-        for case in study.cases:
-            r = run_case(case, str(out_dir), case["name"] in study.recordings)
-            results.append(r)
+    choice = executor or ExecutorChoice(jobs=jobs)
+    results, todo = [], []
+    for case in study.cases:
+        done = finished_case(case, out_dir)
+        if done is not None:
+            results.append(done)
             if on_result:
-                on_result(r)
-    else:
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
-            futures = [
-                pool.submit(run_case, case, str(out_dir), case["name"] in study.recordings)
-                for case in study.cases
-            ]
-            for f in as_completed(futures):
-                r = f.result()
-                results.append(r)
-                if on_result:
-                    on_result(r)
+                on_result(done)
+        else:
+            todo.append((case, str(out_dir), case["name"] in study.recordings))
+    for r in run_all(choice, run_case, todo):
+        results.append(r)
+        if on_result:
+            on_result(r)
     order = {c["name"]: i for i, c in enumerate(study.cases)}
     results.sort(key=lambda r: order[r["case"]["name"]])
     (out_dir / "results.json").write_text(json.dumps(results, indent=1) + "\n")

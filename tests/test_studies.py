@@ -5,6 +5,7 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from exotools.errors import ExotoolsError
@@ -62,3 +63,35 @@ regulator = ["foot-placement"]
     )
     assert r.returncode == 0, r.stderr
     assert "data:image/png;base64" in report.read_text()
+
+
+def test_local_pool_and_dask_give_identical_results_and_a_rerun_resumes(library_file, tmp_path):
+    from exotools.executor import ExecutorChoice
+
+    study_file = tmp_path / "pair.toml"
+    study_file.write_text(
+        f"""
+[study]
+name = "pair"
+library = "{library_file}"
+duration_s = 3.0
+estimator = "inekf"
+
+[grid]
+velocity = [0.15]
+regulator = ["none", "foot-placement"]
+"""
+    )
+    study = load_study(study_file)
+    local = run_study(study, tmp_path / "local", executor=ExecutorChoice(jobs=2))
+    dask = run_study(study, tmp_path / "dask", executor=ExecutorChoice(dask_local=2))
+    for a, b in zip(local, dask, strict=True):
+        assert a["ok"] and b["ok"]
+        assert a["v_step"] == b["v_step"]
+        for key in ("steady_state_error", "velocity_rms_error", "estimator_velocity_rmse"):
+            np.testing.assert_equal(a["summary"][key], b["summary"][key])
+    # a rerun finds every finished case and runs none of them again
+    stamp = {p: p.stat().st_mtime_ns for p in (tmp_path / "local").rglob("log.npz")}
+    again = run_study(study, tmp_path / "local", executor=ExecutorChoice(jobs=2))
+    assert all(r.get("resumed") for r in again)
+    assert {p: p.stat().st_mtime_ns for p in (tmp_path / "local").rglob("log.npz")} == stamp

@@ -19,6 +19,13 @@ def register(subparsers) -> None:
     run = sub.add_parser("run", help="run every case of a study, then write figures and results.md")
     run.add_argument("study", metavar="STUDY.toml")
     run.add_argument("--jobs", type=int, default=1, metavar="N", help="cases in parallel")
+    run.add_argument("--scheduler", metavar="ADDRESS", help="run the cases on this Dask scheduler")
+    run.add_argument(
+        "--dask-local",
+        type=int,
+        metavar="N",
+        help="start a loopback Dask LocalCluster of N workers",
+    )
     run.add_argument("--out", required=True, metavar="DIR")
     run.set_defaults(run=run_study_cmd)
     report = sub.add_parser("report", help="gather study folders into one self-contained HTML")
@@ -31,10 +38,14 @@ def run_study_cmd(args: argparse.Namespace) -> int:
     """Run a study with a progress bar and a line per finished case."""
     from tqdm import tqdm
 
+    from exotools.executor import ExecutorChoice
     from exotools.studies import load_study, run_study
 
     if args.jobs < 1:
         raise ExotoolsError("--jobs must be at least 1")
+    if args.dask_local is not None and args.dask_local < 1:
+        raise ExotoolsError("--dask-local must be at least 1")
+    choice = ExecutorChoice(jobs=args.jobs, scheduler=args.scheduler, dask_local=args.dask_local)
     study = load_study(args.study)
     for case in study.cases:
         if not Path(case["library"]).exists():
@@ -42,7 +53,9 @@ def run_study_cmd(args: argparse.Namespace) -> int:
     bar = tqdm(total=len(study.cases), unit="case", file=sys.stderr, dynamic_ncols=True)
 
     def report(r: dict) -> None:
-        if r["ok"]:
+        if r.get("resumed"):
+            bar.write(f"{r['case']['name']}: already done (resumed)")
+        elif r["ok"]:
             s = r["summary"]
             fell = f"fell at {s['fell_at_s']:.1f} s" if s["fell"] else "walked"
             bar.write(
@@ -53,7 +66,7 @@ def run_study_cmd(args: argparse.Namespace) -> int:
         bar.update(1)
 
     try:
-        results = run_study(study, Path(args.out), args.jobs, report)
+        results = run_study(study, Path(args.out), args.jobs, report, choice)
     finally:
         bar.close()
     failed = [r for r in results if not r["ok"]]

@@ -1,0 +1,83 @@
+"""Where independent cases run: a local process pool (default) or a Dask distributed cluster.
+
+Cases are pure functions of picklable arguments that write their own files; results come back
+as they finish, in any order. A failed case comes back as a record, never as an exception that
+would sink the others.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+
+from exotools.errors import ExotoolsError
+
+
+@dataclass(frozen=True)
+class ExecutorChoice:
+    """How to run cases: `jobs` local processes, or a Dask scheduler address, or a loopback
+    Dask LocalCluster of `dask_local` workers."""
+
+    jobs: int = 1
+    scheduler: str | None = None
+    dask_local: int | None = None
+
+    def describe(self) -> str:
+        """One line for progress output."""
+        if self.scheduler:
+            return f"Dask cluster at {self.scheduler}"
+        if self.dask_local:
+            return f"Dask LocalCluster, {self.dask_local} workers on loopback"
+        return f"{self.jobs} local process{'es' if self.jobs > 1 else ''}"
+
+
+def run_all(choice: ExecutorChoice, fn: Callable, calls: Iterable[tuple]) -> Iterator:
+    """Yield fn(*args) for every args in `calls`, as they complete."""
+    calls = list(calls)
+    if choice.scheduler or choice.dask_local:
+        yield from _run_dask(choice, fn, calls)
+    elif choice.jobs <= 1:
+        for args in calls:
+            yield fn(*args)
+    else:
+        with ProcessPoolExecutor(
+            max_workers=choice.jobs, mp_context=mp.get_context("spawn")
+        ) as pool:
+            futures = [pool.submit(fn, *args) for args in calls]
+            for future in as_completed(futures):
+                yield future.result()
+
+
+def _run_dask(choice: ExecutorChoice, fn: Callable, calls: list[tuple]) -> Iterator:
+    try:
+        from distributed import Client, LocalCluster
+        from distributed import as_completed as dask_completed
+    except ImportError:
+        raise ExotoolsError("Dask is not installed (pip install 'dask[distributed]')") from None
+    cluster = None
+    if choice.scheduler:
+        try:
+            client = Client(choice.scheduler, timeout=10)
+        except OSError as e:
+            raise ExotoolsError(
+                f"cannot reach the Dask scheduler at {choice.scheduler}: {e}"
+            ) from None
+    else:
+        cluster = LocalCluster(
+            n_workers=choice.dask_local,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+        )
+        client = Client(cluster)
+    try:
+        futures = [client.submit(fn, *args, pure=False) for args in calls]
+        for future in dask_completed(futures):
+            yield future.result()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
