@@ -93,6 +93,13 @@ def _solve_chunk(library_json: dict, velocities: list[float], seeds: dict, queue
         queue.put(_outcome_message(outcome))
 
 
+def _solve_chunk_collect(library_json: dict, velocities: list[float], seeds: dict) -> list[dict]:
+    """Like _solve_chunk, returning the messages (for executors without a shared queue)."""
+    messages: list[dict] = []
+    _solve_chunk(library_json, velocities, seeds, _ListQueue(messages.append))
+    return messages
+
+
 def _solve_with_fallback(library: GaitLibrary, model: pin.Model, v: float, warm) -> GaitOutcome:
     """Warm start first; if that fails, try again from the default kinematic guess."""
     if warm is not None:
@@ -118,11 +125,14 @@ def build_library(
     path,
     jobs: int = 1,
     on_result: Callable[[dict], None] | None = None,
+    executor=None,
 ) -> list[dict]:
     """Solve every velocity not yet in `library`, saving it to `path` after each new gait.
 
     With jobs > 1 the velocities are split into contiguous chunks solved in parallel, each
-    warm-starting along its own chunk. Returns one result record per attempted velocity.
+    warm-starting along its own chunk. With a Dask `executor` (ExecutorChoice) the chunks run
+    on the cluster and their gaits are saved as each chunk finishes. Returns one result record
+    per attempted velocity.
     """
     todo = [
         v
@@ -145,6 +155,15 @@ def build_library(
         if on_result is not None:
             on_result(message)
 
+    if executor is not None and (executor.scheduler or executor.dask_local):
+        from exotools.executor import run_all
+
+        workers = executor.dask_local or max(jobs, 1)
+        calls = [(payload, chunk, seeds) for chunk in _chunks(todo, workers)]
+        for messages in run_all(executor, _solve_chunk_collect, calls):
+            for message in messages:
+                handle(message)
+        return results
     if jobs <= 1:
         queue = _ListQueue(handle)
         _solve_chunk(payload, todo, seeds, queue)

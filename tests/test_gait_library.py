@@ -145,6 +145,25 @@ def test_cli_builds_a_coarse_gait_that_passes_both_checkers(tmp_path):
     gait = library.gaits[0]
     assert gait.solver["bezier_fit_error"] <= 5e-3
     assert gait.solver["max_constraint_violation"] < 1e-5
+    # the same build on a loopback Dask cluster gives the same gait
+    lib_dask = tmp_path / "library_dask.json"
+    out = _exotools(
+        "gait",
+        "build",
+        "--velocities",
+        "0.15",
+        "--options",
+        str(options),
+        "--dask-local",
+        "1",
+        "-o",
+        str(lib_dask),
+    )
+    assert out.returncode == 0, out.stdout + out.stderr
+    dask_gait = GaitLibrary.load(lib_dask).gaits[0]
+    for d_local, d_dask in zip(gait.domains, dask_gait.domains, strict=True):
+        np.testing.assert_array_equal(d_local.knots["q"], d_dask.knots["q"])
+        np.testing.assert_array_equal(d_local.bezier, d_dask.bezier)
     # a rerun finds the gait and solves nothing
     again = _exotools(
         "gait", "build", "--velocities", "0.15", "--options", str(options), "-o", str(lib)

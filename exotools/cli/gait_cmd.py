@@ -25,6 +25,13 @@ def register(subparsers) -> None:
         help="forward velocities in m/s, STOP included (or one number)",
     )
     build.add_argument("--jobs", type=int, default=1, metavar="N", help="parallel worker processes")
+    build.add_argument("--scheduler", metavar="ADDRESS", help="solve on this Dask scheduler")
+    build.add_argument(
+        "--dask-local",
+        type=int,
+        metavar="N",
+        help="start a loopback Dask LocalCluster of N workers",
+    )
     build.add_argument(
         "--options", metavar="TOML", help="optimization options (see gait_opt/defaults.toml)"
     )
@@ -82,7 +89,14 @@ def run_build(args: argparse.Namespace) -> int:
         bar.update(1)
 
     try:
-        results = build_library(library, velocities, output, jobs=args.jobs, on_result=report)
+        from exotools.executor import ExecutorChoice
+
+        choice = ExecutorChoice(
+            jobs=args.jobs, scheduler=args.scheduler, dask_local=args.dask_local
+        )
+        results = build_library(
+            library, velocities, output, jobs=args.jobs, on_result=report, executor=choice
+        )
     finally:
         bar.close()
     failed = [r for r in results if r["gait"] is None]
