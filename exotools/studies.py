@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from exotools.envelope import random_cases, write_envelope
 from exotools.errors import ExotoolsError
 
 CASE_KEYS = {
@@ -30,8 +31,11 @@ CASE_KEYS = {
     "patient_mass_kg",
     "patient_height_m",
     "seed",
+    "push_magnitude_n",
 }
 STUDY_KEYS = {"name", "title", "library", "duration_s", "estimator", "seed", "figure", "recordings"}
+# a [random] table (exotools.envelope) adds seeded Monte-Carlo scenarios, each run with every
+# regulator, and makes the study an envelope study
 
 
 @dataclass(frozen=True)
@@ -44,6 +48,7 @@ class Study:
     recordings: tuple[str, ...]
     cases: tuple[dict, ...]
     source: Path
+    envelope: bool = False
 
 
 def _case_name(case: dict) -> str:
@@ -89,8 +94,10 @@ def load_study(path: str | Path) -> Study:
         keys = list(grid)
         for values in itertools.product(*(grid[k] for k in keys)):
             cases.append(dict(zip(keys, values, strict=True)))
+    if "random" in raw:
+        cases += random_cases(raw["random"], path.name)
     if not cases:
-        raise ExotoolsError(f"{path.name}: no cases ([[case]] tables or a [grid])")
+        raise ExotoolsError(f"{path.name}: no cases ([[case]] tables, a [grid] or [random])")
     out = []
     for i, case in enumerate(cases):
         unknown = set(case) - CASE_KEYS
@@ -113,6 +120,7 @@ def load_study(path: str | Path) -> Study:
         recordings=tuple(study.get("recordings", [])),
         cases=tuple(out),
         source=path,
+        envelope="random" in raw,
     )
 
 
@@ -243,7 +251,10 @@ def run_study(
     order = {c["name"]: i for i, c in enumerate(study.cases)}
     results.sort(key=lambda r: order[r["case"]["name"]])
     (out_dir / "results.json").write_text(json.dumps(results, indent=1) + "\n")
-    write_figures(study, results, out_dir)
+    if study.envelope:
+        write_envelope(results, out_dir, study.title)
+    else:
+        write_figures(study, results, out_dir)
     write_results_table(study, results, out_dir)
     return results
 

@@ -95,3 +95,39 @@ regulator = ["none", "foot-placement"]
     again = run_study(study, tmp_path / "local", executor=ExecutorChoice(jobs=2))
     assert all(r.get("resumed") for r in again)
     assert {p: p.stat().st_mtime_ns for p in (tmp_path / "local").rglob("log.npz")} == stamp
+
+
+def test_envelope_cases_are_seeded_and_aggregated(tmp_path):
+    from exotools.envelope import aggregate, random_cases, write_envelope
+
+    table = {
+        "cases": 6,
+        "seed": 3,
+        "regulators": ["none", "adaptive"],
+        "velocity": 0.15,
+        "patient_mass_kg": [50.0, 90.0],
+        "push_force_n": [0.0, 300.0],
+        "push_direction_deg": [0.0, 360.0],
+    }
+    a, b = random_cases(table, "t"), random_cases(table, "t")
+    assert a == b and len(a) == 6
+    assert {c["regulator"] for c in a} == {"none", "adaptive"}
+    assert a[0]["patient_mass_kg"] == a[1]["patient_mass_kg"]  # one scenario, every regulator
+    assert all(50 <= c["patient_mass_kg"] <= 90 for c in a)
+    with pytest.raises(ExotoolsError, match="unknown \\[random\\] key 'wind'"):
+        random_cases({**table, "wind": 3}, "t")
+    with pytest.raises(ExotoolsError, match="multiple"):
+        random_cases({**table, "cases": 5}, "t")
+    results = []
+    for i, case in enumerate(a):
+        fell = case["regulator"] == "none" and i < 4
+        summary = {"fell": fell, "steady_state_error": 0.01 * (i + 1)}
+        results.append({"case": case, "ok": True, "summary": summary})
+    stats = aggregate(results)
+    assert stats["none"]["survival_rate"] == pytest.approx(1 / 3)
+    assert stats["adaptive"]["survival_rate"] == 1.0
+    assert stats["adaptive"]["mean_abs_error"] == pytest.approx(np.mean([0.02, 0.04, 0.06]))
+    write_envelope(results, tmp_path, "t")
+    for name in ("envelope.md", "envelope_push.png", "envelope_push.svg", "envelope_patient.png"):
+        assert (tmp_path / name).exists()
+    assert "| adaptive | 3 | 3 | 100% |" in (tmp_path / "envelope.md").read_text()

@@ -1,0 +1,191 @@
+"""Monte-Carlo robustness envelopes: seeded random scenarios, each run with every regulator,
+summarised as survival rates, tracking errors and envelope figures."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from exotools.errors import ExotoolsError
+
+RANDOM_KEYS = {
+    "cases",
+    "seed",
+    "regulators",
+    "velocity",
+    "patient_mass_kg",
+    "patient_height_m",
+    "pelvis_com_offset_m",
+    "push_force_n",
+    "push_direction_deg",
+    "push_start_s",
+    "push_duration_s",
+}
+
+
+def _uniform(rng: np.random.Generator, spec, name: str) -> float:
+    if isinstance(spec, (int, float)):
+        return float(spec)
+    if isinstance(spec, list) and len(spec) == 2:
+        return float(rng.uniform(float(spec[0]), float(spec[1])))
+    raise ExotoolsError(f"[random] {name}: expected a number or [low, high]")
+
+
+def random_cases(table: dict, where: str) -> list[dict]:
+    """Cases from a `[random]` table: `cases` in all, each scenario with every regulator."""
+    unknown = set(table) - RANDOM_KEYS
+    if unknown:
+        raise ExotoolsError(f"{where}: unknown [random] key {sorted(unknown)[0]!r}")
+    regulators = list(table.get("regulators", ["none", "foot-placement", "adaptive"]))
+    total = int(table.get("cases", 0))
+    if total < len(regulators) or total % len(regulators):
+        raise ExotoolsError(
+            f"{where}: [random] cases must be a multiple of the {len(regulators)} regulators"
+        )
+    rng = np.random.default_rng(int(table.get("seed", 0)))
+    cases = []
+    for k in range(total // len(regulators)):
+        scenario = {
+            "velocity": _uniform(rng, table.get("velocity", 0.15), "velocity"),
+            "patient_mass_kg": round(
+                _uniform(rng, table.get("patient_mass_kg", 60.0), "patient_mass_kg"), 2
+            ),
+            "patient_height_m": round(
+                _uniform(rng, table.get("patient_height_m", 1.75), "patient_height_m"), 3
+            ),
+            "pelvis_com_offset_m": round(
+                _uniform(rng, table.get("pelvis_com_offset_m", 0.0), "pelvis_com_offset_m"), 4
+            ),
+        }
+        force = _uniform(rng, table.get("push_force_n", 0.0), "push_force_n")
+        angle = math.radians(
+            _uniform(rng, table.get("push_direction_deg", 0.0), "push_direction_deg")
+        )
+        start = _uniform(rng, table.get("push_start_s", 30.0), "push_start_s")
+        duration = _uniform(rng, table.get("push_duration_s", 0.1), "push_duration_s")
+        pushes = []
+        if force > 0:
+            pushes = [
+                f"{start:.3f}:{duration:.3f}:{force * math.cos(angle):.2f},{force * math.sin(angle):.2f}"
+            ]
+        for regulator in regulators:
+            cases.append(
+                {
+                    **scenario,
+                    "regulator": regulator,
+                    "pushes": pushes,
+                    "seed": k,
+                    "name": f"scenario {k:03d}, {regulator}",
+                    "push_magnitude_n": round(force, 2),
+                }
+            )
+    return cases
+
+
+def aggregate(results: list[dict]) -> dict[str, dict]:
+    """Per regulator: runs, survival rate, mean |steady-state error| of the survivors."""
+    out: dict[str, dict] = {}
+    for r in results:
+        if not r["ok"]:
+            continue
+        reg = r["case"]["regulator"]
+        entry = out.setdefault(reg, {"runs": 0, "survived": 0, "errors": []})
+        entry["runs"] += 1
+        if not r["summary"]["fell"]:
+            entry["survived"] += 1
+            error = r["summary"]["steady_state_error"]
+            if math.isfinite(error):
+                entry["errors"].append(abs(error))
+    for entry in out.values():
+        entry["survival_rate"] = (
+            entry["survived"] / entry["runs"] if entry["runs"] else float("nan")
+        )
+        entry["mean_abs_error"] = (
+            float(np.mean(entry["errors"])) if entry["errors"] else float("nan")
+        )
+    return out
+
+
+def write_envelope(results: list[dict], out_dir: Path, title: str) -> None:
+    """envelope.md and two figures: survival over push × patient mass, error over mass × height."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    stats = aggregate(results)
+    lines = [
+        f"# {title}",
+        "",
+        "| regulator | runs | survived | survival rate | mean abs steady-state error of survivors [m/s] |",
+        "|---|---|---|---|---|",
+    ]
+    for reg, e in stats.items():
+        lines.append(
+            f"| {reg} | {e['runs']} | {e['survived']} | {e['survival_rate']:.0%} | {e['mean_abs_error']:.4f} |"
+        )
+    (out_dir / "envelope.md").write_text("\n".join(lines) + "\n")
+    regulators = list(stats)
+    if not regulators:
+        return
+    fig, axes = plt.subplots(
+        1,
+        len(regulators),
+        figsize=(5 * len(regulators), 4.2),
+        sharey=True,
+        constrained_layout=True,
+        squeeze=False,
+    )
+    for ax, reg in zip(axes[0], regulators, strict=True):
+        rows = [r for r in results if r["ok"] and r["case"]["regulator"] == reg]
+        for fell, marker, color in ((False, "o", "tab:green"), (True, "x", "tab:red")):
+            pts = [
+                (r["case"]["patient_mass_kg"], r["case"].get("push_magnitude_n", 0.0))
+                for r in rows
+                if r["summary"]["fell"] == fell
+            ]
+            if pts:
+                ax.scatter(
+                    *zip(*pts, strict=True),
+                    marker=marker,
+                    color=color,
+                    label="fell" if fell else "walked",
+                )
+        ax.set(
+            title=f"{reg}: {stats[reg]['survival_rate']:.0%} survived", xlabel="patient mass [kg]"
+        )
+    axes[0][0].set_ylabel("push magnitude [N]")
+    axes[0][0].legend(fontsize=8)
+    for ext in ("png", "svg"):
+        fig.savefig(out_dir / f"envelope_push.{ext}", dpi=110)
+    plt.close(fig)
+    fig, axes = plt.subplots(
+        1,
+        len(regulators),
+        figsize=(5 * len(regulators), 4.2),
+        sharey=True,
+        constrained_layout=True,
+        squeeze=False,
+    )
+    for ax, reg in zip(axes[0], regulators, strict=True):
+        rows = [
+            r
+            for r in results
+            if r["ok"] and r["case"]["regulator"] == reg and not r["summary"]["fell"]
+        ]
+        if rows:
+            sc = ax.scatter(
+                [r["case"]["patient_mass_kg"] for r in rows],
+                [r["case"]["patient_height_m"] for r in rows],
+                c=[abs(r["summary"]["steady_state_error"]) for r in rows],
+                cmap="viridis",
+                vmin=0.0,
+            )
+            fig.colorbar(sc, ax=ax, label="|steady-state error| [m/s]")
+        ax.set(title=reg, xlabel="patient mass [kg]")
+    axes[0][0].set_ylabel("patient height [m]")
+    for ext in ("png", "svg"):
+        fig.savefig(out_dir / f"envelope_patient.{ext}", dpi=110)
+    plt.close(fig)
