@@ -71,7 +71,7 @@ def run_study_cmd(args: argparse.Namespace) -> int:
         bar.close()
     failed = [r for r in results if not r["ok"]]
     print(
-        f"{args.out}: {len(results) - len(failed)}/{len(results)} cases ran; results.md and {study.name}.png/.svg written"
+        f"{args.out}: {len(results) - len(failed)}/{len(results)} cases ran; figures (PNG, SVG) and results.md written"
     )
     return 1 if failed else 0
 
