@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -9,6 +10,8 @@ from pydrake.common.value import AbstractValue
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce, MultibodyPlant
 from pydrake.systems.framework import LeafSystem
+
+from exotools.errors import ExotoolsError
 
 
 @dataclass(frozen=True)
@@ -18,6 +21,24 @@ class Push:
     start: float
     duration: float
     force: tuple[float, float, float]
+
+    @classmethod
+    def parse(cls, text: str) -> Push:
+        """'T:DURATION:FX[,FY]' (s, s, N; FX forward, FY to the left) -> Push."""
+        try:
+            start, duration, force = text.split(":")
+            components = [float(f) for f in force.split(",")]
+            if len(components) not in (1, 2):
+                raise ValueError
+            values = [float(start), float(duration), *components]
+        except ValueError:
+            raise ExotoolsError(
+                f"malformed push {text!r}: expected T:DURATION:FX[,FY] in s, s, N"
+            ) from None
+        if not all(math.isfinite(x) for x in values) or values[0] < 0 or values[1] <= 0:
+            raise ExotoolsError(f"malformed push {text!r}: need T >= 0 and DURATION > 0")
+        fy = components[1] if len(components) == 2 else 0.0
+        return cls(values[0], values[1], (components[0], fy, 0.0))
 
     @property
     def impulse(self) -> np.ndarray:

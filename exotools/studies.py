@@ -134,7 +134,7 @@ def run_case(case: dict, out_dir: str, record: bool) -> dict:
 
     Pure: configuration in, files and a result record out. Failures come back as records.
     """
-    from exotools.cli.simulate_cmd import parse_push
+    from controllers.push import Push
     from exotools.gait_library import GaitLibrary
     from exotools.model.params import nominal_spec
     from exotools.model.urdf import build_urdf
@@ -146,7 +146,7 @@ def run_case(case: dict, out_dir: str, record: bool) -> dict:
     folder = Path(out_dir) / case_folder(case["name"])
     try:
         library = GaitLibrary.load(case["library"])
-        pushes = [parse_push(p) for p in case["pushes"]]
+        pushes = [Push.parse(p) for p in case["pushes"]]
         model_keys = (
             "patient_mass_kg",
             "patient_height_m",

@@ -56,26 +56,6 @@ def register(subparsers) -> None:
     )
 
 
-def parse_push(text: str):
-    """'T:DURATION:FX[,FY]' -> Push."""
-    from controllers.push import Push
-
-    try:
-        start, duration, force = text.split(":")
-        components = [float(f) for f in force.split(",")]
-        if len(components) not in (1, 2):
-            raise ValueError
-        values = [float(start), float(duration), *components]
-    except ValueError:
-        raise ExotoolsError(
-            f"malformed push {text!r}: expected T:DURATION:FX[,FY] in s, s, N"
-        ) from None
-    if not all(math.isfinite(x) for x in values) or values[0] < 0 or values[1] <= 0:
-        raise ExotoolsError(f"malformed push {text!r}: need T >= 0 and DURATION > 0")
-    fy = components[1] if len(components) == 2 else 0.0
-    return Push(values[0], values[1], (components[0], fy, 0.0))
-
-
 def _simulated_urdf(args, library) -> tuple[str, dict]:
     options = (
         args.patient_mass,
@@ -109,6 +89,7 @@ def run(args: argparse.Namespace) -> int:
     """Validate everything, simulate, then move the finished outputs into DIR."""
     from tqdm import tqdm
 
+    from controllers.push import Push
     from exotools.gait_library import GaitLibrary
     from exotools.simulation.diagram import SimulationConfig
     from exotools.simulation.outputs import push_records, write_run
@@ -122,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
         raise ExotoolsError(f"--out {out}: folder {parent} does not exist")
     if not args.duration > 0 or not math.isfinite(args.duration):
         raise ExotoolsError("--duration must be a positive number of seconds")
-    pushes = [parse_push(p) for p in args.push]
+    pushes = [Push.parse(p) for p in args.push]
     library = GaitLibrary.load(args.library)
     library.at(args.velocity)  # raises a clear error outside the library's range
     urdf, model_info = _simulated_urdf(args, library)
