@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 import tempfile
 import time
@@ -10,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.solvers import IpoptSolver, MathematicalProgram, SnoptSolver, SolverOptions
+
+from exotools.errors import ExotoolsError
 
 
 @dataclass(frozen=True)
@@ -55,7 +58,12 @@ def solve(prog: MathematicalProgram, options: dict) -> SolveReport:
     opts = SolverOptions()
     if name == "ipopt":
         solver = IpoptSolver()
-        log = Path(tempfile.mkstemp(prefix="exotools_ipopt_", suffix=".txt")[1])
+        if options.get("log_file"):
+            log = Path(options["log_file"])
+        else:  # IPOPT writes its iteration count only to a file
+            fd, tmp = tempfile.mkstemp(prefix="exotools_ipopt_", suffix=".txt")
+            os.close(fd)
+            log = Path(tmp)
         sid = solver.solver_id()
         opts.SetOption(sid, "max_iter", int(options["max_iterations"]))
         opts.SetOption(sid, "tol", float(options["tolerance"]))
@@ -75,9 +83,6 @@ def solve(prog: MathematicalProgram, options: dict) -> SolveReport:
         opts.SetOption(sid, "print_level", 0)
         opts.SetOption(sid, "output_file", str(log))
         opts.SetOption(sid, "file_print_level", int(options.get("log_level", 3)))
-        if options.get("log_file"):
-            log = Path(options["log_file"])
-            opts.SetOption(sid, "output_file", str(log))
     elif name == "snopt":
         solver = SnoptSolver()
         sid = solver.solver_id()
@@ -86,7 +91,7 @@ def solve(prog: MathematicalProgram, options: dict) -> SolveReport:
         opts.SetOption(sid, "Major optimality tolerance", float(options["tolerance"]))
         opts.SetOption(sid, "Major feasibility tolerance", float(options["constraint_tolerance"]))
     else:
-        raise ValueError(f"unknown solver {options['name']!r} (ipopt or snopt)")
+        raise ExotoolsError(f"unknown solver {options['name']!r} (ipopt or snopt)")
     start = time.perf_counter()
     result = solver.Solve(prog, prog.initial_guess(), opts)
     elapsed = time.perf_counter() - start
