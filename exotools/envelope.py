@@ -108,6 +108,13 @@ def aggregate(results: list[dict]) -> dict[str, dict]:
     return out
 
 
+def _panels(plt, n: int):
+    """One row of n panels sharing their y axis."""
+    return plt.subplots(
+        1, n, figsize=(5 * n, 4.2), sharey=True, constrained_layout=True, squeeze=False
+    )
+
+
 def write_envelope(results: list[dict], out_dir: Path, title: str) -> None:
     """envelope.md and two figures: survival over push × patient mass, error over mass × height."""
     import matplotlib
@@ -130,14 +137,7 @@ def write_envelope(results: list[dict], out_dir: Path, title: str) -> None:
     regulators = list(stats)
     if not regulators:
         return
-    fig, axes = plt.subplots(
-        1,
-        len(regulators),
-        figsize=(5 * len(regulators), 4.2),
-        sharey=True,
-        constrained_layout=True,
-        squeeze=False,
-    )
+    fig, axes = _panels(plt, len(regulators))
     for ax, reg in zip(axes[0], regulators, strict=True):
         rows = [r for r in results if r["ok"] and r["case"]["regulator"] == reg]
         for fell, marker, color in ((False, "o", "tab:green"), (True, "x", "tab:red")):
@@ -161,14 +161,7 @@ def write_envelope(results: list[dict], out_dir: Path, title: str) -> None:
     for ext in ("png", "svg"):
         fig.savefig(out_dir / f"envelope_push.{ext}", dpi=110)
     plt.close(fig)
-    fig, axes = plt.subplots(
-        1,
-        len(regulators),
-        figsize=(5 * len(regulators), 4.2),
-        sharey=True,
-        constrained_layout=True,
-        squeeze=False,
-    )
+    fig, axes = _panels(plt, len(regulators))
     for ax, reg in zip(axes[0], regulators, strict=True):
         rows = [
             r

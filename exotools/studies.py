@@ -129,6 +129,18 @@ def case_folder(name: str) -> str:
     return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in name).strip("_")
 
 
+def _record(case: dict, summary: dict, t_step, v_step, **extra) -> dict:
+    """A finished case's result record (JSON types)."""
+    return {
+        "case": case,
+        "ok": True,
+        "summary": summary,
+        "t_step": np.asarray(t_step).tolist(),
+        "v_step": np.asarray(v_step).tolist(),
+        **extra,
+    }
+
+
 def run_case(case: dict, out_dir: str, record: bool) -> dict:
     """Worker: simulate one case into out_dir/<case>/ and return its summary and step series.
 
@@ -173,13 +185,7 @@ def run_case(case: dict, out_dir: str, record: bool) -> dict:
         write_run(folder, result, config.velocity, pushes, summary)
         times, pelvis = result.logs["pelvis"]
         v_step, t_step = step_velocities(times, pelvis, result.logs["phase"][1])
-        return {
-            "case": case,
-            "ok": True,
-            "summary": summary,
-            "t_step": t_step.tolist(),
-            "v_step": v_step.tolist(),
-        }
+        return _record(case, summary, t_step, v_step)
     except Exception as e:  # one failed case must not sink the study
         return {
             "case": case,
@@ -216,14 +222,7 @@ def finished_case(case: dict, out_dir: Path) -> dict | None:
     summary = json.loads(summary_file.read_text())
     with np.load(log_file, allow_pickle=False) as log:
         v_step, t_step = step_velocities(log["pelvis_t"], log["pelvis"], log["phase"])
-    return {
-        "case": case,
-        "ok": True,
-        "summary": summary,
-        "t_step": t_step.tolist(),
-        "v_step": v_step.tolist(),
-        "resumed": True,
-    }
+    return _record(case, summary, t_step, v_step, resumed=True)
 
 
 def run_study(

@@ -59,3 +59,27 @@ def fail(message: str) -> int:
     """Print a one-line error and return the exit status for bad input."""
     print(f"exotools: error: {message}", file=sys.stderr)
     return 2
+
+
+def add_executor_options(parser: argparse.ArgumentParser, jobs_help: str) -> None:
+    """Where independent work runs: local processes, a Dask scheduler or a loopback cluster."""
+    parser.add_argument("--jobs", type=int, default=1, metavar="N", help=jobs_help)
+    parser.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask scheduler")
+    parser.add_argument(
+        "--dask-local",
+        type=int,
+        metavar="N",
+        help="start a loopback Dask LocalCluster of N workers",
+    )
+
+
+def executor_choice_from(args: argparse.Namespace):
+    """The validated ExecutorChoice of :func:`add_executor_options`."""
+    from exotools.errors import ExotoolsError
+    from exotools.executor import ExecutorChoice
+
+    if args.jobs < 1:
+        raise ExotoolsError("--jobs must be at least 1")
+    if args.dask_local is not None and args.dask_local < 1:
+        raise ExotoolsError("--dask-local must be at least 1")
+    return ExecutorChoice(jobs=args.jobs, scheduler=args.scheduler, dask_local=args.dask_local)

@@ -7,7 +7,12 @@ import sys
 from pathlib import Path
 
 from exotools.atomic import check_writable
-from exotools.cli.common import add_model_options, model_spec_from
+from exotools.cli.common import (
+    add_executor_options,
+    add_model_options,
+    executor_choice_from,
+    model_spec_from,
+)
 from exotools.errors import ExotoolsError
 
 
@@ -24,14 +29,7 @@ def register(subparsers) -> None:
         metavar="START:STOP:STEP",
         help="forward velocities in m/s, STOP included (or one number)",
     )
-    build.add_argument("--jobs", type=int, default=1, metavar="N", help="parallel worker processes")
-    build.add_argument("--scheduler", metavar="ADDRESS", help="solve on this Dask scheduler")
-    build.add_argument(
-        "--dask-local",
-        type=int,
-        metavar="N",
-        help="start a loopback Dask LocalCluster of N workers",
-    )
+    add_executor_options(build, "parallel worker processes")
     build.add_argument(
         "--options", metavar="TOML", help="optimization options (see gait_opt/defaults.toml)"
     )
@@ -68,8 +66,7 @@ def run_build(args: argparse.Namespace) -> int:
 
     output = check_writable(args.output)
     velocities = parse_velocities(args.velocities)
-    if args.jobs < 1:
-        raise ExotoolsError("--jobs must be at least 1")
+    choice = executor_choice_from(args)
     options = load_options(args.options)
     library = new_library(model_spec_from(args), options)
     if output.exists():
@@ -89,11 +86,6 @@ def run_build(args: argparse.Namespace) -> int:
         bar.update(1)
 
     try:
-        from exotools.executor import ExecutorChoice
-
-        choice = ExecutorChoice(
-            jobs=args.jobs, scheduler=args.scheduler, dask_local=args.dask_local
-        )
         results = build_library(
             library, velocities, output, jobs=args.jobs, on_result=report, executor=choice
         )

@@ -9,6 +9,7 @@ import json
 import sys
 from pathlib import Path
 
+from exotools.cli.common import add_executor_options, executor_choice_from
 from exotools.errors import ExotoolsError
 
 
@@ -18,14 +19,7 @@ def register(subparsers) -> None:
     sub = study.add_subparsers(dest="study_command", required=True, metavar="{run,report}")
     run = sub.add_parser("run", help="run every case of a study, then write figures and results.md")
     run.add_argument("study", metavar="STUDY.toml")
-    run.add_argument("--jobs", type=int, default=1, metavar="N", help="cases in parallel")
-    run.add_argument("--scheduler", metavar="ADDRESS", help="run the cases on this Dask scheduler")
-    run.add_argument(
-        "--dask-local",
-        type=int,
-        metavar="N",
-        help="start a loopback Dask LocalCluster of N workers",
-    )
+    add_executor_options(run, "cases in parallel")
     run.add_argument("--out", required=True, metavar="DIR")
     run.set_defaults(run=run_study_cmd)
     report = sub.add_parser("report", help="gather study folders into one self-contained HTML")
@@ -38,14 +32,9 @@ def run_study_cmd(args: argparse.Namespace) -> int:
     """Run a study with a progress bar and a line per finished case."""
     from tqdm import tqdm
 
-    from exotools.executor import ExecutorChoice
     from exotools.studies import load_study, run_study
 
-    if args.jobs < 1:
-        raise ExotoolsError("--jobs must be at least 1")
-    if args.dask_local is not None and args.dask_local < 1:
-        raise ExotoolsError("--dask-local must be at least 1")
-    choice = ExecutorChoice(jobs=args.jobs, scheduler=args.scheduler, dask_local=args.dask_local)
+    choice = executor_choice_from(args)
     study = load_study(args.study)
     for case in study.cases:
         if not Path(case["library"]).exists():
