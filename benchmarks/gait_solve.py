@@ -22,6 +22,7 @@ from pydrake.multibody.tree import MultibodyForces_
 from exotools.conventions import StateConverter
 from exotools.model.loaders import load_pinocchio, make_plant
 from exotools.model.params import nominal_spec
+from exotools.model.selection import exoskeleton
 from exotools.model.urdf import build_urdf
 from gait_opt.build import solve_gait, trajectory_of
 from gait_opt.library_build import new_library
@@ -99,7 +100,7 @@ def solves(quick: bool) -> None:
     options = load_options()
     if quick:
         options["transcription"].update(knots_single_support=5, knots_double_support=3)
-    library = new_library(nominal_spec(), options)
+    library = new_library(exoskeleton(nominal_spec()), options)
     model = load_pinocchio(library.model["urdf"])
     cold = solve_gait(library, model, options, 0.15)
     print(f"cold gait (IPOPT):  {cold.line()}")

@@ -14,28 +14,16 @@ import pinocchio as pin
 
 from exotools.gait_library import GaitLibrary, GaitLibraryError, gait_from_json
 from exotools.model.loaders import load_pinocchio
-from exotools.model.params import ModelSpec, joint_names
-from exotools.model.urdf import build_urdf
+from exotools.model.selection import ModelSelection
 from gait_opt.build import GaitOutcome, solve_gait, trajectory_of
 
 
-def new_library(spec: ModelSpec, options: dict) -> GaitLibrary:
-    """An empty library for the model `spec`, recording the options it will be built with."""
-    geo = spec.device.geometry
+def new_library(model: ModelSelection, options: dict) -> GaitLibrary:
+    """An empty library for `model`, recording the options it will be built with."""
     return GaitLibrary(
-        model={
-            "name": spec.device.name,
-            "patient": {"mass_kg": spec.patient.mass_kg, "height_m": spec.patient.height_m},
-            "variant": spec.variant.as_dict(),
-            "urdf": build_urdf(spec),
-        },
-        joint_names=joint_names(),
-        contact={
-            "frames": {"left": "left_sole", "right": "right_sole"},
-            "friction": spec.device.friction,
-            "sole_half_length": geo.sole_length / 2,
-            "sole_half_width": geo.sole_width / 2,
-        },
+        model=model.library_model,
+        joint_names=list(load_pinocchio(model.urdf).names[2:]),
+        contact=model.contact,
         options=options,
     )
 

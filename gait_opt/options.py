@@ -12,10 +12,17 @@ from exotools.errors import ExotoolsError
 DEFAULTS_FILE = Path(__file__).with_name("defaults.toml")
 
 
-def load_options(path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> dict:
-    """Default options, updated by a TOML file and by {"section.key": value} overrides."""
+def load_options(
+    path: str | Path | None = None,
+    overrides: dict[str, Any] | None = None,
+    base: dict[str, dict] | None = None,
+) -> dict:
+    """Default options, updated in turn by `base` (a robot's own, {section: table}), a TOML
+    file and {"section.key": value} overrides."""
     with open(DEFAULTS_FILE, "rb") as f:
         options = tomllib.load(f)
+    for section, table in (base or {}).items():
+        _merge(options, section, table)
     if path is not None:
         try:
             with open(path, "rb") as f:

@@ -14,6 +14,7 @@ import pytest
 from exotools.gait_library import GaitLibrary
 from exotools.model.loaders import load_pinocchio, make_plant
 from exotools.model.params import nominal_spec
+from exotools.model.selection import exoskeleton
 from exotools.model.urdf import build_urdf
 from gait_opt.library_build import build_library, new_library
 from gait_opt.options import load_options
@@ -57,7 +58,7 @@ def random_configuration(model: pin.Model, rng: np.random.Generator) -> np.ndarr
 def library_file(tmp_path_factory, spec) -> Path:
     """A one-gait library at 0.15 m/s, built with the default options (~20 s)."""
     path = tmp_path_factory.mktemp("library") / "library.json"
-    results = build_library(new_library(spec, load_options()), [0.15], path)
+    results = build_library(new_library(exoskeleton(spec), load_options()), [0.15], path)
     assert results[0]["status"] == "solved", results[0]["line"]
     return path
 

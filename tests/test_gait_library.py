@@ -12,6 +12,7 @@ import pytest
 
 from exotools.gait_check import check_library
 from exotools.gait_library import Domain, Gait, GaitLibrary, GaitLibraryError
+from exotools.model.selection import exoskeleton
 from gait_opt.library_build import new_library, parse_velocities
 from gait_opt.options import load_options
 from tests.conftest import run_exotools
@@ -46,7 +47,7 @@ def _synthetic_gait(velocity: float, scale: float) -> Gait:
 
 @pytest.fixture(scope="module")
 def library(spec):
-    lib = new_library(spec, load_options())
+    lib = new_library(exoskeleton(spec), load_options())
     lib.add(_synthetic_gait(0.2, 2.0))
     lib.add(_synthetic_gait(0.1, 1.0))
     return lib

@@ -42,6 +42,11 @@ def add_model_options(parser: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--patient-file", default=str(paths.PATIENT_FILE), metavar="TOML", help="patient parameters"
     )
+    g.add_argument(
+        "--robot",
+        metavar="TOML",
+        help="a robot description (any biped, e.g. models/talos.toml) instead of the exoskeleton",
+    )
 
 
 def model_spec_from(args: argparse.Namespace) -> ModelSpec:
@@ -53,6 +58,23 @@ def model_spec_from(args: argparse.Namespace) -> ModelSpec:
         pelvis_com_offset_m=args.pelvis_com_offset,
         allow_overweight=args.allow_overweight,
     )
+
+
+PATIENT_OPTIONS = ("patient_mass", "patient_height", "pelvis_mass_delta", "pelvis_com_offset")
+
+
+def model_selection_from(args: argparse.Namespace):
+    """The ModelSelection of :func:`add_model_options`: the exoskeleton, or `--robot`."""
+    from exotools.errors import ExotoolsError
+    from exotools.model import selection
+
+    if getattr(args, "robot", None):
+        given = [o for o in PATIENT_OPTIONS if getattr(args, o, None) is not None]
+        if given:
+            flag = "--" + given[0].replace("_", "-")
+            raise ExotoolsError(f"{flag} applies to the exoskeleton model, not to --robot")
+        return selection.robot(args.robot)
+    return selection.exoskeleton(model_spec_from(args))
 
 
 def fail(message: str) -> int:

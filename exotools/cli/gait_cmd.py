@@ -11,7 +11,7 @@ from exotools.cli.common import (
     add_executor_options,
     add_model_options,
     executor_choice_from,
-    model_spec_from,
+    model_selection_from,
 )
 from exotools.errors import ExotoolsError
 
@@ -67,8 +67,9 @@ def run_build(args: argparse.Namespace) -> int:
     output = check_writable(args.output)
     velocities = parse_velocities(args.velocities)
     choice = executor_choice_from(args)
-    options = load_options(args.options)
-    library = new_library(model_spec_from(args), options)
+    model = model_selection_from(args)
+    options = load_options(args.options, base=model.gait_options)
+    library = new_library(model, options)
     if output.exists():
         existing = GaitLibrary.load(output)
         reason = compatible(existing, library)

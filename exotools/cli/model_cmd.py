@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from exotools.atomic import atomic_write_text, check_writable
-from exotools.cli.common import add_model_options, model_spec_from
+from exotools.cli.common import add_model_options, model_selection_from
 
 
 def register(subparsers) -> None:
@@ -24,11 +24,8 @@ def register(subparsers) -> None:
 
 def run_build(args: argparse.Namespace) -> int:
     """Build the URDF and write it atomically."""
-    from exotools.model.urdf import build_urdf
-
     check_writable(args.output)
-    spec = model_spec_from(args)
-    atomic_write_text(args.output, build_urdf(spec))
+    atomic_write_text(args.output, model_selection_from(args).urdf)
     print(f"wrote {args.output}")
     return 0
 
@@ -38,10 +35,9 @@ def run_show(args: argparse.Namespace) -> int:
     from exotools.meshcat_html import standing_html
     from exotools.model.loaders import load_pinocchio
     from exotools.model.standing import standing_configuration
-    from exotools.model.urdf import build_urdf
 
     check_writable(args.output)
-    urdf = build_urdf(model_spec_from(args))
+    urdf = model_selection_from(args).urdf
     q = standing_configuration(load_pinocchio(urdf))
     atomic_write_text(args.output, standing_html(urdf, q))
     print(f"wrote {args.output}")

@@ -61,21 +61,32 @@ def _box_visual(link, name, size, center, material) -> None:
     ET.SubElement(el, "material", name=material)
 
 
-def _sole_corner_collisions(link, side: str, center, half_length: float, half_width: float) -> None:
+def sole_corner_collisions(link, side: str, center, half_length: float, half_width: float) -> None:
     """Four small spheres whose lowest points are the sole's corners.
 
     A box on a half-space gives a point-contact solver one contact point (its deepest corner),
     which cannot carry a flat foot's wrench; one sphere per corner gives four.
     """
-    x0, _, z0 = center
+    x0, y0, z0 = center
     for sx, sy in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
         el = ET.SubElement(
             link,
             "collision",
             name=f"{side}_sole_corner_{'f' if sx > 0 else 'b'}{'l' if sy > 0 else 'r'}",
         )
-        _origin(el, (x0 + sx * half_length, sy * half_width, z0 + SOLE_SPHERE_RADIUS))
+        _origin(el, (x0 + sx * half_length, y0 + sy * half_width, z0 + SOLE_SPHERE_RADIUS))
         ET.SubElement(ET.SubElement(el, "geometry"), "sphere", radius=_fmt([SOLE_SPHERE_RADIUS]))
+
+
+def add_transmissions(robot: ET.Element, joints: list[str]) -> None:
+    """One direct-drive effort transmission per joint: Drake makes each an actuator."""
+    for name in joints:
+        tr = ET.SubElement(robot, "transmission", name=f"{name}_transmission")
+        ET.SubElement(tr, "type").text = "transmission_interface/SimpleTransmission"
+        j = ET.SubElement(tr, "joint", name=name)
+        ET.SubElement(j, "hardwareInterface").text = "hardware_interface/EffortJointInterface"
+        act = ET.SubElement(tr, "actuator", name=f"{name}_motor")
+        ET.SubElement(act, "mechanicalReduction").text = "1"
 
 
 def link_name(role: str, side: str | None) -> str:
@@ -125,7 +136,7 @@ def build_urdf(spec: ModelSpec, mannequin: bool = True) -> str:
             sole = (geo.sole_length, geo.sole_width, geo.sole_thickness)
             at = (geo.sole_forward_offset, 0.0, -geo.ankle_height + 0.5 * geo.sole_thickness)
             _box_visual(link, f"{side}_sole_plate", sole, at, "sole")
-            _sole_corner_collisions(
+            sole_corner_collisions(
                 link,
                 side,
                 (geo.sole_forward_offset, 0.0, -geo.ankle_height),
@@ -175,14 +186,6 @@ def build_urdf(spec: ModelSpec, mannequin: bool = True) -> str:
         _origin(weld, (geo.sole_forward_offset, 0.0, -geo.ankle_height))
         ET.SubElement(weld, "parent", link=link_name("foot", side))
         ET.SubElement(weld, "child", link=f"{side}_sole")
-    for side in SIDES:
-        for role in JOINT_ROLES:
-            name = f"{side}_{role}"
-            tr = ET.SubElement(robot, "transmission", name=f"{name}_transmission")
-            ET.SubElement(tr, "type").text = "transmission_interface/SimpleTransmission"
-            j = ET.SubElement(tr, "joint", name=name)
-            ET.SubElement(j, "hardwareInterface").text = "hardware_interface/EffortJointInterface"
-            act = ET.SubElement(tr, "actuator", name=f"{name}_motor")
-            ET.SubElement(act, "mechanicalReduction").text = "1"
+    add_transmissions(robot, [f"{side}_{role}" for side in SIDES for role in JOINT_ROLES])
     ET.indent(robot, space="  ")
     return '<?xml version="1.0"?>\n' + ET.tostring(robot, encoding="unicode") + "\n"
