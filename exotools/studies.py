@@ -1,9 +1,10 @@
 """Studies: TOML files of simulation cases, run in parallel, gathered into figures and tables.
 
-A study file has a `[study]` table (name, title, library, duration_s, estimator, seed, figure,
-recordings) and cases, either listed as `[[case]]` tables or produced by a `[grid]` of lists
-(their product). Case keys: name, velocity, regulator, library, pushes ("T:DURATION:FX[,FY]"),
-pelvis_mass_delta_kg, pelvis_com_offset_m, patient_mass_kg, patient_height_m, seed.
+A study file has a `[study]` table (name, title, library, robot, duration_s, estimator, seed,
+figure, recordings) and cases, either listed as `[[case]]` tables or produced by a `[grid]` of
+lists (their product). Case keys: name, velocity, regulator, library, robot (the description a
+robot's library was built from), pushes ("T:DURATION:FX[,FY]"), pelvis_mass_delta_kg,
+pelvis_com_offset_m, patient_mass_kg, patient_height_m, seed.
 """
 
 from __future__ import annotations
@@ -32,8 +33,19 @@ CASE_KEYS = {
     "patient_height_m",
     "seed",
     "push_magnitude_n",
+    "robot",
 }
-STUDY_KEYS = {"name", "title", "library", "duration_s", "estimator", "seed", "figure", "recordings"}
+STUDY_KEYS = {
+    "name",
+    "title",
+    "library",
+    "robot",
+    "duration_s",
+    "estimator",
+    "seed",
+    "figure",
+    "recordings",
+}
 # a [random] table (exotools.envelope) adds seeded Monte-Carlo scenarios, each run with every
 # regulator, and makes the study an envelope study
 
@@ -84,6 +96,7 @@ def load_study(path: str | Path) -> Study:
         raise ExotoolsError(f"{path.name}: unknown [study] key {sorted(unknown)[0]!r}")
     defaults = {
         "library": study.get("library", "out/library.json"),
+        "robot": study.get("robot"),
         "duration_s": float(study.get("duration_s", 60.0)),
         "estimator": study.get("estimator", "inekf"),
         "seed": int(study.get("seed", 0)),
@@ -149,6 +162,7 @@ def run_case(case: dict, out_dir: str, record: bool) -> dict:
     from controllers.push import Push
     from exotools.gait_library import GaitLibrary
     from exotools.model.params import nominal_spec
+    from exotools.model.selection import run_gains
     from exotools.model.urdf import build_urdf
     from exotools.simulation.diagram import SimulationConfig
     from exotools.simulation.outputs import push_records, write_run
@@ -165,7 +179,10 @@ def run_case(case: dict, out_dir: str, record: bool) -> dict:
             "pelvis_mass_delta_kg",
             "pelvis_com_offset_m",
         )
+        gains_file = run_gains(library, case.get("robot"), None)
         if any(case.get(k) is not None for k in model_keys):
+            if case.get("robot"):
+                raise ExotoolsError("patient and variant keys apply to the exoskeleton model only")
             spec = nominal_spec().with_options(**{k: case.get(k) for k in model_keys})
             urdf = build_urdf(spec)
         else:
@@ -178,6 +195,7 @@ def run_case(case: dict, out_dir: str, record: bool) -> dict:
             seed=int(case["seed"]),
             record=record,
             estimator=case["estimator"],
+            gains_file=gains_file,
         )
         result = run_simulation(library, urdf, config)
         summary = dict(result.summary)

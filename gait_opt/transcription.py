@@ -505,7 +505,7 @@ class GaitProblem:
                     return r, [J @ Jc]
 
                 lb = [hmin] * 4 + [-np.inf, swing["min_lateral_gap_m"]]
-                ub = [np.inf] * 4 + [hmax, np.inf]
+                ub = [np.inf] * 4 + [hmax, swing["max_lateral_gap_m"]]
                 self._constraint(fswing, lb, ub, [self.dq[c]], f"swing[{d},{k}]")
 
     # ------------------------------------------------------------------ costs

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from exotools.cli.common import model_spec_from
+from exotools.cli.common import PATIENT_OPTIONS, model_spec_from
 from exotools.errors import ExotoolsError
 
 
@@ -38,6 +38,11 @@ def register(subparsers) -> None:
     )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--gains", metavar="TOML", help="controller gains (see controllers/gains.toml)")
+    p.add_argument(
+        "--robot",
+        metavar="TOML",
+        help="the robot description the library was built from (gives its gains)",
+    )
     p.add_argument(
         "--adaptive-weights",
         metavar="NPZ",
@@ -91,6 +96,7 @@ def run(args: argparse.Namespace) -> int:
 
     from controllers.push import Push
     from exotools.gait_library import GaitLibrary
+    from exotools.model.selection import run_gains
     from exotools.simulation.diagram import SimulationConfig
     from exotools.simulation.outputs import push_records, write_run
     from exotools.simulation.run import run_simulation
@@ -106,6 +112,9 @@ def run(args: argparse.Namespace) -> int:
     pushes = [Push.parse(p) for p in args.push]
     library = GaitLibrary.load(args.library)
     library.at(args.velocity)  # raises a clear error outside the library's range
+    gains_file = run_gains(library, args.robot, args.gains)
+    if args.robot and any(getattr(args, o) is not None for o in PATIENT_OPTIONS):
+        raise ExotoolsError("the patient and variant options apply to the exoskeleton model only")
     urdf, model_info = _simulated_urdf(args, library)
     weights = _load_weights(args.adaptive_weights) if args.adaptive_weights else None
     config = SimulationConfig(
@@ -115,7 +124,7 @@ def run(args: argparse.Namespace) -> int:
         pushes=pushes,
         seed=args.seed,
         record=args.html,
-        gains_file=args.gains,
+        gains_file=gains_file,
         estimator=args.estimator,
         adaptive_weights=weights,
     )

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import base64
+import dataclasses
 import html
 import json
 import sys
@@ -20,6 +21,12 @@ def register(subparsers) -> None:
     run = sub.add_parser("run", help="run every case of a study, then write figures and results.md")
     run.add_argument("study", metavar="STUDY.toml")
     add_executor_options(run, "cases in parallel")
+    run.add_argument("--library", metavar="LIBRARY.json", help="run every case on this library")
+    run.add_argument(
+        "--robot",
+        metavar="TOML",
+        help="the robot description the cases' library was built from (any biped)",
+    )
     run.add_argument("--out", required=True, metavar="DIR")
     run.set_defaults(run=run_study_cmd)
     report = sub.add_parser("report", help="gather study folders into one self-contained HTML")
@@ -32,13 +39,23 @@ def run_study_cmd(args: argparse.Namespace) -> int:
     """Run a study with a progress bar and a line per finished case."""
     from tqdm import tqdm
 
+    from exotools.gait_library import GaitLibrary
+    from exotools.model.selection import run_gains
     from exotools.studies import load_study, run_study
 
     choice = executor_choice_from(args)
     study = load_study(args.study)
+    overrides = {k: getattr(args, k) for k in ("library", "robot") if getattr(args, k)}
+    if overrides:
+        study = dataclasses.replace(study, cases=tuple({**c, **overrides} for c in study.cases))
+    checked = set()
     for case in study.cases:
         if not Path(case["library"]).exists():
             raise ExotoolsError(f"case {case['name']!r}: library {case['library']} does not exist")
+        pair = (case["library"], case.get("robot"))
+        if pair not in checked:  # a wrong robot is one clear error, not a failure per case
+            run_gains(GaitLibrary.load(pair[0]), pair[1], None)
+            checked.add(pair)
     bar = tqdm(total=len(study.cases), unit="case", file=sys.stderr, dynamic_ncols=True)
 
     def report(r: dict) -> None:
