@@ -16,13 +16,17 @@ def load_options(
     path: str | Path | None = None,
     overrides: dict[str, Any] | None = None,
     base: dict[str, dict] | None = None,
+    base_source: str = "robot description",
 ) -> dict:
-    """Default options, updated in turn by `base` (a robot's own, {section: table}), a TOML
-    file and {"section.key": value} overrides."""
+    """Default options, updated in turn by `base` (a robot's own, {section: table}, read from
+    `base_source`), a TOML file and {"section.key": value} overrides."""
     with open(DEFAULTS_FILE, "rb") as f:
         options = tomllib.load(f)
     for section, table in (base or {}).items():
-        _merge(options, section, table)
+        try:
+            _merge(options, section, table)
+        except ExotoolsError as e:
+            raise ExotoolsError(f"{base_source}: [gait.{section}]: {e}") from None
     if path is not None:
         try:
             with open(path, "rb") as f:

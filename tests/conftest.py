@@ -32,6 +32,17 @@ def urdf(spec):
     return build_urdf(spec)
 
 
+TALOS_FILE = Path(__file__).resolve().parents[1] / "models" / "talos.toml"
+
+
+@pytest.fixture(scope="session")
+def talos():
+    """The shipped Talos robot description as a ModelSelection (canonical URDF and all)."""
+    from exotools.model.selection import robot
+
+    return robot(TALOS_FILE)
+
+
 @pytest.fixture(scope="session")
 def pin_model(urdf):
     """Pinocchio model of the nominal URDF."""

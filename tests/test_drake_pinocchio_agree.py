@@ -8,6 +8,7 @@ import pytest
 from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces
 
 from exotools.conventions import StateConverter
+from exotools.model.loaders import load_pinocchio, make_plant
 from tests.conftest import random_configuration
 
 RTOL = 1e-9
@@ -17,8 +18,12 @@ def _rel(a, b):
     return np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-12)
 
 
-@pytest.fixture(scope="module")
-def setup(drake_plant, pin_model):
+@pytest.fixture(scope="module", params=["exoskeleton", "talos"])
+def setup(request, drake_plant, pin_model):
+    """The lumped exoskeleton, and Talos through its robot description (locked upper body)."""
+    if request.param == "talos":
+        urdf = request.getfixturevalue("talos").urdf
+        drake_plant, pin_model = make_plant(urdf), load_pinocchio(urdf)
     conv = StateConverter(drake_plant, pin_model)
     return drake_plant, drake_plant.CreateDefaultContext(), pin_model, pin_model.createData(), conv
 

@@ -68,7 +68,7 @@ def run_build(args: argparse.Namespace) -> int:
     velocities = parse_velocities(args.velocities)
     choice = executor_choice_from(args)
     model = model_selection_from(args)
-    options = load_options(args.options, base=model.gait_options)
+    options = load_options(args.options, base=model.gait_options, base_source=model.source)
     library = new_library(model, options)
     if output.exists():
         existing = GaitLibrary.load(output)

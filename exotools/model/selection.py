@@ -18,6 +18,7 @@ class ModelSelection:
     contact: dict
     metadata: dict  # the library's "model" fields besides name and urdf
     gait_options: dict = field(default_factory=dict)  # overrides of gait_opt/defaults.toml
+    source: str = ""  # where the model comes from, for error messages
     gains_file: Path | None = None
 
     @property
@@ -60,6 +61,7 @@ def robot(path: str | Path) -> ModelSelection:
         metadata={"robot": desc.name},
         gait_options=desc.gait_options,
         gains_file=desc.gains_file,
+        source=str(desc.path),
     )
 
 

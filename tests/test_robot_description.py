@@ -1,0 +1,206 @@
+"""Robot descriptions: reading, the canonical URDF they produce, and clear errors."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from exotools.errors import ExotoolsError
+from exotools.gait_library import GaitLibrary
+from exotools.model.canonical_urdf import canonical_urdf
+from exotools.model.loaders import load_pinocchio
+from exotools.model.params import joint_names
+from exotools.model.robot_description import RobotDescriptionError, load_robot_description
+from exotools.model.standing import standing_configuration
+from gait_opt.library_build import build_library, new_library
+from gait_opt.options import load_options
+from tests.conftest import TALOS_FILE, run_exotools
+from tests.test_gait_library import SHARED_CHECKER
+
+# the shipped description, with its gains file named absolutely so that copies work elsewhere
+TALOS_TEXT = TALOS_FILE.read_text().replace(
+    'gains = "talos_gains.toml"', f'gains = "{TALOS_FILE.with_name("talos_gains.toml")}"'
+)
+
+
+def _source_model(desc) -> pin.Model:
+    return pin.buildModelFromUrdf(str(desc.urdf_path), pin.JointModelFreeFlyer())
+
+
+def test_talos_becomes_twelve_design_joints(talos):
+    model = load_pinocchio(talos.urdf)
+    assert model.nq == 19 and sorted(model.names[2:]) == sorted(joint_names())
+    for side in ("left", "right"):
+        assert model.existFrame(f"{side}_sole") and model.existBodyName(f"{side}_foot")
+    desc = load_robot_description(TALOS_FILE)
+    source = _source_model(desc)
+    # the locked upper body is lumped, not lost
+    assert pin.computeTotalMass(model) == pytest.approx(pin.computeTotalMass(source), rel=1e-12)
+
+
+def test_locked_joints_are_welded_at_their_angles(talos):
+    """A hand sits where the source model puts it with the arm joints at the locked angles."""
+    desc = load_robot_description(TALOS_FILE)
+    source, model = _source_model(desc), load_pinocchio(talos.urdf)
+    q_src = pin.neutral(source)
+    for name, angle in desc.locked_positions.items():
+        q_src[source.joints[source.getJointId(name)].idx_q] = angle
+    ds, dm = source.createData(), model.createData()
+    pin.framesForwardKinematics(source, ds, q_src)
+    pin.framesForwardKinematics(model, dm, pin.neutral(model))
+    for frame in ("gripper_left_base_link", "gripper_right_base_link", "head_2_link"):
+        a = ds.oMf[source.getFrameId(frame)]
+        b = dm.oMf[model.getFrameId(frame)]
+        np.testing.assert_allclose(b.homogeneous, a.homogeneous, atol=1e-9)
+
+
+def test_axes_follow_design_signs(talos):
+    """Positive hip_frontal abducts and positive knee flexes on both legs, whatever the source."""
+    model = load_pinocchio(talos.urdf)
+    data = model.createData()
+    for side, outward in (("left", 1.0), ("right", -1.0)):
+        q = pin.neutral(model)
+        q[model.joints[model.getJointId(f"{side}_hip_frontal")].idx_q] = 0.2
+        pin.framesForwardKinematics(model, data, q)
+        y_abducted = data.oMf[model.getFrameId(f"{side}_sole")].translation[1]
+        pin.framesForwardKinematics(model, data, pin.neutral(model))
+        y_neutral = data.oMf[model.getFrameId(f"{side}_sole")].translation[1]
+        assert outward * (y_abducted - y_neutral) > 0.05
+        q = pin.neutral(model)
+        q[model.joints[model.getJointId(f"{side}_knee")].idx_q] = 0.5
+        pin.framesForwardKinematics(model, data, q)
+        assert data.oMf[model.getFrameId(f"{side}_sole")].translation[0] < -0.1  # shin swings back
+    # the source's right hip yaw limits [-1.57, 0.35] become [-0.35, 1.57] in DESIGN's sign
+    j = model.joints[model.getJointId("right_hip_transverse")]
+    assert model.lowerPositionLimit[j.idx_q] == pytest.approx(-0.349065850399)
+    assert model.upperPositionLimit[j.idx_q] == pytest.approx(1.57079632679)
+
+
+def test_talos_stands_with_its_soles_flat(talos):
+    model = load_pinocchio(talos.urdf)
+    q = standing_configuration(model)
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    for side in ("left", "right"):
+        sole = data.oMf[model.getFrameId(f"{side}_sole")]
+        assert abs(sole.translation[2]) < 1e-9
+        np.testing.assert_allclose(sole.rotation, np.eye(3), atol=1e-9)
+
+
+def _write(tmp_path, text: str):
+    path = tmp_path / "robot.toml"
+    path.write_text(text)
+    return path
+
+
+BAD_FILES = [
+    # (edit of the Talos description, the key the error must name)
+    (lambda t: t.replace('knee = "leg_left_4_joint"\n', ""), "legs.left.knee"),
+    (lambda t: t.replace('"leg_right_4_joint"', '"leg_right_9_joint"'), "legs.right.knee"),
+    (lambda t: t.replace('"leg_right_4_joint"', '"leg_right_3_joint"'), "legs"),
+    (lambda t: t.replace("length_m = 0.21", "length_m = -0.21"), "sole.length_m"),
+    (lambda t: t.replace("offset_m = [-0.005, 0.0, -0.107]", "offset_m = 3"), "sole.offset_m"),
+    (lambda t: t.replace("[sole]", "[sole]\ncolour = 1"), "sole.colour"),
+    (lambda t: t.replace("[locked]", "[locked]\nno_such_joint = 0.1"), "locked.no_such_joint"),
+    (
+        lambda t: t.replace("[locked]", "[locked]\nleg_left_1_joint = 0.1"),
+        "locked.leg_left_1_joint",
+    ),
+    (lambda t: t.replace('urdf = "example-robot-data:', 'urdf = "nowhere:'), "robot.urdf"),
+    (lambda t: t.replace("min_lateral_gap_m = 0.18", "oops = 1"), "[gait.swing]: unknown"),
+    # a sagittal (y) joint cast as the hip's frontal (x) joint
+    (
+        lambda t: (
+            t.replace('hip_frontal = "leg_left_2_joint"', 'hip_frontal = "leg_left_X"')
+            .replace('hip_sagittal = "leg_left_3_joint"', 'hip_sagittal = "leg_left_2_joint"')
+            .replace('"leg_left_X"', '"leg_left_3_joint"')
+        ),
+        "legs.left.hip_frontal",
+    ),
+]
+
+
+@pytest.mark.parametrize("edit,key", BAD_FILES)
+def test_bad_description_names_the_key(tmp_path, edit, key):
+    text = edit(TALOS_TEXT)
+    assert text != TALOS_TEXT
+    path = _write(tmp_path, text)
+    with pytest.raises(ExotoolsError) as info:
+        desc = load_robot_description(path)
+        canonical_urdf(desc)
+        load_options(base=desc.gait_options, base_source=str(path))
+    assert key in str(info.value) and str(path) in str(info.value), str(info.value)
+    assert isinstance(info.value, ExotoolsError)
+
+
+def test_unreadable_description(tmp_path):
+    with pytest.raises(RobotDescriptionError, match="not valid TOML"):
+        load_robot_description(_write(tmp_path, "[robot\nname = 1"))
+    with pytest.raises(RobotDescriptionError, match="cannot read"):
+        load_robot_description(tmp_path / "missing.toml")
+
+
+def test_cli_refuses_patient_options_with_a_robot(tmp_path):
+    out = run_exotools(
+        "model", "build", "--robot", str(TALOS_FILE), "--patient-mass", "70",
+        "-o", str(tmp_path / "x.urdf"),
+    )  # fmt: skip
+    assert out.returncode == 2 and "--patient-mass" in out.stderr
+    assert not (tmp_path / "x.urdf").exists()
+
+
+@pytest.fixture(scope="module")
+def talos_library(tmp_path_factory, talos):
+    """A one-gait Talos library at 0.15 m/s with the description's own options (~40 s)."""
+    path = tmp_path_factory.mktemp("talos") / "talos.json"
+    options = load_options(base=talos.gait_options)
+    results = build_library(new_library(talos, options), [0.15], path)
+    assert results[0]["status"] == "solved", results[0]["line"]
+    return path
+
+
+def test_talos_gait_passes_the_shared_checker(talos_library):
+    if not SHARED_CHECKER.exists():
+        pytest.skip("the shared checker is not in this checkout")
+    out = subprocess.run(
+        [sys.executable, str(SHARED_CHECKER), str(talos_library)], capture_output=True, text=True
+    )
+    assert out.returncode == 0, out.stdout + out.stderr
+    library = GaitLibrary.load(talos_library)
+    assert library.model["robot"] == "talos"
+    # the step respects the description's gait options: at least the hip width apart
+    assert library.options["swing"]["min_lateral_gap_m"] == 0.18
+
+
+def test_talos_walks_with_the_adaptive_regulator(talos_library, tmp_path):
+    """A short closed-loop run on the InEKF estimate; the 30 s walk is in docs/robots.md."""
+    out = run_exotools(
+        "simulate", "--robot", str(TALOS_FILE), "--library", str(talos_library),
+        "--velocity", "0.15", "--duration", "5", "--regulator", "adaptive",
+        "--out", str(tmp_path / "run"),
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    assert "did not fall" in out.stdout, out.stdout
+    error = float(re.search(r"error ([-+][0-9.]+)", out.stdout).group(1))
+    assert abs(error) < 0.05
+
+
+def test_a_robot_library_needs_its_description(talos_library, tmp_path, urdf):
+    out = run_exotools(
+        "simulate", "--library", str(talos_library), "--velocity", "0.15", "--duration", "1",
+        "--out", str(tmp_path / "run"),
+    )  # fmt: skip
+    assert out.returncode == 2 and "--robot" in out.stderr
+    other = tmp_path / "other.toml"
+    other.write_text(TALOS_TEXT.replace("width_m = 0.13", "width_m = 0.12"))
+    out = run_exotools(
+        "simulate", "--robot", str(other), "--library", str(talos_library),
+        "--velocity", "0.15", "--duration", "1", "--out", str(tmp_path / "run"),
+    )  # fmt: skip
+    assert out.returncode == 2 and "not built from" in out.stderr
+    assert not (tmp_path / "run").exists()
