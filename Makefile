@@ -6,7 +6,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 OUT ?= out
 
-.PHONY: demo test lint format install clean
+.PHONY: demo talos test lint format install clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -c 'import sys; sys.exit("exotools needs Python 3.11 or newer" if sys.version_info < (3, 11) else 0)'
@@ -25,6 +25,15 @@ demo: install
 	$(BIN)/exotools gait plot $(OUT)/demo_library.json --velocity 0.15 -o $(OUT)/gait.png
 	$(BIN)/exotools simulate --library $(OUT)/demo_library.json --velocity 0.15 --duration 50 \
 		--regulator adaptive --estimator inekf --push 30:0.1:-200 --html --out $(OUT)/demo_run
+
+talos: install
+	mkdir -p $(OUT)
+	$(BIN)/exotools model show --robot models/talos.toml -o $(OUT)/talos.html
+	$(BIN)/exotools gait build --robot models/talos.toml --velocities 0.05:0.25:0.05 --jobs 2 \
+		-o $(OUT)/talos_library.json
+	$(BIN)/exotools gait check $(OUT)/talos_library.json
+	$(BIN)/exotools simulate --robot models/talos.toml --library $(OUT)/talos_library.json \
+		--velocity 0.15 --duration 30 --regulator adaptive --html --out $(OUT)/talos_walk
 
 test: install
 	$(BIN)/python -m pytest -q
