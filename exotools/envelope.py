@@ -162,22 +162,38 @@ def write_envelope(results: list[dict], out_dir: Path, title: str) -> None:
         fig.savefig(out_dir / f"envelope_push.{ext}", dpi=110)
     plt.close(fig)
     fig, axes = _panels(plt, len(regulators))
+    walked = [r for r in results if r["ok"] and not r["summary"]["fell"]]
+    errors = [abs(r["summary"]["steady_state_error"]) for r in walked]
+    vmax = max([e for e in errors if math.isfinite(e)] or [0.01])  # one scale for every panel
+    sc = None
     for ax, reg in zip(axes[0], regulators, strict=True):
-        rows = [
-            r
-            for r in results
-            if r["ok"] and r["case"]["regulator"] == reg and not r["summary"]["fell"]
-        ]
-        if rows:
+        rows = [r for r in results if r["ok"] and r["case"]["regulator"] == reg]
+        fell = [r for r in rows if r["summary"]["fell"]]
+        ok = [r for r in rows if not r["summary"]["fell"]]
+        if fell:
+            ax.scatter(
+                [r["case"]["patient_mass_kg"] for r in fell],
+                [r["case"]["patient_height_m"] for r in fell],
+                marker="x",
+                color="0.6",
+                label="fell",
+            )
+        if ok:
             sc = ax.scatter(
-                [r["case"]["patient_mass_kg"] for r in rows],
-                [r["case"]["patient_height_m"] for r in rows],
-                c=[abs(r["summary"]["steady_state_error"]) for r in rows],
+                [r["case"]["patient_mass_kg"] for r in ok],
+                [r["case"]["patient_height_m"] for r in ok],
+                c=[abs(r["summary"]["steady_state_error"]) for r in ok],
                 cmap="viridis",
                 vmin=0.0,
+                vmax=vmax,
+                edgecolors="k",
+                linewidths=0.4,
+                label="walked (colour: error)",
             )
-            fig.colorbar(sc, ax=ax, label="|steady-state error| [m/s]")
-        ax.set(title=reg, xlabel="patient mass [kg]")
+        ax.set(title=f"{reg}: {len(ok)} of {len(rows)} walked", xlabel="patient mass [kg]")
+    if sc is not None:
+        fig.colorbar(sc, ax=axes[0].tolist(), label="|steady-state error| [m/s]")
+    axes[0][0].legend(fontsize=8)
     axes[0][0].set_ylabel("patient height [m]")
     for ext in ("png", "svg"):
         fig.savefig(out_dir / f"envelope_patient.{ext}", dpi=110)

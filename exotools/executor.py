@@ -74,9 +74,13 @@ def _run_dask(choice: ExecutorChoice, fn: Callable, calls: list[tuple]) -> Itera
         )
         client = Client(cluster)
     try:
-        futures = [client.submit(fn, *args, pure=False) for args in calls]
-        for future in dask_completed(futures):
-            yield future.result()
+        pending = dask_completed([client.submit(fn, *args, pure=False) for args in calls])
+        for future in pending:
+            result = future.result()
+            # Let the cluster forget a collected result: otherwise the loss of the worker that
+            # holds it makes the scheduler run that case again.
+            future.release()
+            yield result
     finally:
         client.close()
         if cluster is not None:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import math
 import tomllib
 import traceback
 from dataclasses import dataclass
@@ -346,7 +347,8 @@ def write_results_table(study: Study, results: list[dict], out_dir: Path) -> Non
         fell = "yes" if s["fell"] else "no"
         fell_at = f"{s['fell_at_s']:.1f}" if s["fell"] else "–"
         settled = "–" if settle is None else f"{settle:.1f}"
+        rms_text = f"{rms:.4f}" if rms is not None and math.isfinite(rms) else "–"  # never on
         lines.append(
-            f"| {name} | {fell} | {fell_at} | {s['steady_state_error']:+.4f} | {rms:.4f} | {settled} |"
+            f"| {name} | {fell} | {fell_at} | {s['steady_state_error']:+.4f} | {rms_text} | {settled} |"
         )
     (out_dir / "results.md").write_text("\n".join(lines) + "\n")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 
@@ -67,6 +68,7 @@ regulator = ["foot-placement"]
 
 def test_local_pool_and_dask_give_identical_results_and_a_rerun_resumes(library_file, tmp_path):
     from exotools.executor import ExecutorChoice
+    from exotools.sweep_compare import compare_sweeps
 
     study_file = tmp_path / "pair.toml"
     study_file.write_text(
@@ -85,11 +87,14 @@ regulator = ["none", "foot-placement"]
     study = load_study(study_file)
     local = run_study(study, tmp_path / "local", executor=ExecutorChoice(jobs=2))
     dask = run_study(study, tmp_path / "dask", executor=ExecutorChoice(dask_local=2))
-    for a, b in zip(local, dask, strict=True):
-        assert a["ok"] and b["ok"]
-        assert a["v_step"] == b["v_step"]
-        for key in ("steady_state_error", "velocity_rms_error", "estimator_velocity_rmse"):
-            np.testing.assert_equal(a["summary"][key], b["summary"][key])
+    assert all(r["ok"] for r in local + dask)
+    assert compare_sweeps(tmp_path / "local", tmp_path / "dask") == (2, [])
+    # the comparison does see a changed result
+    records = json.loads((tmp_path / "dask" / "results.json").read_text())
+    records[0]["v_step"][-1] += 1e-12
+    (tmp_path / "dask" / "results.json").write_text(json.dumps(records))
+    count, differences = compare_sweeps(tmp_path / "local", tmp_path / "dask")
+    assert count == 2 and len(differences) == 1 and "v_step differs" in differences[0]
     # a rerun finds every finished case and runs none of them again
     stamp = {p: p.stat().st_mtime_ns for p in (tmp_path / "local").rglob("log.npz")}
     again = run_study(study, tmp_path / "local", executor=ExecutorChoice(jobs=2))

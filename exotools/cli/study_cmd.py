@@ -17,7 +17,7 @@ from exotools.errors import ExotoolsError
 def register(subparsers) -> None:
     """Add the `study` command."""
     study = subparsers.add_parser("study", help="run studies (TOML files of simulation cases)")
-    sub = study.add_subparsers(dest="study_command", required=True, metavar="{run,report}")
+    sub = study.add_subparsers(dest="study_command", required=True, metavar="{run,compare,report}")
     run = sub.add_parser("run", help="run every case of a study, then write figures and results.md")
     run.add_argument("study", metavar="STUDY.toml")
     add_executor_options(run, "cases in parallel")
@@ -29,6 +29,11 @@ def register(subparsers) -> None:
     )
     run.add_argument("--out", required=True, metavar="DIR")
     run.set_defaults(run=run_study_cmd)
+    compare = sub.add_parser(
+        "compare", help="check that two runs of a study agree case by case (timing aside)"
+    )
+    compare.add_argument("folders", nargs=2, metavar="DIR")
+    compare.set_defaults(run=run_compare)
     report = sub.add_parser("report", help="gather study folders into one self-contained HTML")
     report.add_argument("folders", nargs="+", metavar="DIR")
     report.add_argument("-o", "--output", required=True, metavar="REPORT.html")
@@ -135,4 +140,18 @@ def run_report(args: argparse.Namespace) -> int:
     parts.append("</body></html>")
     atomic_write_text(args.output, "\n".join(parts))
     print(f"wrote {args.output}")
+    return 0
+
+
+def run_compare(args: argparse.Namespace) -> int:
+    """Exit 0 when both folders hold the same cases with identical results and logs."""
+    from exotools.sweep_compare import compare_sweeps
+
+    count, differences = compare_sweeps(*args.folders)
+    for line in differences:
+        print(line)
+    if differences:
+        print(f"{len(differences)} differences over {count} common cases")
+        return 1
+    print(f"{count} cases: identical results and logs (wall-clock timing aside)")
     return 0

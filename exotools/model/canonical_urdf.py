@@ -1,6 +1,13 @@
 """Rewrite a robot description's source URDF into the URDF the rest of exotools expects.
 
-See :mod:`exotools.model.robot_description` for what the canonical form is and why.
+- The 12 leg joints are renamed ``{side}_{role}`` and their axes turned to DESIGN's signs (left
+  leg x, z, y, y, y, x; the right leg's frontal and transverse axes mirrored), limits following,
+  so that an offset on a joint means the same motion on every robot.
+- Every other movable joint is welded at its locked angle; Pinocchio and Drake lump it.
+- The root link becomes ``pelvis``, each ankle_frontal joint's child ``{side}_foot``, and a
+  ``{side}_sole`` link is welded at the sole centre.
+- Collisions become four sole-corner spheres per foot; the source's transmissions and simulator
+  tags become one effort transmission per leg joint.
 """
 
 from __future__ import annotations

@@ -1,17 +1,10 @@
-"""Any biped as an exotools model: a robot description file (TOML) read, checked and applied.
+"""Any biped as an exotools model: reading and checking a robot description file (TOML).
 
 A description names a URDF (a path, or ``example-robot-data:`` and a path inside that package),
 the source joint that plays each of DESIGN's six roles on each leg, the sole, the joints to lock
 and their angles, limit overrides, the controller gains and gait-option overrides.
-:func:`canonical_urdf` rewrites the source into the URDF the rest of exotools expects:
-
-- the 12 leg joints renamed ``{side}_{role}``, their axes turned to DESIGN's signs (left leg
-  x, z, y, y, y, x; the right leg's frontal and transverse axes mirrored), limits following;
-- every other movable joint welded at its locked angle (Pinocchio and Drake then lump it);
-- the root link renamed ``pelvis``, each leg's last link ``{side}_foot``, a ``{side}_sole``
-  link welded at the sole centre;
-- collisions replaced by four sole-corner spheres per foot; the source's transmissions and
-  simulator tags replaced by one transmission per leg joint.
+:func:`exotools.model.canonical_urdf.canonical_urdf` turns it into the URDF the rest of
+exotools expects. Every error names the file and the key.
 """
 
 from __future__ import annotations
@@ -103,8 +96,8 @@ def _no_unknown(table: dict, allowed, where: str, path: Path) -> None:
         raise _fail(path, f"{where}.{unknown[0]}" if where else unknown[0], "unknown key")
 
 
-def resolve_urdf_path(text: str, base: Path) -> Path:
-    """A description's `robot.urdf`: ``example-robot-data:REL`` or a path relative to `base`."""
+def resolve_path(text: str, base: Path) -> Path:
+    """A path in a description: ``example-robot-data:REL`` or a path relative to `base`."""
     if text.startswith(ERD_PREFIX):
         return paths.example_robot_data_dir() / text[len(ERD_PREFIX) :]
     p = Path(text)
@@ -128,12 +121,12 @@ def load_robot_description(path: str | Path) -> RobotDescription:
     robot = _table(raw, "robot", path)
     _no_unknown(robot, {"name", "urdf", "root_link", "gains"}, "robot", path)
     name = _string(robot, "name", "robot", path)
-    urdf_path = resolve_urdf_path(_string(robot, "urdf", "robot", path), base)
+    urdf_path = resolve_path(_string(robot, "urdf", "robot", path), base)
     if not urdf_path.is_file():
         raise _fail(path, "robot.urdf", f"no such file {str(urdf_path)!r}")
     gains_file = None
     if "gains" in robot:
-        gains_file = resolve_urdf_path(_string(robot, "gains", "robot", path), base)
+        gains_file = resolve_path(_string(robot, "gains", "robot", path), base)
         if not gains_file.is_file():
             raise _fail(path, "robot.gains", f"no such file {str(gains_file)!r}")
 

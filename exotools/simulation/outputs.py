@@ -38,7 +38,8 @@ def write_run(
         if result.recording_html is not None:
             (staging / "recording.html").write_text(result.recording_html)
         out.mkdir(exist_ok=True)
-        for f in staging.iterdir():
+        # summary.json last: a folder with a summary is complete (a resumed sweep skips it)
+        for f in sorted(staging.iterdir(), key=lambda f: f.name == "summary.json"):
             f.replace(out / f.name)
     finally:
         shutil.rmtree(staging, ignore_errors=True)

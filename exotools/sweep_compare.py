@@ -1,0 +1,60 @@
+"""Do two runs of a study agree? Case by case, on every simulated number, not on timing.
+
+Two sweeps of the same study with the same seeds must give the same results whatever ran them
+(a local pool, a Dask cluster, a sweep that was killed and resumed): the same case records and
+bit-identical logs. Wall-clock figures are the only thing allowed to differ.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from exotools.errors import ExotoolsError
+
+TIMING_KEYS = {"wall_time_s", "real_time_factor"}
+RECORD_KEYS = ("case", "ok", "t_step", "v_step")
+
+
+def _load(folder: Path) -> dict[str, dict]:
+    path = Path(folder) / "results.json"
+    try:
+        records = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise ExotoolsError(f"cannot read {path}: {e}") from None
+    return {r["case"]["name"]: r for r in records}
+
+
+def _summary(record: dict) -> dict:
+    return {k: v for k, v in record.get("summary", {}).items() if k not in TIMING_KEYS}
+
+
+def compare_sweeps(folder_a: str | Path, folder_b: str | Path) -> tuple[int, list[str]]:
+    """(number of cases compared, one line per difference) between two study output folders."""
+    from exotools.studies import case_folder
+
+    a, b = _load(folder_a), _load(folder_b)
+    differences = [f"only in {folder_a}: {n}" for n in sorted(set(a) - set(b))]
+    differences += [f"only in {folder_b}: {n}" for n in sorted(set(b) - set(a))]
+    common = sorted(set(a) & set(b))
+    for name in common:
+        ra, rb = a[name], b[name]
+        for key in RECORD_KEYS:
+            if ra.get(key) != rb.get(key):
+                differences.append(f"{name}: {key} differs")
+        if _summary(ra) != _summary(rb):
+            keys = sorted(k for k in _summary(ra) if _summary(ra)[k] != _summary(rb).get(k))
+            differences.append(f"{name}: summary differs ({', '.join(keys) or 'keys'})")
+        logs = [Path(f) / case_folder(name) / "log.npz" for f in (folder_a, folder_b)]
+        if all(p.exists() for p in logs):
+            with (
+                np.load(logs[0], allow_pickle=False) as la,
+                np.load(logs[1], allow_pickle=False) as lb,
+            ):
+                if set(la.files) != set(lb.files) or any(
+                    not np.array_equal(la[k], lb[k]) for k in la.files
+                ):
+                    differences.append(f"{name}: log.npz differs")
+    return len(common), differences
