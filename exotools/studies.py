@@ -64,7 +64,7 @@ class Study:
     envelope: bool = False
 
 
-def _case_name(case: dict) -> str:
+def _case_name(case: dict, own_seed: bool = False) -> str:
     parts = [f"{case['velocity']:g} m/s", case["regulator"]]
     for key, label, unit in (
         ("pelvis_mass_delta_kg", "pelvis mass", "kg"),
@@ -77,6 +77,8 @@ def _case_name(case: dict) -> str:
             parts.append(f"{label} {case[key]:{sign}g} {unit}")
     if case.get("pushes"):
         parts.append("push " + ",".join(case["pushes"]))
+    if own_seed:
+        parts.append(f"seed {case['seed']}")
     return ", ".join(parts)
 
 
@@ -122,7 +124,7 @@ def load_study(path: str | Path) -> Study:
                 raise ExotoolsError(f"{path.name}: case {i + 1}: missing key {key!r}")
         full = {**defaults, "seed": defaults["seed"], **case}
         full["pushes"] = list(case.get("pushes", []))
-        full.setdefault("name", _case_name(full))
+        full.setdefault("name", _case_name(full, own_seed="seed" in case))
         out.append(full)
     names = [c["name"] for c in out]
     if len(set(names)) != len(names):

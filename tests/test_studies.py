@@ -102,6 +102,55 @@ regulator = ["none", "foot-placement"]
     assert {p: p.stat().st_mtime_ns for p in (tmp_path / "local").rglob("log.npz")} == stamp
 
 
+def test_killing_a_dask_worker_mid_sweep_loses_no_finished_case(library_file, tmp_path):
+    """A worker killed with SIGKILL after the first case: every case still comes back, none runs
+    twice, and the results equal a local pool's."""
+    import os
+    import signal
+
+    import psutil
+
+    from exotools.executor import ExecutorChoice
+    from exotools.sweep_compare import compare_sweeps
+
+    study_file = tmp_path / "kill.toml"
+    study_file.write_text(
+        f"""
+[study]
+name = "kill"
+library = "{library_file}"
+duration_s = 1.0
+estimator = "inekf"
+
+[grid]
+velocity = [0.15]
+seed = [0, 1]
+regulator = ["none", "foot-placement"]
+"""
+    )
+    study = load_study(study_file)
+    killed: list[str] = []  # names of the cases, as they come back
+
+    def kill_a_worker_after_one(record: dict) -> None:
+        killed.append(record["case"]["name"])
+        if len(killed) == 1:
+            workers = [
+                p
+                for p in psutil.Process().children(recursive=True)
+                if "spawn_main" in " ".join(p.cmdline())
+            ]
+            os.kill(workers[0].pid, signal.SIGKILL)
+
+    dask = run_study(
+        study, tmp_path / "dask", on_result=kill_a_worker_after_one,
+        executor=ExecutorChoice(dask_local=2),
+    )  # fmt: skip
+    assert sorted(killed) == sorted(c["name"] for c in study.cases)  # each case once
+    assert all(r["ok"] for r in dask), [r.get("error") for r in dask if not r["ok"]]
+    run_study(study, tmp_path / "local", executor=ExecutorChoice(jobs=2))
+    assert compare_sweeps(tmp_path / "local", tmp_path / "dask") == (4, [])
+
+
 def test_envelope_cases_are_seeded_and_aggregated(tmp_path):
     from exotools.envelope import aggregate, random_cases, write_envelope
 
