@@ -11,6 +11,7 @@ import pinocchio as pin
 import pytest
 
 from exotools.errors import ExotoolsError
+from exotools.gait_check import check_library
 from exotools.gait_library import GaitLibrary
 from exotools.model.canonical_urdf import canonical_urdf
 from exotools.model.loaders import load_pinocchio
@@ -164,14 +165,18 @@ def talos_library(tmp_path_factory, talos):
     return path
 
 
-def test_talos_gait_passes_the_shared_checker(talos_library):
-    if not SHARED_CHECKER.exists():
-        pytest.skip("the shared checker is not in this checkout")
-    out = subprocess.run(
-        [sys.executable, str(SHARED_CHECKER), str(talos_library)], capture_output=True, text=True
-    )
-    assert out.returncode == 0, out.stdout + out.stderr
+def test_talos_gait_passes_both_checkers(talos_library):
+    """exotools' own checker always; the independent shared one when it is beside the repo."""
     library = GaitLibrary.load(talos_library)
+    checks = check_library(library)
+    assert all(c.ok for c in checks), [c.line() for c in checks]
+    if SHARED_CHECKER.exists():
+        out = subprocess.run(
+            [sys.executable, str(SHARED_CHECKER), str(talos_library)],
+            capture_output=True,
+            text=True,
+        )
+        assert out.returncode == 0, out.stdout + out.stderr
     assert library.model["robot"] == "talos"
     # the step respects the description's gait options: at least the hip width apart
     assert library.options["swing"]["min_lateral_gap_m"] == 0.18
