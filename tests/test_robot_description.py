@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import re
 import subprocess
 import sys
@@ -209,3 +210,21 @@ def test_a_robot_library_needs_its_description(talos_library, tmp_path, urdf):
     )  # fmt: skip
     assert out.returncode == 2 and "not built from" in out.stderr
     assert not (tmp_path / "run").exists()
+
+
+def test_a_study_runs_on_the_robot(talos_library, tmp_path):
+    """`study run --library --robot` points any study at a robot's library, with its gains."""
+    study = tmp_path / "talos.toml"
+    study.write_text(
+        '[study]\nname = "talos"\nduration_s = 1.0\n[grid]\nvelocity = [0.15]\n'
+        'regulator = ["adaptive"]\n'
+    )
+    out = run_exotools(
+        "study", "run", str(study), "--library", str(talos_library), "--robot", str(TALOS_FILE),
+        "--out", str(tmp_path / "out"),
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    records = json.loads((tmp_path / "out" / "results.json").read_text())
+    assert [r["ok"] for r in records] == [True], records
+    assert records[0]["case"]["robot"] == str(TALOS_FILE)
+    assert not records[0]["summary"]["fell"]
