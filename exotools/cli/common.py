@@ -63,16 +63,22 @@ def model_spec_from(args: argparse.Namespace) -> ModelSpec:
 PATIENT_OPTIONS = ("patient_mass", "patient_height", "pelvis_mass_delta", "pelvis_com_offset")
 
 
+def refuse_patient_options_with_robot(args: argparse.Namespace) -> None:
+    """The patient and variant options build the exoskeleton; with `--robot` they are an error."""
+    from exotools.errors import ExotoolsError
+
+    given = [o for o in PATIENT_OPTIONS if getattr(args, o, None) is not None]
+    if getattr(args, "robot", None) and given:
+        flag = "--" + given[0].replace("_", "-")
+        raise ExotoolsError(f"{flag} applies to the exoskeleton model, not to --robot")
+
+
 def model_selection_from(args: argparse.Namespace):
     """The ModelSelection of :func:`add_model_options`: the exoskeleton, or `--robot`."""
-    from exotools.errors import ExotoolsError
     from exotools.model import selection
 
+    refuse_patient_options_with_robot(args)
     if getattr(args, "robot", None):
-        given = [o for o in PATIENT_OPTIONS if getattr(args, o, None) is not None]
-        if given:
-            flag = "--" + given[0].replace("_", "-")
-            raise ExotoolsError(f"{flag} applies to the exoskeleton model, not to --robot")
         return selection.robot(args.robot)
     return selection.exoskeleton(model_spec_from(args))
 

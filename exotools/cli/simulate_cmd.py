@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from exotools.cli.common import PATIENT_OPTIONS, model_spec_from
+from exotools.cli.common import model_spec_from, refuse_patient_options_with_robot
 from exotools.errors import ExotoolsError
 
 
@@ -112,9 +112,8 @@ def run(args: argparse.Namespace) -> int:
     pushes = [Push.parse(p) for p in args.push]
     library = GaitLibrary.load(args.library)
     library.at(args.velocity)  # raises a clear error outside the library's range
+    refuse_patient_options_with_robot(args)
     gains_file = run_gains(library, args.robot, args.gains)
-    if args.robot and any(getattr(args, o) is not None for o in PATIENT_OPTIONS):
-        raise ExotoolsError("the patient and variant options apply to the exoskeleton model only")
     urdf, model_info = _simulated_urdf(args, library)
     weights = _load_weights(args.adaptive_weights) if args.adaptive_weights else None
     config = SimulationConfig(
