@@ -36,6 +36,12 @@ CASE_KEYS = {
     "push_magnitude_n",
     "robot",
 }
+PATIENT_KEYS = (
+    "patient_mass_kg",
+    "patient_height_m",
+    "pelvis_mass_delta_kg",
+    "pelvis_com_offset_m",
+)
 STUDY_KEYS = {
     "name",
     "title",
@@ -123,6 +129,11 @@ def load_study(path: str | Path) -> Study:
             if key not in case:
                 raise ExotoolsError(f"{path.name}: case {i + 1}: missing key {key!r}")
         full = {**defaults, "seed": defaults["seed"], **case}
+        if full.get("robot") and any(case.get(k) is not None for k in PATIENT_KEYS):
+            raise ExotoolsError(
+                f"{path.name}: case {i + 1}: patient and variant keys apply to the exoskeleton "
+                "model, not to a robot"
+            )
         full["pushes"] = list(case.get("pushes", []))
         full.setdefault("name", _case_name(full, own_seed="seed" in case))
         out.append(full)
@@ -176,17 +187,9 @@ def run_case(case: dict, out_dir: str, record: bool) -> dict:
     try:
         library = GaitLibrary.load(case["library"])
         pushes = [Push.parse(p) for p in case["pushes"]]
-        model_keys = (
-            "patient_mass_kg",
-            "patient_height_m",
-            "pelvis_mass_delta_kg",
-            "pelvis_com_offset_m",
-        )
         gains_file = run_gains(library, case.get("robot"), None)
-        if any(case.get(k) is not None for k in model_keys):
-            if case.get("robot"):
-                raise ExotoolsError("patient and variant keys apply to the exoskeleton model only")
-            spec = nominal_spec().with_options(**{k: case.get(k) for k in model_keys})
+        if any(case.get(k) is not None for k in PATIENT_KEYS):
+            spec = nominal_spec().with_options(**{k: case.get(k) for k in PATIENT_KEYS})
             urdf = build_urdf(spec)
         else:
             urdf = library.model["urdf"]

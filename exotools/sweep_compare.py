@@ -44,9 +44,10 @@ def compare_sweeps(folder_a: str | Path, folder_b: str | Path) -> tuple[int, lis
         for key in RECORD_KEYS:
             if ra.get(key) != rb.get(key):
                 differences.append(f"{name}: {key} differs")
-        if _summary(ra) != _summary(rb):
-            keys = sorted(k for k in _summary(ra) if _summary(ra)[k] != _summary(rb).get(k))
-            differences.append(f"{name}: summary differs ({', '.join(keys) or 'keys'})")
+        sa, sb = _summary(ra), _summary(rb)
+        if sa != sb:
+            keys = sorted(k for k in sa.keys() | sb.keys() if sa.get(k) != sb.get(k))
+            differences.append(f"{name}: summary differs ({', '.join(keys)})")
         logs = [Path(f) / case_folder(name) / "log.npz" for f in (folder_a, folder_b)]
         if all(p.exists() for p in logs):
             with (

@@ -28,6 +28,12 @@ def test_bad_study_files_name_the_problem(tmp_path):
     bad.write_text("[study]\nname='x'\n[[case]]\nregulator='none'\n")
     with pytest.raises(ExotoolsError, match="missing key 'velocity'"):
         load_study(bad)
+    bad.write_text(
+        "[study]\nname='x'\nrobot='models/talos.toml'\n"
+        "[[case]]\nvelocity=0.1\nregulator='none'\npatient_mass_kg=70\n"
+    )
+    with pytest.raises(ExotoolsError, match="case 1: patient and variant keys"):
+        load_study(bad)
 
 
 def test_study_runs_cases_in_parallel_and_reports(library_file, tmp_path):
