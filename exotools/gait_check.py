@@ -34,6 +34,8 @@ TOLERANCES = {
     "continuity_v": 1e-3,
     "impact_map": 5e-3,  # momentum residual / (weight × 1 s)
     "impact_post_velocity": 5e-3,
+    "impulse_cone": 1e-3,  # impact impulse outside a sole's wrench cone / (weight × 1 s)
+    "bezier_between": 1e-2,  # rad, Bezier vs cubic Hermite through the knots, at mid-intervals
     "periodic_q": 2e-3,
     "periodic_v": 5e-3,
     "lateral_drift": 2e-3,
@@ -51,8 +53,11 @@ class GaitCheck:
     worst: dict[str, float] = field(default_factory=dict)
 
     def record(self, name: str, value: float) -> None:
-        """Keep the worst value seen for check `name`."""
-        self.worst[name] = max(self.worst.get(name, -np.inf), float(value))
+        """Keep the worst value seen for check `name` (NaN counts as the worst possible)."""
+        value = float(value)
+        if np.isnan(value):
+            value = np.inf
+        self.worst[name] = max(self.worst.get(name, -np.inf), value)
 
     @property
     def failures(self) -> dict[str, float]:
@@ -148,6 +153,7 @@ class LibraryChecker:
             rep.record(
                 "bezier_fit", np.max(np.abs(bezier_evaluate(dom.bezier, tau) - k["q"][:, 7:]))
             )
+            rep.record("bezier_between", bezier_between(dom.bezier, k["t"], k["q"], k["v"]))
             q0, v0 = self._q(k["q"][0]), self._v(k["v"][0])
             if previous is not None:
                 q_end, v_end, stance_before = previous
@@ -180,7 +186,21 @@ class LibraryChecker:
         jump = M @ (v_plus - v_minus)
         impulse, *_ = np.linalg.lstsq(Jc.T, jump, rcond=None)
         rep.record("impact_map", np.max(np.abs(Jc.T @ impulse - jump)) / self.weight)
+        for i, _ in enumerate(stance):  # the ground can only push
+            sole = impulse[6 * i : 6 * i + 6]
+            rep.record("impulse_cone", cone_violation(sole, self.mu, self.X, self.Y) / self.weight)
         rep.record("impact_post_velocity", np.max(np.abs(Jc @ v_plus)))
+
+
+def bezier_between(coeffs: np.ndarray, t: np.ndarray, q: np.ndarray, v: np.ndarray) -> float:
+    """Largest gap (rad) at mid-intervals between a domain's Bezier curves and the cubic Hermite
+    through its knots' joint angles and rates: the curves must follow the knots between them."""
+    t, q, v = np.asarray(t), np.asarray(q)[:, 7:], np.asarray(v)[:, 6:]
+    h = np.diff(t)
+    hermite = 0.5 * (q[:-1] + q[1:]) + (h / 8.0)[:, None] * (v[:-1] - v[1:])
+    tau = (t - t[0]) / (t[-1] - t[0])
+    middle = bezier_evaluate(np.asarray(coeffs), 0.5 * (tau[:-1] + tau[1:]))
+    return float(np.max(np.abs(middle - hermite)))
 
 
 def check_library(library: GaitLibrary) -> list[GaitCheck]:

@@ -8,12 +8,12 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from exotools.gait_check import LibraryChecker
+from exotools.errors import ExotoolsError
+from exotools.gait_check import LibraryChecker, bezier_between
 from exotools.gait_library import Domain, Gait, GaitLibrary
-from gait_opt.bezier import fit
 from gait_opt.initial_guess import StepOutOfReachError, initial_guess
 from gait_opt.solver import SolveReport, solve
-from gait_opt.trajectory import GaitTrajectory
+from gait_opt.trajectory import DomainTrajectory, GaitTrajectory
 from gait_opt.transcription import ContactModel, GaitProblem
 
 
@@ -51,18 +51,29 @@ def contact_model(model: pin.Model, library_contact: dict) -> ContactModel:
     )
 
 
-def to_gait(traj: GaitTrajectory, report: SolveReport, options: dict) -> tuple[Gait, float]:
-    """Library entry of a solved trajectory, with its Bezier fits; returns the worst fit error."""
-    degree = int(options["bezier"]["degree"])
+def to_gait(traj: GaitTrajectory, report: SolveReport) -> tuple[Gait, float]:
+    """Library entry of a solved trajectory with its optimized Bezier coefficients; returns the
+    largest gap between the curves and the knot trajectory at mid-intervals (rad)."""
     domains, worst = [], 0.0
     for d in traj.domains:
-        tau = (d.t - d.t[0]) / d.duration
-        coeffs, error = fit(tau, d.q[:, 7:], degree)
-        worst = max(worst, error)
+        worst = max(worst, bezier_between(d.bezier, d.t, d.q, d.v))
         knots = {"t": d.t, "q": d.q, "v": d.v, "a": d.a, "u": d.u, "wrench": d.wrench}
-        domains.append(Domain(d.name, d.stance, d.duration, coeffs, knots))
-    solver = report.as_dict() | {"bezier_fit_error": worst}
+        domains.append(Domain(d.name, d.stance, d.duration, d.bezier, knots))
+    solver = report.as_dict() | {"bezier_between_rad": worst}
     return Gait(traj.velocity, traj.period, traj.stride / 2, solver, domains), worst
+
+
+def dynamics_backend(library: GaitLibrary, model: pin.Model, options: dict):
+    """The dynamics residual function the options ask for (None: Pinocchio's, the default)."""
+    backend = options["dynamics"]["backend"]
+    if backend == "pinocchio":
+        return None
+    if backend == "drake":
+        from gait_opt.drake_dynamics import DrakeDynamics
+
+        frames = library.contact["frames"]
+        return DrakeDynamics(library.model["urdf"], model, dict(frames)).dynamics
+    raise ExotoolsError(f"unknown dynamics backend {backend!r} (pinocchio or drake)")
 
 
 def solve_gait(
@@ -85,7 +96,9 @@ def solve_gait(
     except StepOutOfReachError as e:
         status = "infeasible" if e.shortest else "failed"
         return GaitOutcome(velocity, status, f"{e}; no gait stored", None, None, None, 0.0)
-    problem = GaitProblem(model, contact, options, velocity, guess)
+    problem = GaitProblem(
+        model, contact, options, velocity, guess, dynamics_backend(library, model, options)
+    )
     report = solve(problem.prog, options["solver"])
     traj = problem.trajectory(report.x)
     elapsed = time.perf_counter() - start
@@ -95,19 +108,17 @@ def solve_gait(
         status = "infeasible" if infeasible else "failed"
         message = f"{report.status}; no gait stored"
         return GaitOutcome(velocity, status, message, report, traj, None, elapsed)
-    gait, bezier_error = to_gait(traj, report, options)
+    gait, between = to_gait(traj, report)
     check = LibraryChecker(library).check(gait)
     if not check.ok:
         message = "solver converged but the physical check fails: " + check.line().split("  ", 1)[1]
         return GaitOutcome(velocity, "failed", message, report, traj, None, elapsed)
-    message = f"cost {report.cost:.4g}, Bezier fit {bezier_error:.1e} rad, {report.status}"
+    message = f"cost {report.cost:.4g}, Bezier between knots {between:.1e} rad, {report.status}"
     return GaitOutcome(velocity, "solved", message, report, traj, gait, elapsed)
 
 
 def trajectory_of(gait: Gait, velocity: float | None = None) -> GaitTrajectory:
     """A stored gait as a trajectory (for warm starts), optionally relabelled to `velocity`."""
-    from gait_opt.trajectory import DomainTrajectory
-
     domains = [
         DomainTrajectory(
             d.name,
@@ -119,6 +130,7 @@ def trajectory_of(gait: Gait, velocity: float | None = None) -> GaitTrajectory:
             np.asarray(d.knots["a"]),
             np.asarray(d.knots["u"]),
             {s: np.asarray(w) for s, w in d.knots["wrench"].items()},
+            np.asarray(d.bezier),
         )
         for d in gait.domains
     ]

@@ -77,7 +77,7 @@ def _solve_chunk(library_json: dict, velocities: list[float], seeds: dict, queue
             warm = trajectory_of(seeds[nearest], v)
         outcome = _solve_with_fallback(library, model, v, warm)
         if outcome.gait is not None:
-            warm = trajectory_of(outcome.gait, None)
+            warm = outcome.trajectory  # carries the impulses as well
         queue.put(_outcome_message(outcome))
 
 

@@ -17,7 +17,9 @@ from exotools.errors import ExotoolsError
 
 @dataclass(frozen=True)
 class SolveReport:
-    """What a solve did: status, iterations, time, cost, and the largest constraint violation."""
+    """What a solve did: status, iterations, time, cost, the largest constraint violation, and
+    the optimality measures at the answer (IPOPT's unscaled dual infeasibility and
+    complementarity; None where the solver does not report them)."""
 
     name: str
     status: str
@@ -27,6 +29,8 @@ class SolveReport:
     cost: float
     max_constraint_violation: float
     x: np.ndarray
+    dual_infeasibility: float | None = None
+    complementarity: float | None = None
 
     def as_dict(self) -> dict:
         """The library's `solver` record."""
@@ -37,7 +41,15 @@ class SolveReport:
             "time_s": round(self.time_s, 3),
             "cost": self.cost,
             "max_constraint_violation": self.max_constraint_violation,
+            "dual_infeasibility": self.dual_infeasibility,
+            "complementarity": self.complementarity,
         }
+
+
+def _final_measure(log: str, label: str) -> float | None:
+    """IPOPT's final unscaled value of one optimality measure, from its output file."""
+    found = re.findall(rf"^{label}\.*:\s*(\S+)\s+(\S+)", log, flags=re.MULTILINE)
+    return float(found[-1][1]) if found else None
 
 
 def max_constraint_violation(prog: MathematicalProgram, x: np.ndarray) -> float:
@@ -68,14 +80,17 @@ def solve(prog: MathematicalProgram, options: dict) -> SolveReport:
         opts.SetOption(sid, "max_iter", int(options["max_iterations"]))
         opts.SetOption(sid, "tol", float(options["tolerance"]))
         opts.SetOption(sid, "constr_viol_tol", float(options["constraint_tolerance"]))
-        # "acceptable": feasible to the constraint tolerance and the cost has stopped moving,
-        # whatever the (L-BFGS, slowly converging) dual infeasibility says
+        opts.SetOption(sid, "dual_inf_tol", float(options["dual_tolerance"]))
+        opts.SetOption(sid, "compl_inf_tol", float(options["complementarity_tolerance"]))
+        # an acceptable point is feasible to the constraint tolerance with its dual
+        # infeasibility and complementarity below finite, stated bounds
         opts.SetOption(sid, "acceptable_iter", int(options["acceptable_iterations"]))
-        opts.SetOption(sid, "acceptable_tol", 1e10)
-        opts.SetOption(sid, "acceptable_dual_inf_tol", 1e10)
+        opts.SetOption(sid, "acceptable_tol", float(options["acceptable_tolerance"]))
+        opts.SetOption(sid, "acceptable_dual_inf_tol", float(options["acceptable_dual_tolerance"]))
+        opts.SetOption(
+            sid, "acceptable_compl_inf_tol", float(options["acceptable_complementarity"])
+        )
         opts.SetOption(sid, "acceptable_constr_viol_tol", float(options["constraint_tolerance"]))
-        opts.SetOption(sid, "acceptable_compl_inf_tol", 1e-3)
-        opts.SetOption(sid, "acceptable_obj_change_tol", float(options["acceptable_cost_change"]))
         for key, value in options.get("ipopt", {}).items():
             opts.SetOption(sid, key, value)
         if options.get("timing"):
@@ -96,6 +111,7 @@ def solve(prog: MathematicalProgram, options: dict) -> SolveReport:
     result = solver.Solve(prog, prog.initial_guess(), opts)
     elapsed = time.perf_counter() - start
     x = result.GetSolution(prog.decision_variables())
+    dual = complementarity = None
     if name == "ipopt":
         status = result.get_solver_details().ConvertStatusToString()
         text = log.read_text(errors="replace") if log.exists() else ""
@@ -103,6 +119,8 @@ def solve(prog: MathematicalProgram, options: dict) -> SolveReport:
             log.unlink(missing_ok=True)
         found = re.findall(r"Number of Iterations\.+:\s*(\d+)", text)
         iterations = int(found[-1]) if found else -1
+        dual = _final_measure(text, "Dual infeasibility")
+        complementarity = _final_measure(text, "Complementarity")
     else:
         info = result.get_solver_details().info
         status = f"info {info}"
@@ -116,4 +134,6 @@ def solve(prog: MathematicalProgram, options: dict) -> SolveReport:
         cost=float(result.get_optimal_cost()),
         max_constraint_violation=max_constraint_violation(prog, x),
         x=x,
+        dual_infeasibility=dual,
+        complementarity=complementarity,
     )

@@ -11,7 +11,8 @@ from gait_opt.hybrid import CYCLE
 
 @dataclass
 class DomainTrajectory:
-    """Knots of one domain: times, q (Pinocchio), v, a, u and the wrench of each stance sole."""
+    """Knots of one domain: times, q (Pinocchio), v, a, u, the wrench of each stance sole, and
+    the Bezier coefficients of its virtual constraints (None for a guess that has none)."""
 
     name: str
     stance: tuple[str, ...]
@@ -22,6 +23,7 @@ class DomainTrajectory:
     a: np.ndarray
     u: np.ndarray
     wrench: dict[str, np.ndarray]
+    bezier: np.ndarray | None = None
 
     @property
     def knots(self) -> int:

@@ -1,14 +1,21 @@
-"""The four-domain hybrid gait problem, transcribed onto Drake's MathematicalProgram.
+"""The four-domain hybrid gait problem, assembled on Drake's MathematicalProgram.
 
 Trapezoidal direct collocation with N knots per domain. Per knot: a configuration (a tangent
 displacement dq from a reference configuration, q = q_ref ⊕ dq), v, a, u and the wrench of each
 stance sole. Knots on either side of a switch share their configuration; across a lift-off they
 also share their velocity, and the cycle closes with the same velocity it starts with.
 
+The virtual constraints are decision variables, as in FROST: each domain's Bezier coefficients
+α, with every knot's joint angles equal to y_d(τ_k, α) (linear constraints), so the stored
+curves are the optimized trajectory itself.
+
 Stance soles are held at position, velocity and acceleration level at every knot. Trapezoidal
 collocation of q and v would then over-determine the contact directions at second order, so
 both collocation equations get a relaxation along the contact normals (J_cᵀ γ, as in DIRCON,
 Posa et al. 2016); its slack is driven to zero by the cost.
+
+The nonlinear families live in `gait_opt.constraints`; this module declares the variables and
+binds each family instance to its blocks.
 """
 
 from __future__ import annotations
@@ -19,14 +26,14 @@ import numpy as np
 import pinocchio as pin
 from pydrake.solvers import MathematicalProgram
 
-from exotools.conventions import StateConverter
+from gait_opt import bezier
+from gait_opt import constraints as cf
 from gait_opt.cone import wrench_cone_matrix
 from gait_opt.drake_glue import block_evaluator, scalar_cost_evaluator
 from gait_opt.hybrid import CYCLE, transition
 from gait_opt.knot_functions import KnotFunctions, SoleGeometry
 from gait_opt.trajectory import DomainTrajectory, GaitTrajectory, knot_counts
 
-ARG0, ARG1 = pin.ArgumentPosition.ARG0, pin.ArgumentPosition.ARG1
 GRAVITY = 9.81
 
 
@@ -57,6 +64,8 @@ class GaitProblem:
     """One periodic walking gait at a target forward velocity, ready to solve.
 
     `reference` provides both the initial guess and the chart of each knot's configuration.
+    `dynamics` replaces the Pinocchio dynamics residual (e.g. Drake's, see
+    `gait_opt.drake_dynamics`); it has the signature of `KnotFunctions.dynamics`.
     """
 
     def __init__(
@@ -66,26 +75,26 @@ class GaitProblem:
         options: dict,
         velocity: float,
         reference: GaitTrajectory,
+        dynamics: cf.DynamicsFunction | None = None,
     ):
         """Declare variables, constraints and costs."""
-        self.model, self.contact, self.options, self.velocity = (
-            model,
-            contact,
-            options,
-            float(velocity),
-        )
+        self.model, self.contact, self.options = model, contact, options
+        self.velocity = float(velocity)
         self.kf = KnotFunctions(
             model, SoleGeometry(contact.frames, contact.half_length, contact.half_width)
         )
+        self.dynamics_function = dynamics if dynamics is not None else self.kf.dynamics
         self.nv, self.nu = model.nv, model.nv - 6
         self.weight = sum(i.mass for i in model.inertias) * GRAVITY
         self.mass = self.weight / GRAVITY
         self.u_scale = float(options["cost"]["torque_scale_nm"])
         self.counts = knot_counts(options)
+        self.degrees = [min(int(options["bezier"]["degree"]), n - 1) for n in self.counts]
         self.prog = MathematicalProgram()
         self._probe_rng = np.random.default_rng(0)
         self._declare_variables(reference)
         self._add_bounds()
+        self._add_virtual_constraints()
         self._add_dynamics()
         self._add_stance()
         self._add_collocation()
@@ -100,7 +109,7 @@ class GaitProblem:
         prog = self.prog
         self.T = prog.NewContinuousVariables(4, "T")
         self.anchor = prog.NewContinuousVariables(4, "anchor")  # xL, yL, xR, yR
-        self.q_ref: list[np.ndarray] = []
+        self.charts: list[cf.Chart] = []
         self.dq: list[np.ndarray] = []
         self.v: list[np.ndarray] = []
         self.knots: list[list[Knot]] = []
@@ -133,6 +142,10 @@ class GaitProblem:
             for d in range(4)
             if transition(d)[0] == "impact"
         }
+        self.alpha = [
+            prog.NewContinuousVariables(self.nu, m + 1, f"alpha{d}")
+            for d, m in enumerate(self.degrees)
+        ]
         # one step-length variable per interval, chained equal: keeps each collocation
         # constraint local, so the KKT factorization does not fill in along T
         self.h = {
@@ -156,7 +169,7 @@ class GaitProblem:
                 self.relax[d, k] = np.hstack([self._sole_jacobian(q, s).T for s in dom.stance])
 
     def _new_config(self, q_ref: np.ndarray) -> int:
-        self.q_ref.append(np.array(q_ref, dtype=float))
+        self.charts.append(cf.Chart(self.model, np.array(q_ref, dtype=float)))
         self.dq.append(self.prog.NewContinuousVariables(self.nv, f"dq{len(self.dq)}"))
         return len(self.dq) - 1
 
@@ -166,13 +179,12 @@ class GaitProblem:
         pin.updateFramePlacements(self.model, data)
         return self.kf.sole_jacobian(side)
 
-    # ------------------------------------------------------------------ helpers
     def config(self, c: int, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Configuration c at displacement dq, and the chart's Jacobian d(q_ref ⊕ dq)/d dq."""
-        q = pin.integrate(self.model, self.q_ref[c], dq)
-        return q, pin.dIntegrate(self.model, self.q_ref[c], dq, ARG1)
+        return self.charts[c](dq)
 
-    def _constraint(self, fn, lb, ub, blocks, name: str) -> None:
+    # ------------------------------------------------------------------ binding helpers
+    def _bind(self, fn: cf.GaitFunction, lb, ub, blocks: list[np.ndarray], index) -> None:
         sizes = [len(b) for b in blocks]
         binding = self.prog.AddConstraint(
             block_evaluator(fn, sizes),
@@ -180,8 +192,11 @@ class GaitProblem:
             np.asarray(ub, float),
             np.concatenate(blocks),
         )
-        binding.evaluator().set_description(name)
+        binding.evaluator().set_description(f"{fn.name}[{index}]")
         binding.evaluator().SetGradientSparsityPattern(self._sparsity(fn, sizes))
+
+    def _bind_equal(self, fn: cf.GaitFunction, size: int, blocks, index) -> None:
+        self._bind(fn, np.zeros(size), np.zeros(size), blocks, index)
 
     def _sparsity(self, fn, sizes: list[int]) -> list[tuple[int, int]]:
         """Entries of the block Jacobian that are non-zero at either of two random points.
@@ -202,6 +217,15 @@ class GaitProblem:
         for knots in self.knots:
             yield from knots
 
+    def cone(self) -> np.ndarray:
+        """The wrench-cone rows A (A w ≤ 0), centre of pressure kept the margin inside."""
+        margin = self.options["contact"]["zmp_margin_m"]
+        return wrench_cone_matrix(
+            self.contact.friction,
+            self.contact.half_length - margin,
+            self.contact.half_width - margin,
+        )
+
     # ------------------------------------------------------------------ bounds
     def _add_bounds(self) -> None:
         prog, model, tr = self.prog, self.model, self.options["transcription"]
@@ -219,182 +243,98 @@ class GaitProblem:
         prog.AddBoundingBoxConstraint(0.0, 0.0, self.anchor[0])  # the left sole starts at x = 0
         prog.AddLinearEqualityConstraint(self.anchor[1] + self.anchor[3], 0.0)  # centred in y
         lo_q, hi_q = model.lowerPositionLimit[7:], model.upperPositionLimit[7:]
-        for c, dq in enumerate(self.dq):
-            prog.AddBoundingBoxConstraint(
-                lo_q - self.q_ref[c][7:], hi_q - self.q_ref[c][7:], dq[6:]
-            )
+        for chart, dq in zip(self.charts, self.dq, strict=True):
+            prog.AddBoundingBoxConstraint(lo_q - chart.q_ref[7:], hi_q - chart.q_ref[7:], dq[6:])
         vmax = model.velocityLimit[6:]
         for v in self.v:
             prog.AddBoundingBoxConstraint(-vmax, vmax, v[6:])
         effort = model.effortLimit[6:] / self.u_scale
-        margin = self.options["contact"]["zmp_margin_m"]
-        cone = wrench_cone_matrix(
-            self.contact.friction,
-            self.contact.half_length - margin,
-            self.contact.half_width - margin,
-        )
+        cone = self.cone()
+        below = np.full(len(cone), -np.inf)
         for knot in self._all_knots():
             prog.AddBoundingBoxConstraint(-effort, effort, knot.u)
             for w in knot.w.values():
-                prog.AddLinearConstraint(cone, np.full(len(cone), -np.inf), np.zeros(len(cone)), w)
+                prog.AddLinearConstraint(cone, below, np.zeros(len(cone)), w)
+        for d, lam in self.impulse.items():
+            # the ground can only push: each sole's impact impulse lies in its own cone
+            for i, _ in enumerate(CYCLE[(d + 1) % 4].stance):
+                binding = prog.AddLinearConstraint(
+                    cone, below, np.zeros(len(cone)), lam[6 * i : 6 * i + 6]
+                )
+                binding.evaluator().set_description(f"impulse_cone[{d},{i}]")
         for d in range(4):
             kind, side = transition(d)
             if kind == "liftoff":  # the lifting sole's wrench ends at zero
                 prog.AddBoundingBoxConstraint(0.0, 0.0, self.knots[d][-1].w[side])
 
+    def _add_virtual_constraints(self) -> None:
+        """Every knot's joint angles equal its domain's Bezier outputs: q_j = B(τ_k) α.
+
+        Linear in (α, dq): the joints' part of q_ref ⊕ dq is q_ref + dq.
+        """
+        for d, knots in enumerate(self.knots):
+            n, alpha = len(knots), self.alpha[d]
+            basis = bezier.bernstein(self.degrees[d], np.linspace(0.0, 1.0, n))
+            flat = alpha.reshape(-1)  # row-major: joint i's coefficients are contiguous
+            for knot in knots:
+                A = np.hstack([np.kron(np.eye(self.nu), basis[knot.k]), -np.eye(self.nu)])
+                binding = self.prog.AddLinearEqualityConstraint(
+                    A,
+                    self.charts[knot.config].q_ref[7:],
+                    np.concatenate([flat, self.dq[knot.config][6:]]),
+                )
+                binding.evaluator().set_description(f"virtual_constraint[{d},{knot.k}]")
+
     # ------------------------------------------------------------------ dynamics
     def _add_dynamics(self) -> None:
         for knot in self._all_knots():
             sides = list(knot.w)
-            c = knot.config
-
-            def fn(parts, jac, c=c, sides=sides):
-                dq, v, a, u = parts[:4]
-                w = {s: parts[4 + i] * self.weight for i, s in enumerate(sides)}
-                q, Jc = self.config(c, dq)
-                r, J = self.kf.dynamics(q, v, a, u * self.u_scale, w, jac)
-                r = r / self.weight
-                if not jac:
-                    return r, None
-                blocks = [J["q"] @ Jc / self.weight, J["v"] / self.weight, J["a"] / self.weight]
-                blocks.append(J["u"] * self.u_scale / self.weight)
-                blocks += [J[s] for s in sides]
-                return r, blocks
-
-            blocks = [self.dq[c], self.v[knot.velocity], knot.a, knot.u, *knot.w.values()]
-            zero = np.zeros(self.nv)
-            self._constraint(fn, zero, zero, blocks, f"dynamics[{knot.domain},{knot.k}]")
+            fn = cf.Dynamics(
+                self.charts[knot.config], self.dynamics_function, sides, self.weight, self.u_scale
+            )
+            blocks = [self.dq[knot.config], self.v[knot.velocity], knot.a, knot.u]
+            self._bind_equal(fn, self.nv, blocks + list(knot.w.values()), f"{knot.domain},{knot.k}")
 
     # ------------------------------------------------------------------ stance soles
-    def _anchor_of(self, d: int, side: str) -> tuple[int, bool]:
-        """Index of the anchor x variable and whether it is shifted by one stride."""
-        return (0 if side == "left" else 2), (side == "left" and d == 3)
-
     def _add_stance(self) -> None:
         done_pos, done_vel = set(), set()
         first = self.knots[0][0]
         for knot in self._all_knots():
             dom = CYCLE[knot.domain]
+            chart, dq, v = self.charts[knot.config], self.dq[knot.config], self.v[knot.velocity]
+            index = f"{knot.domain},{knot.k},"
             for side in dom.stance:
                 periodic_image = knot is first  # fixed by periodicity and the last knot
-                key = (knot.config, side)
-                if key not in done_pos and not periodic_image:
-                    done_pos.add(key)
-                    self._add_sole_position(knot, side)
+                if (knot.config, side) not in done_pos and not periodic_image:
+                    done_pos.add((knot.config, side))
+                    ax = 0 if side == "left" else 2
+                    shifted = side == "left" and knot.domain == 3  # next stride's left sole
+                    fn = cf.SolePosition(chart, self.kf, side, self.velocity if shifted else None)
+                    blocks = [dq, self.anchor[ax : ax + 2]] + ([self.T] if shifted else [])
+                    self._bind_equal(fn, 6, blocks, index + side)
                 key = (knot.config, knot.velocity, side)
                 if key not in done_vel and not periodic_image:
                     done_vel.add(key)
-                    self._add_sole_velocity(knot, side)
-                self._add_sole_acceleration(knot, side)
-
-    def _add_sole_position(self, knot: Knot, side: str) -> None:
-        ax, shifted = self._anchor_of(knot.domain, side)
-        c, vd = knot.config, self.velocity
-
-        def fn(parts, jac):
-            dq, anchor = parts[0], parts[1]
-            q, Jc = self.config(c, dq)
-            pose, J = self.kf.sole_pose(q, side, jac)
-            target = np.zeros(6)
-            target[:2] = anchor
-            if shifted:
-                target[0] += vd * np.sum(parts[2])
-            r = pose - target
-            if not jac:
-                return r, None
-            blocks = [J["q"] @ Jc, -np.eye(6)[:, :2]]
-            if shifted:
-                dT = np.zeros((6, 4))
-                dT[0] = -vd
-                blocks.append(dT)
-            return r, blocks
-
-        blocks = [self.dq[c], self.anchor[ax : ax + 2]] + ([self.T] if shifted else [])
-        self._constraint(
-            fn, np.zeros(6), np.zeros(6), blocks, f"sole_position[{knot.domain},{knot.k},{side}]"
-        )
-
-    def _add_sole_velocity(self, knot: Knot, side: str) -> None:
-        c = knot.config
-
-        def fn(parts, jac):
-            dq, v = parts
-            q, Jc = self.config(c, dq)
-            r, J = self.kf.sole_velocity(q, v, side, jac)
-            return r, ([J["q"] @ Jc, J["v"]] if jac else None)
-
-        self._constraint(
-            fn,
-            np.zeros(6),
-            np.zeros(6),
-            [self.dq[c], self.v[knot.velocity]],
-            f"sole_velocity[{knot.domain},{knot.k},{side}]",
-        )
-
-    def _add_sole_acceleration(self, knot: Knot, side: str) -> None:
-        c = knot.config
-
-        def fn(parts, jac):
-            dq, v, a = parts
-            q, Jc = self.config(c, dq)
-            r, J = self.kf.sole_acceleration(q, v, a, side, jac)
-            return r, ([J["q"] @ Jc, J["v"], J["a"]] if jac else None)
-
-        self._constraint(
-            fn,
-            np.zeros(6),
-            np.zeros(6),
-            [self.dq[c], self.v[knot.velocity], knot.a],
-            f"sole_acceleration[{knot.domain},{knot.k},{side}]",
-        )
+                    self._bind_equal(
+                        cf.SoleVelocity(chart, self.kf, side), 6, [dq, v], index + side
+                    )
+                self._bind_equal(
+                    cf.SoleAcceleration(chart, self.kf, side), 6, [dq, v, knot.a], index + side
+                )
 
     # ------------------------------------------------------------------ collocation
     def _add_collocation(self) -> None:
         for d in range(4):
-            n = self.counts[d]
-            for k in range(n - 1):
+            for k in range(self.counts[d] - 1):
                 k0, k1 = self.knots[d][k], self.knots[d][k + 1]
                 P = self.relax[d, k]
                 gq, gv = self.slack[d, k]
-                c0, c1 = k0.config, k1.config
-
-                def fq(parts, jac, c0=c0, c1=c1, P=P):
-                    dq0, dq1, v0, v1, g, h = parts
-                    q0, J0 = self.config(c0, dq0)
-                    q1, J1 = self.config(c1, dq1)
-                    h = h[0]
-                    r = pin.difference(self.model, q0, q1) - 0.5 * h * (v0 + v1) - P @ g
-                    if not jac:
-                        return r, None
-                    D0 = pin.dDifference(self.model, q0, q1, ARG0)
-                    D1 = pin.dDifference(self.model, q0, q1, ARG1)
-                    eye = np.eye(self.nv)
-                    dh = (-0.5 * (v0 + v1))[:, None]
-                    return r, [D0 @ J0, D1 @ J1, -0.5 * h * eye, -0.5 * h * eye, -P, dh]
-
-                def fv(parts, jac, P=P):
-                    v0, v1, a0, a1, g, h = parts
-                    h = h[0]
-                    r = v1 - v0 - 0.5 * h * (a0 + a1) - P @ g
-                    if not jac:
-                        return r, None
-                    eye = np.eye(self.nv)
-                    dh = (-0.5 * (a0 + a1))[:, None]
-                    return r, [-eye, eye, -0.5 * h * eye, -0.5 * h * eye, -P, dh]
-
-                zero = np.zeros(self.nv)
-                v0, v1 = self.v[k0.velocity], self.v[k1.velocity]
-                h = self.h[d, k]
-                self._constraint(
-                    fq,
-                    zero,
-                    zero,
-                    [self.dq[c0], self.dq[c1], v0, v1, gq, h],
-                    f"collocation_q[{d},{k}]",
-                )
-                self._constraint(
-                    fv, zero, zero, [v0, v1, k0.a, k1.a, gv, h], f"collocation_v[{d},{k}]"
-                )
+                v0, v1, h = self.v[k0.velocity], self.v[k1.velocity], self.h[d, k]
+                fq = cf.ConfigurationCollocation(self.charts[k0.config], self.charts[k1.config], P)
+                blocks = [self.dq[k0.config], self.dq[k1.config], v0, v1, gq, h]
+                self._bind_equal(fq, self.nv, blocks, f"{d},{k}")
+                fv = cf.VelocityCollocation(P)
+                self._bind_equal(fv, self.nv, [v0, v1, k0.a, k1.a, gv, h], f"{d},{k}")
 
     # ------------------------------------------------------------------ switches
     def _add_transitions(self) -> None:
@@ -404,85 +344,31 @@ class GaitProblem:
             if kind != "impact":
                 continue
             pre, post = self.knots[d][-1], self.knots[d + 1][0]
-            c = pre.config
-            stance = CYCLE[d + 1].stance
-
-            def fimpact(parts, jac, c=c, stance=stance):
-                dq, vm, vp, lam = parts
-                q, Jc = self.config(c, dq)
-                scale = self.mass  # impulses in units of mass × 1 m/s
-                r, J = self.kf.impact(q, vm, vp, lam * scale, stance, jac)
-                if not jac:
-                    return r / scale, None
-                return r / scale, [
-                    J["q"] @ Jc / scale,
-                    J["v_minus"] / scale,
-                    J["v_plus"] / scale,
-                    J["impulse"],
-                ]
-
-            zero = np.zeros(self.nv)
-            self._constraint(
-                fimpact,
-                zero,
-                zero,
-                [self.dq[c], self.v[pre.velocity], self.v[post.velocity], self.impulse[d]],
-                f"impact[{d}]",
-            )
-
-            def fspeed(parts, jac, c=c, side=side):
-                dq, v = parts
-                q, Jc = self.config(c, dq)
-                r, J = self.kf.sole_vertical_velocity(q, v, side, jac)
-                return r, ([J["q"] @ Jc, J["v"]] if jac else None)
-
-            self._constraint(
-                fspeed,
+            chart, dq = self.charts[pre.config], self.dq[pre.config]
+            vm, vp = self.v[pre.velocity], self.v[post.velocity]
+            fn = cf.Impact(chart, self.kf, CYCLE[d + 1].stance, self.mass)
+            self._bind_equal(fn, self.nv, [dq, vm, vp, self.impulse[d]], d)
+            self._bind(
+                cf.TouchdownSpeed(chart, self.kf, side),
                 [-swing["max_impact_speed_m_s"]],
                 [0.0],
-                [self.dq[c], self.v[pre.velocity]],
-                f"impact_speed[{d}]",
+                [dq, vm],
+                d,
             )
 
     def _add_periodicity(self) -> None:
-        first, last = self.knots[0][0], self.knots[-1][-1]
-        c0, c1, vd = first.config, last.config, self.velocity
-
-        def fn(parts, jac):
-            dq0, dq1, T = parts
-            q0, J0 = self.config(c0, dq0)
-            q1, J1 = self.config(c1, dq1)
-            shifted = q0.copy()
-            shifted[0] += vd * np.sum(T)
-            r = pin.difference(self.model, shifted, q1)
-            if not jac:
-                return r, None
-            D0 = pin.dDifference(self.model, shifted, q1, ARG0)
-            D1 = pin.dDifference(self.model, shifted, q1, ARG1)
-            # a world-x shift of the base, seen in the base frame
-            tangent = np.zeros(self.nv)
-            tangent[:3] = StateConverter.base_rotation(shifted).T @ np.array([1.0, 0.0, 0.0])
-            dT = np.repeat((D0 @ tangent * vd)[:, None], 4, axis=1)
-            return r, [D0 @ J0, D1 @ J1, dT]
-
-        zero = np.zeros(self.nv)
-        self._constraint(fn, zero, zero, [self.dq[c0], self.dq[c1], self.T], "periodicity")
+        first, last = self.knots[0][0].config, self.knots[-1][-1].config
+        fn = cf.Periodicity(self.charts[first], self.charts[last], self.velocity)
+        self._bind_equal(fn, self.nv, [self.dq[first], self.dq[last], self.T], "cycle")
 
     # ------------------------------------------------------------------ swing and torso
     def _add_swing_and_torso(self) -> None:
         torso, swing = self.options["torso"], self.options["swing"]
         bound = np.radians([torso["max_roll_deg"], torso["max_pitch_deg"], torso["max_yaw_deg"]])
         first = self.knots[0][0].config
-        for c in range(len(self.dq)):
-            if c == first:
-                continue
-
-            def frpy(parts, jac, c=c):
-                q, Jc = self.config(c, parts[0])
-                r, J = self.kf.base_rpy(q, jac)
-                return r, ([J["q"] @ Jc] if jac else None)
-
-            self._constraint(frpy, -bound, bound, [self.dq[c]], f"torso[{c}]")
+        for c, chart in enumerate(self.charts):
+            if c != first:
+                self._bind(cf.TorsoAttitude(chart, self.kf), -bound, bound, [self.dq[c]], c)
         for d, dom in enumerate(CYCLE):
             if not dom.single:
                 continue
@@ -491,57 +377,26 @@ class GaitProblem:
                 tau = k / (n - 1)
                 hmin = swing["min_height_peak_m"] * np.sin(np.pi * tau) ** 2
                 hmax = swing["max_height_peak_m"] * np.sin(np.pi * tau) + 0.005
-                c, side = self.knots[d][k].config, dom.swing
-
-                def fswing(parts, jac, c=c, side=side):
-                    q, Jc = self.config(c, parts[0])
-                    corners, Jcorner = self.kf.corner_heights(q, side, jac)
-                    pose, Jpose = self.kf.sole_pose(q, side, jac)
-                    gap, Jgap = self.kf.sole_lateral_gap(q, jac)
-                    r = np.concatenate([corners, pose[2:3], gap])
-                    if not jac:
-                        return r, None
-                    J = np.vstack([Jcorner["q"], Jpose["q"][2:3], Jgap["q"]])
-                    return r, [J @ Jc]
-
+                c = self.knots[d][k].config
                 lb = [hmin] * 4 + [-np.inf, swing["min_lateral_gap_m"]]
                 ub = [np.inf] * 4 + [hmax, swing["max_lateral_gap_m"]]
-                self._constraint(fswing, lb, ub, [self.dq[c]], f"swing[{d},{k}]")
+                fn = cf.SwingClearance(self.charts[c], self.kf, dom.swing)
+                self._bind(fn, lb, ub, [self.dq[c]], f"{d},{k}")
 
     # ------------------------------------------------------------------ costs
     def _add_costs(self) -> None:
-        """Mean over the cycle of ||u/u_scale||² (+ small ||a||²), and the relaxation slack.
-
-        Dividing the integral by the period keeps the optimizer from shrinking the steps just
-        to shorten the integral; it then weighs torques, not time.
-        """
+        """Mean over the cycle of ||u/u_scale||² (+ small ||a||²), and the relaxation slack."""
         cost = self.options["cost"]
-        wu, wa = cost["torque_weight"], cost["acceleration_weight"]
         for knot in self._all_knots():
             n = self.counts[knot.domain]
             edge = 0.5 if knot.k in (0, n - 1) else 1.0
-            d = knot.domain
-            h = self.h[d, min(knot.k, n - 2)]
-
-            def fn(parts, jac, edge=edge, d=d):
-                u, a, h, T = parts
-                period = np.sum(T)
-                value = edge * (wu * u @ u + wa * a @ a)
-                r = np.array([h[0] * value / period])
-                if not jac:
-                    return r, None
-                scale = h[0] / period
-                return r, [
-                    2 * scale * edge * wu * u[None, :],
-                    2 * scale * edge * wa * a[None, :],
-                    np.array([[value / period]]),
-                    np.full((1, 4), -r[0] / period),
-                ]
-
+            h = self.h[knot.domain, min(knot.k, n - 2)]
+            fn = cf.KnotEffort(cost["torque_weight"], cost["acceleration_weight"], edge)
             blocks = [knot.u, knot.a, h, self.T]
-            self.prog.AddCost(
+            binding = self.prog.AddCost(
                 scalar_cost_evaluator(fn, [len(b) for b in blocks]), np.concatenate(blocks)
             )
+            binding.evaluator().set_description(f"{fn.name}[{knot.domain},{knot.k}]")
         slack = np.concatenate([np.concatenate(pair) for pair in self.slack.values()])
         self.prog.AddQuadraticCost(
             cost["slack_weight"] * np.eye(len(slack)), np.zeros(len(slack)), slack, is_convex=True
@@ -555,12 +410,10 @@ class GaitProblem:
             prog.SetInitialGuess(h, [ref.domains[d].duration / (self.counts[d] - 1)])
         for dq in self.dq:
             prog.SetInitialGuess(dq, np.zeros(self.nv))
-        left0 = ref.domains[0].q[0]
         data = self.kf.data
-        pin.framesForwardKinematics(self.model, data, left0)
+        pin.framesForwardKinematics(self.model, data, ref.domains[0].q[0])
         pl = data.oMf[self.contact.frames["left"]].translation
-        q1 = ref.domains[1].q[0]
-        pin.framesForwardKinematics(self.model, data, q1)
+        pin.framesForwardKinematics(self.model, data, ref.domains[1].q[0])
         pr = data.oMf[self.contact.frames["right"]].translation
         prog.SetInitialGuess(self.anchor, [0.0, pl[1], pr[0] - pl[0], pr[1]])
         for knot in self._all_knots():
@@ -571,17 +424,32 @@ class GaitProblem:
             for side, w in knot.w.items():
                 prog.SetInitialGuess(w, dom.wrench[side][knot.k] / self.weight)
         for d, lam in self.impulse.items():
-            prog.SetInitialGuess(lam, ref.impulses.get(d, np.zeros(12)) / self.mass)
+            guess = ref.impulses.get(d)
+            if guess is None:
+                guess = self._impulse_of(ref, d)
+            prog.SetInitialGuess(lam, guess / self.mass)
+        for d, dom in enumerate(ref.domains):
+            tau = np.linspace(0.0, 1.0, self.counts[d])
+            coeffs, _ = bezier.fit(tau, dom.q[:, 7:], self.degrees[d])
+            prog.SetInitialGuess(self.alpha[d], coeffs)
         for gq, gv in self.slack.values():
             prog.SetInitialGuess(gq, np.zeros(len(gq)))
             prog.SetInitialGuess(gv, np.zeros(len(gv)))
+
+    def _impulse_of(self, ref: GaitTrajectory, d: int) -> np.ndarray:
+        """The impulses that explain the reference's velocity jump at the impact out of d."""
+        q = ref.domains[d + 1].q[0]
+        jump = ref.domains[d + 1].v[0] - ref.domains[d].v[-1]
+        r, J = self.kf.impact(q, np.zeros(self.nv), jump, np.zeros(12), CYCLE[d + 1].stance)
+        lam, *_ = np.linalg.lstsq(-J["impulse"], r, rcond=None)
+        return lam
 
     def trajectory(self, x: np.ndarray) -> GaitTrajectory:
         """The gait held by a decision vector (e.g. a solver's answer)."""
         prog = self.prog
 
         def val(var):
-            return np.asarray(x)[prog.FindDecisionVariableIndices(np.atleast_1d(var))]
+            return np.asarray(x)[prog.FindDecisionVariableIndices(np.atleast_1d(var).ravel())]
 
         T = val(self.T)
         domains = []
@@ -590,9 +458,7 @@ class GaitProblem:
             n = self.counts[d]
             qs, vs, as_, us, ws = [], [], [], [], {s: [] for s in dom.stance}
             for knot in self.knots[d]:
-                qs.append(
-                    pin.integrate(self.model, self.q_ref[knot.config], val(self.dq[knot.config]))
-                )
+                qs.append(self.charts[knot.config](val(self.dq[knot.config]))[0])
                 vs.append(val(self.v[knot.velocity]))
                 as_.append(val(knot.a))
                 us.append(val(knot.u) * self.u_scale)
@@ -609,6 +475,7 @@ class GaitProblem:
                     np.array(as_),
                     np.array(us),
                     {s: np.array(w) for s, w in ws.items()},
+                    val(self.alpha[d]).reshape(self.alpha[d].shape),
                 )
             )
             t0 += float(T[d])

@@ -1,0 +1,353 @@
+"""The named nonlinear constraint and cost families of the gait problem, as dairlib's DIRCON
+splits them: one class per family, each with its scale and `__call__(values, jacobian)`.
+
+A family instance is one binding (one knot, one interval or one switch). `values` are the
+blocks of decision variables in the order of `blocks` at assembly; the call returns the scaled
+residual and, when asked, one exact Jacobian block per variable block. Configurations are
+tangent displacements dq in a chart q = q_ref ⊕ dq (Pinocchio's `integrate`), so every
+configuration Jacobian is chained with the chart's `dIntegrate`.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from exotools.conventions import StateConverter
+from gait_opt.knot_functions import KnotFunctions
+
+ARG0, ARG1 = pin.ArgumentPosition.ARG0, pin.ArgumentPosition.ARG1
+Blocks = list[np.ndarray] | None
+
+
+@dataclass(frozen=True)
+class Chart:
+    """A local chart of the configuration manifold: q = q_ref ⊕ dq."""
+
+    model: pin.Model
+    q_ref: np.ndarray
+
+    def __call__(self, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The configuration at dq and d(q_ref ⊕ dq)/d dq (tangent at q)."""
+        q = pin.integrate(self.model, self.q_ref, dq)
+        return q, pin.dIntegrate(self.model, self.q_ref, dq, ARG1)
+
+
+class GaitFunction(ABC):
+    """One family's residual (or cost) with its exact Jacobian blocks, divided by `scale`."""
+
+    name: str = "constraint"
+    scale: float = 1.0
+
+    @abstractmethod
+    def evaluate(self, values: list[np.ndarray], jacobian: bool) -> tuple[np.ndarray, Blocks]:
+        """Unscaled residual and its Jacobian blocks (None when not asked)."""
+
+    def __call__(self, values: list[np.ndarray], jacobian: bool) -> tuple[np.ndarray, Blocks]:
+        """Scaled residual and Jacobian blocks."""
+        r, blocks = self.evaluate(values, jacobian)
+        if self.scale == 1.0:
+            return r, blocks
+        return r / self.scale, (None if blocks is None else [b / self.scale for b in blocks])
+
+
+# dynamics(q, v, a, u, wrenches, jac) -> (residual, {"q","v","a","u", side: block})
+DynamicsFunction = Callable[..., tuple[np.ndarray, dict | None]]
+
+
+class Dynamics(GaitFunction):
+    """rnea(q, v, a) − S u − Σ J_sᵀ w_s = 0, in units of body weight.
+
+    Blocks: dq, v, a, u (in units of `torque_scale`), then each stance wrench (in weights).
+    """
+
+    name = "dynamics"
+
+    def __init__(
+        self,
+        chart: Chart,
+        dynamics: DynamicsFunction,
+        sides: list[str],
+        weight: float,
+        torque_scale: float,
+    ):
+        """`dynamics` is a backend's residual function (Pinocchio's or Drake's)."""
+        self.chart, self.dynamics, self.sides = chart, dynamics, sides
+        self.scale, self.torque_scale = weight, torque_scale
+
+    def evaluate(self, values, jacobian):
+        """Residual in N (N·m) and its blocks."""
+        dq, v, a, u = values[:4]
+        w = {s: values[4 + i] * self.scale for i, s in enumerate(self.sides)}
+        q, Jc = self.chart(dq)
+        r, J = self.dynamics(q, v, a, u * self.torque_scale, w, jacobian)
+        if not jacobian:
+            return r, None
+        blocks = [J["q"] @ Jc, J["v"], J["a"], J["u"] * self.torque_scale]
+        return r, blocks + [J[s] * self.scale for s in self.sides]
+
+
+class SolePosition(GaitFunction):
+    """A stance sole flat, at zero height and at its anchor (x, y), zero yaw.
+
+    Blocks: dq, the sole's anchor (x, y), and the durations when the anchor is the next
+    stride's (shifted forward by v_d × period).
+    """
+
+    name = "sole_position"
+
+    def __init__(self, chart: Chart, kf: KnotFunctions, side: str, stride_velocity: float | None):
+        """`stride_velocity` is v_d for an anchor one stride ahead, else None."""
+        self.chart, self.kf, self.side, self.stride_velocity = chart, kf, side, stride_velocity
+
+    def evaluate(self, values, jacobian):
+        """[p − anchor, log3(R)] (6)."""
+        dq, anchor = values[0], values[1]
+        q, Jc = self.chart(dq)
+        pose, J = self.kf.sole_pose(q, self.side, jacobian)
+        target = np.zeros(6)
+        target[:2] = anchor
+        if self.stride_velocity is not None:
+            target[0] += self.stride_velocity * np.sum(values[2])
+        r = pose - target
+        if not jacobian:
+            return r, None
+        blocks = [J["q"] @ Jc, -np.eye(6)[:, :2]]
+        if self.stride_velocity is not None:
+            dT = np.zeros((6, len(values[2])))
+            dT[0] = -self.stride_velocity
+            blocks.append(dT)
+        return r, blocks
+
+
+class SoleVelocity(GaitFunction):
+    """A stance sole's spatial velocity is zero. Blocks: dq, v."""
+
+    name = "sole_velocity"
+
+    def __init__(self, chart: Chart, kf: KnotFunctions, side: str):
+        """For one knot and one stance side."""
+        self.chart, self.kf, self.side = chart, kf, side
+
+    def evaluate(self, values, jacobian):
+        """Sole twist in its own frame (6)."""
+        dq, v = values
+        q, Jc = self.chart(dq)
+        r, J = self.kf.sole_velocity(q, v, self.side, jacobian)
+        return r, ([J["q"] @ Jc, J["v"]] if jacobian else None)
+
+
+class SoleAcceleration(GaitFunction):
+    """A stance sole's spatial acceleration is zero. Blocks: dq, v, a."""
+
+    name = "sole_acceleration"
+
+    def __init__(self, chart: Chart, kf: KnotFunctions, side: str):
+        """For one knot and one stance side."""
+        self.chart, self.kf, self.side = chart, kf, side
+
+    def evaluate(self, values, jacobian):
+        """Sole spatial acceleration in its own frame (6)."""
+        dq, v, a = values
+        q, Jc = self.chart(dq)
+        r, J = self.kf.sole_acceleration(q, v, a, self.side, jacobian)
+        return r, ([J["q"] @ Jc, J["v"], J["a"]] if jacobian else None)
+
+
+class ConfigurationCollocation(GaitFunction):
+    """Trapezoidal collocation of q: q₀ ⊖ q₁ − h (v₀ + v₁)/2 − P γ = 0.
+
+    P γ is DIRCON's relaxation along the stance Jacobian (P constant). Blocks: dq₀, dq₁, v₀,
+    v₁, γ, h.
+    """
+
+    name = "collocation_q"
+
+    def __init__(self, chart0: Chart, chart1: Chart, relaxation: np.ndarray):
+        """Between two knots, with relaxation directions P (nv × n_γ)."""
+        self.chart0, self.chart1, self.P = chart0, chart1, relaxation
+        self.model = chart0.model
+
+    def evaluate(self, values, jacobian):
+        """Residual in the tangent space (nv)."""
+        dq0, dq1, v0, v1, g, h = values
+        q0, J0 = self.chart0(dq0)
+        q1, J1 = self.chart1(dq1)
+        h = h[0]
+        r = pin.difference(self.model, q0, q1) - 0.5 * h * (v0 + v1) - self.P @ g
+        if not jacobian:
+            return r, None
+        D0 = pin.dDifference(self.model, q0, q1, ARG0)
+        D1 = pin.dDifference(self.model, q0, q1, ARG1)
+        half = -0.5 * h * np.eye(len(v0))
+        return r, [D0 @ J0, D1 @ J1, half, half, -self.P, (-0.5 * (v0 + v1))[:, None]]
+
+
+class VelocityCollocation(GaitFunction):
+    """Trapezoidal collocation of v: v₁ − v₀ − h (a₀ + a₁)/2 − P γ = 0.
+
+    Blocks: v₀, v₁, a₀, a₁, γ, h.
+    """
+
+    name = "collocation_v"
+
+    def __init__(self, relaxation: np.ndarray):
+        """With relaxation directions P (nv × n_γ)."""
+        self.P = relaxation
+
+    def evaluate(self, values, jacobian):
+        """Residual (nv)."""
+        v0, v1, a0, a1, g, h = values
+        h = h[0]
+        r = v1 - v0 - 0.5 * h * (a0 + a1) - self.P @ g
+        if not jacobian:
+            return r, None
+        eye = np.eye(len(v0))
+        half = -0.5 * h * eye
+        return r, [-eye, eye, half, half, -self.P, (-0.5 * (a0 + a1))[:, None]]
+
+
+class Impact(GaitFunction):
+    """Inelastic impact M(q)(v⁺ − v⁻) − J_cᵀ Λ = 0, in units of mass × 1 m/s.
+
+    Blocks: dq, v⁻, v⁺, Λ (stacked per sole, in the same units).
+    """
+
+    name = "impact"
+
+    def __init__(self, chart: Chart, kf: KnotFunctions, stance: tuple[str, ...], mass: float):
+        """At the switch into a domain with soles `stance`."""
+        self.chart, self.kf, self.stance, self.scale = chart, kf, stance, mass
+
+    def evaluate(self, values, jacobian):
+        """Momentum residual (nv)."""
+        dq, vm, vp, lam = values
+        q, Jc = self.chart(dq)
+        r, J = self.kf.impact(q, vm, vp, lam * self.scale, self.stance, jacobian)
+        if not jacobian:
+            return r, None
+        return r, [J["q"] @ Jc, J["v_minus"], J["v_plus"], J["impulse"] * self.scale]
+
+
+class TouchdownSpeed(GaitFunction):
+    """World vertical speed of the landing sole just before touchdown. Blocks: dq, v⁻."""
+
+    name = "impact_speed"
+
+    def __init__(self, chart: Chart, kf: KnotFunctions, side: str):
+        """For the landing side."""
+        self.chart, self.kf, self.side = chart, kf, side
+
+    def evaluate(self, values, jacobian):
+        """ḣ (1)."""
+        dq, v = values
+        q, Jc = self.chart(dq)
+        r, J = self.kf.sole_vertical_velocity(q, v, self.side, jacobian)
+        return r, ([J["q"] @ Jc, J["v"]] if jacobian else None)
+
+
+class Periodicity(GaitFunction):
+    """The cycle's last configuration is its first, shifted forward by v_d × period.
+
+    Blocks: dq_first, dq_last, durations.
+    """
+
+    name = "periodicity"
+
+    def __init__(self, first: Chart, last: Chart, velocity: float):
+        """At target velocity v_d."""
+        self.first, self.last, self.velocity = first, last, velocity
+        self.model = first.model
+
+    def evaluate(self, values, jacobian):
+        """(q_first shifted) ⊖ q_last (nv)."""
+        dq0, dq1, T = values
+        q0, J0 = self.first(dq0)
+        q1, J1 = self.last(dq1)
+        shifted = q0.copy()
+        shifted[0] += self.velocity * np.sum(T)
+        r = pin.difference(self.model, shifted, q1)
+        if not jacobian:
+            return r, None
+        D0 = pin.dDifference(self.model, shifted, q1, ARG0)
+        D1 = pin.dDifference(self.model, shifted, q1, ARG1)
+        # a world-x shift of the base, seen in the base frame
+        tangent = np.zeros(self.model.nv)
+        tangent[:3] = StateConverter.base_rotation(shifted).T @ np.array([1.0, 0.0, 0.0])
+        dT = np.repeat((D0 @ tangent * self.velocity)[:, None], len(T), axis=1)
+        return r, [D0 @ J0, D1 @ J1, dT]
+
+
+class TorsoAttitude(GaitFunction):
+    """Pelvis roll, pitch and yaw (bounded). Blocks: dq."""
+
+    name = "torso"
+
+    def __init__(self, chart: Chart, kf: KnotFunctions):
+        """At one knot."""
+        self.chart, self.kf = chart, kf
+
+    def evaluate(self, values, jacobian):
+        """[roll, pitch, yaw] (3)."""
+        q, Jc = self.chart(values[0])
+        r, J = self.kf.base_rpy(q, jacobian)
+        return r, ([J["q"] @ Jc] if jacobian else None)
+
+
+class SwingClearance(GaitFunction):
+    """Swing sole corners' heights, its centre's height and the feet's lateral gap (bounded).
+
+    Blocks: dq.
+    """
+
+    name = "swing"
+
+    def __init__(self, chart: Chart, kf: KnotFunctions, side: str):
+        """For the swinging side at one knot."""
+        self.chart, self.kf, self.side = chart, kf, side
+
+    def evaluate(self, values, jacobian):
+        """[4 corner heights, centre height, y_left − y_right] (6)."""
+        q, Jc = self.chart(values[0])
+        corners, Jcorner = self.kf.corner_heights(q, self.side, jacobian)
+        pose, Jpose = self.kf.sole_pose(q, self.side, jacobian)
+        gap, Jgap = self.kf.sole_lateral_gap(q, jacobian)
+        r = np.concatenate([corners, pose[2:3], gap])
+        if not jacobian:
+            return r, None
+        J = np.vstack([Jcorner["q"], Jpose["q"][2:3], Jgap["q"]])
+        return r, [J @ Jc]
+
+
+class KnotEffort(GaitFunction):
+    """One knot's share of the cycle-mean cost (h/period)·edge·(w_u‖u‖² + w_a‖a‖²).
+
+    Dividing by the period keeps the optimizer from shrinking the steps just to shorten the
+    integral. Blocks: u, a, h (this interval's step), durations.
+    """
+
+    name = "effort"
+
+    def __init__(self, torque_weight: float, acceleration_weight: float, edge: float):
+        """`edge` is the trapezoidal weight of the knot (1/2 at a domain's ends)."""
+        self.wu, self.wa, self.edge = torque_weight, acceleration_weight, edge
+
+    def evaluate(self, values, jacobian):
+        """The cost (1)."""
+        u, a, h, T = values
+        period = np.sum(T)
+        value = self.edge * (self.wu * u @ u + self.wa * a @ a)
+        r = np.array([h[0] * value / period])
+        if not jacobian:
+            return r, None
+        ratio = h[0] / period
+        return r, [
+            2 * ratio * self.edge * self.wu * u[None, :],
+            2 * ratio * self.edge * self.wa * a[None, :],
+            np.array([[value / period]]),
+            np.full((1, len(T)), -r[0] / period),
+        ]

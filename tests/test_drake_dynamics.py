@@ -1,0 +1,89 @@
+"""Drake's AutoDiff dynamics backend gives Pinocchio's residual and Jacobians."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pydrake.multibody.tree import MultibodyForces
+
+from gait_opt.drake_dynamics import DrakeDynamics
+from gait_opt.knot_functions import KnotFunctions, SoleGeometry
+from tests.conftest import random_configuration
+
+# relative to the largest entry of each Pinocchio block; both sides are exact, the observed
+# mismatch is round-off (~1e-15)
+RTOL = 1e-8
+SOLES = {"left": "left_sole", "right": "right_sole"}
+WRENCH_SCALE = np.array([100.0, 100.0, 600.0, 30.0, 30.0, 10.0])
+
+
+def _rel(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-12))
+
+
+@pytest.fixture(scope="module")
+def backends(urdf, pin_model):
+    """The Drake backend and the Pinocchio knot functions of the nominal model."""
+    frames = {s: pin_model.getFrameId(f) for s, f in SOLES.items()}
+    return DrakeDynamics(urdf, pin_model, SOLES), KnotFunctions(
+        pin_model, SoleGeometry(frames, 0.1375, 0.0595)
+    )
+
+
+def _state(model, rng: np.random.Generator, sides=("left", "right")):
+    q = random_configuration(model, rng)
+    v, a = rng.normal(size=model.nv), rng.normal(size=model.nv)
+    u = rng.normal(size=model.nv - 6) * 50
+    wrenches = {s: rng.normal(size=6) * WRENCH_SCALE for s in sides}
+    return q, v, a, u, wrenches
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_value_and_jacobians_match_pinocchio(backends, pin_model, seed):
+    drake, pin_kf = backends
+    q, v, a, u, wrenches = _state(pin_model, np.random.default_rng(seed))
+    r_pin, J_pin = pin_kf.dynamics(q, v, a, u, wrenches)
+    r, J = drake.dynamics(q, v, a, u, wrenches)
+    assert r.shape == (pin_model.nv,)
+    assert _rel(r, r_pin) < RTOL
+    assert set(J) == set(J_pin)
+    for key, block in J_pin.items():
+        assert J[key].shape == block.shape, key
+        assert _rel(J[key], block) < RTOL, key
+    r_value, none = drake.dynamics(q, v, a, u, wrenches, jac=False)
+    assert none is None
+    assert _rel(r_value, r_pin) < RTOL
+
+
+def test_single_support(backends, pin_model):
+    """Only the wrenches given enter, and only their blocks are returned."""
+    drake, pin_kf = backends
+    q, v, a, u, wrenches = _state(pin_model, np.random.default_rng(5), sides=("right",))
+    r_pin, J_pin = pin_kf.dynamics(q, v, a, u, wrenches)
+    r, J = drake.dynamics(q, v, a, u, wrenches)
+    assert set(J) == {"q", "v", "a", "u", "right"}
+    assert _rel(r, r_pin) < RTOL
+    for key, block in J_pin.items():
+        assert _rel(J[key], block) < RTOL, key
+
+
+def test_joint_damping_is_not_included(urdf, pin_model, backends):
+    """Pinocchio's rnea has no joint damping; neither has the Drake residual, even if set."""
+    _, pin_kf = backends
+    damped = DrakeDynamics(urdf, pin_model, SOLES)
+    for plant, context in ((damped.plant, damped.context), (damped.plant_ad, damped.context_ad)):
+        for index in plant.GetJointIndices():
+            joint = plant.get_joint(index)
+            if joint.num_velocities() == 1:
+                joint.SetDampingVector(context, [25.0])
+    q, v, a, u, wrenches = _state(pin_model, np.random.default_rng(9))
+    r_pin, J_pin = pin_kf.dynamics(q, v, a, u, wrenches)
+    r, J = damped.dynamics(q, v, a, u, wrenches)
+    assert _rel(r, r_pin) < RTOL
+    assert _rel(J["v"], J_pin["v"]) < RTOL
+    assert _rel(damped.dynamics(q, v, a, u, wrenches, jac=False)[0], r_pin) < RTOL
+    # the damping really is set: Drake's force elements would add −25 v_j (gravity goes to the
+    # body forces, not to the generalized ones)
+    forces = MultibodyForces(damped.plant)
+    damped.plant.CalcForceElementsContribution(damped.context, forces)
+    assert np.max(np.abs(forces.generalized_forces())) > 1.0
