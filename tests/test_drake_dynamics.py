@@ -87,3 +87,49 @@ def test_joint_damping_is_not_included(urdf, pin_model, backends):
     forces = MultibodyForces(damped.plant)
     damped.plant.CalcForceElementsContribution(damped.context, forces)
     assert np.max(np.abs(forces.generalized_forces())) > 1.0
+
+
+def test_drake_backend_gives_the_same_gait(spec):
+    """The same coarse gait solved with either dynamics backend: same period, cost and knots.
+
+    Both backends are exact, so the solver takes the same path up to round-off; the tolerance
+    allows for IPOPT's stopping point moving by its own tolerance.
+    """
+    from exotools.model.loaders import load_pinocchio
+    from exotools.model.selection import exoskeleton
+    from gait_opt.build import solve_gait
+    from gait_opt.library_build import new_library
+    from gait_opt.options import load_options
+
+    gaits = {}
+    for backend in ("pinocchio", "drake"):
+        options = load_options(
+            overrides={
+                "transcription.knots_single_support": 5,
+                "transcription.knots_double_support": 3,
+                "dynamics.backend": backend,
+            }
+        )
+        library = new_library(exoskeleton(spec), options)
+        outcome = solve_gait(library, load_pinocchio(library.model["urdf"]), options, 0.15)
+        assert outcome.gait is not None, outcome.line()
+        gaits[backend] = outcome
+    pin_gait, drake_gait = gaits["pinocchio"], gaits["drake"]
+    dq = max(
+        np.max(np.abs(np.asarray(a.knots["q"]) - b.knots["q"]))
+        for a, b in zip(pin_gait.gait.domains, drake_gait.gait.domains, strict=True)
+    )
+    du = max(
+        np.max(np.abs(np.asarray(a.knots["u"]) - b.knots["u"]))
+        for a, b in zip(pin_gait.gait.domains, drake_gait.gait.domains, strict=True)
+    )
+    print(
+        f"period {drake_gait.gait.period - pin_gait.gait.period:+.2e} s, "
+        f"cost {drake_gait.report.cost / pin_gait.report.cost - 1:+.2e}, q {dq:.2e} rad, "
+        f"u {du:.2e} N·m; "
+        + str({k: (g.report.iterations, round(g.report.time_s, 1)) for k, g in gaits.items()})
+    )
+    assert drake_gait.gait.period == pytest.approx(pin_gait.gait.period, abs=1e-3)
+    assert drake_gait.report.cost == pytest.approx(pin_gait.report.cost, rel=1e-3)
+    assert dq < 5e-3
+    assert du < 5.0

@@ -144,7 +144,11 @@ def test_cli_builds_a_coarse_gait_that_passes_both_checkers(tmp_path):
         assert shared.returncode == 0, shared.stdout
     library = GaitLibrary.load(lib)
     gait = library.gaits[0]
-    assert gait.solver["bezier_fit_error"] <= 5e-3
+    assert gait.solver["bezier_between_rad"] <= 1e-2
+    # converged: IPOPT's own success at the stated tolerances, and the record says so
+    assert gait.solver["status"] in ("Success", "Solved To Acceptable Level")
+    assert gait.solver["dual_infeasibility"] <= 1e-3
+    assert gait.solver["complementarity"] <= 1e-5
     assert gait.solver["max_constraint_violation"] < 1e-5
     # the same build on a loopback Dask cluster gives the same gait
     lib_dask = tmp_path / "library_dask.json"

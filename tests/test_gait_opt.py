@@ -6,6 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
+from pydrake.solvers import LinearConstraint
 
 from gait_opt.bezier import evaluate, fit
 from gait_opt.cone import cone_violation, wrench_cone_matrix
@@ -117,7 +118,7 @@ def test_every_program_constraint_jacobian_matches_finite_differences(coarse_pro
     for binding in prog.GetAllConstraints():
         c = binding.evaluator()
         name = c.get_description().split("[")[0]
-        if not name:
+        if not name or isinstance(c, LinearConstraint):
             continue  # Drake's own linear and bounding-box constraints
         x = x0[prog.FindDecisionVariableIndices(binding.variables())]
         analytic = ExtractGradient(c.Eval(InitializeAutoDiff(x)))
@@ -133,7 +134,21 @@ def test_every_program_constraint_jacobian_matches_finite_differences(coarse_pro
             pattern[i, j] = True
         assert not np.any((np.abs(analytic) > 1e-12) & ~pattern), name
         checked.add(name)
+    for binding in prog.GetAllCosts():
+        c = binding.evaluator()
+        name = c.get_description().split("[")[0]
+        if not name:
+            continue  # the quadratic slack cost
+        x = x0[prog.FindDecisionVariableIndices(binding.variables())]
+        analytic = ExtractGradient(c.Eval(InitializeAutoDiff(x)))
+        eps = 1e-6
+        numeric = np.column_stack(
+            [(c.Eval(x + eps * e) - c.Eval(x - eps * e)) / (2 * eps) for e in np.eye(len(x))]
+        )
+        assert np.max(np.abs(analytic - numeric)) < 1e-6 * max(1.0, np.max(np.abs(numeric)))
+        checked.add(name)
     assert checked >= {
+        "effort",
         "dynamics",
         "sole_position",
         "sole_velocity",
@@ -146,6 +161,97 @@ def test_every_program_constraint_jacobian_matches_finite_differences(coarse_pro
         "torso",
         "swing",
     }
+
+
+def test_knot_angles_are_the_bezier_outputs_by_construction(coarse_problem):
+    """The virtual constraints are decision variables: any solution's stored curves pass
+    through its knots, so a trajectory of the program is its own Bezier curve."""
+    prog = coarse_problem.prog
+    names = {b.evaluator().get_description().split("[")[0] for b in prog.GetAllConstraints()}
+    assert "virtual_constraint" in names
+    x = prog.initial_guess()
+    for binding in prog.GetAllConstraints():
+        if binding.evaluator().get_description().startswith("virtual_constraint"):
+            value = binding.evaluator().Eval(
+                x[prog.FindDecisionVariableIndices(binding.variables())]
+            )
+            np.testing.assert_allclose(value, binding.evaluator().lower_bound(), atol=1e-9)
+    traj = coarse_problem.trajectory(x)
+    for d in traj.domains:
+        tau = (d.t - d.t[0]) / d.duration
+        np.testing.assert_allclose(evaluate(d.bezier, tau), d.q[:, 7:], atol=1e-9)
+
+
+def _pulling_impact(model, soles, trailing_fz: float):
+    """A hand-made two-knot impact: standing in double support, the robot comes to rest
+    (v⁺ = 0) from the v⁻ that impulses Λ (landing sole pushing, trailing sole's normal
+    impulse `trailing_fz`) explain."""
+    from exotools.model.standing import standing_configuration
+
+    q = standing_configuration(model)
+    data = model.createData()
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    J = np.vstack(
+        [pin.getFrameJacobian(model, data, soles[s], pin.LOCAL) for s in ("left", "right")]
+    )
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    landing = np.array([0.0, 0.0, 20.0, 0.0, 0.0, 0.0])  # the left sole lands
+    trailing = np.array([0.0, 0.0, trailing_fz, 0.0, 0.0, 0.0])
+    lam = np.concatenate([landing, trailing])
+    v_minus = -np.linalg.solve(M, J.T @ lam)
+    return q, v_minus, np.zeros(model.nv), lam
+
+
+@pytest.mark.parametrize(("trailing_fz", "rejected"), [(-12.0, True), (8.0, False)])
+def test_impulse_cone_rejects_a_pulling_impact(
+    pin_model, soles, coarse_problem, spec, trailing_fz, rejected
+):
+    """Both the program's impulse-cone rows and the library checker reject a trailing sole
+    that the ground would have to pull; a pushing one passes both."""
+    from exotools.gait_check import GaitCheck, LibraryChecker
+    from exotools.model.selection import exoskeleton
+    from gait_opt.library_build import new_library
+
+    q, v_minus, v_plus, lam = _pulling_impact(pin_model, soles, trailing_fz)
+    # the knot pair is a real impact: M (v⁺ − v⁻) = J_cᵀ Λ
+    kf = coarse_problem.kf
+    r, _ = kf.impact(q, v_minus, v_plus, lam, ("left", "right"), jac=False)
+    assert np.max(np.abs(r)) < 1e-9
+    cone = coarse_problem.cone()
+    program_rejects = any(np.max(cone @ lam[6 * i : 6 * i + 6]) > 1e-9 for i in range(2))
+    assert program_rejects == rejected
+    checker = LibraryChecker(new_library(exoskeleton(spec), load_options()))
+    report = GaitCheck(0.0)
+    checker._check_impact(report, q, v_minus, v_plus, ("left", "right"))
+    assert report.worst["impact_map"] < 1e-9
+    assert ("impulse_cone" in report.failures) == rejected
+
+
+def test_bezier_that_leaves_the_knots_between_them_fails_the_check(library):
+    """A curve through every knot that bulges between them passes the knot check and fails
+    the between-knot check."""
+    from exotools.gait_check import LibraryChecker
+
+    import copy
+
+    gait = copy.deepcopy(library.gaits[0])  # the library fixture is shared
+    checker = LibraryChecker(library)
+    assert checker.check(gait).ok
+    dom = gait.domains[0]
+    tau = (np.asarray(dom.knots["t"]) - dom.knots["t"][0]) / dom.duration
+    degree = len(tau) + dom.bezier.shape[1] - 1
+    dense = np.linspace(0.0, 1.0, 60)
+    bump = np.prod(dense[:, None] - tau[None, :], axis=1)  # zero at every knot
+    bump *= 0.05 / np.max(np.abs(bump))  # 0.05 rad at its largest
+    target = evaluate(dom.bezier, dense)
+    target[:, 2] += bump  # the left hip sagittal joint
+    coeffs, _ = fit(dense, target, degree)
+    dom.bezier = coeffs
+    report = checker.check(gait)
+    assert report.worst["bezier_fit"] < 1e-6
+    assert set(report.failures) == {"bezier_between"}
 
 
 def test_bezier_fit_keeps_the_ends_and_reports_its_error():
