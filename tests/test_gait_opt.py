@@ -232,9 +232,9 @@ def test_impulse_cone_rejects_a_pulling_impact(
 def test_bezier_that_leaves_the_knots_between_them_fails_the_check(library):
     """A curve through every knot that bulges between them passes the knot check and fails
     the between-knot check."""
-    from exotools.gait_check import LibraryChecker
-
     import copy
+
+    from exotools.gait_check import LibraryChecker
 
     gait = copy.deepcopy(library.gaits[0])  # the library fixture is shared
     checker = LibraryChecker(library)
