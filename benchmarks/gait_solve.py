@@ -1,31 +1,35 @@
-"""Gait optimization performance: the dynamics constraint per knot, and whole solves.
+"""Gait optimization performance: the dynamics constraint per knot, whole solves, a library.
 
-    .venv/bin/python benchmarks/gait_solve.py [--quick]
+    .venv/bin/python benchmarks/gait_solve.py [--quick] [--no-library]
 
-Prints, measured in this run:
-- dynamics constraint value + Jacobian at one knot: exotools' Pinocchio path (with the Python
-  wrapping that Drake's MathematicalProgram sees) vs Drake MultibodyPlant<AutoDiffXd>;
-- one four-domain gait from the default guess (cold) and from a neighbour (warm), with IPOPT;
-- the same cold problem with SNOPT, per major iteration (capped).
+Prints, measured in this run, each against its target (DESIGN.md, "Reference figures"):
+- the dynamics constraint, value + Jacobian, at one knot as Drake's MathematicalProgram calls
+  it (AutoDiff in, AutoDiff out), beside the floor pydrake's AutoDiff conversion sets (a
+  constraint over as many variables that does no work), Pinocchio's derivatives alone, and the
+  Drake MultibodyPlant<AutoDiffXd> backend;
+- one gait from the default guess (cold) and from a neighbour (warm), with IPOPT;
+- the 9-gait nominal library 0.05:0.25:0.025 with two jobs;
+- SNOPT per major iteration on the cold problem (capped).
 """
 
 from __future__ import annotations
 
 import argparse
 import copy
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
-from pydrake.autodiffutils import AutoDiffXd, InitializeAutoDiff
-from pydrake.multibody.tree import MultibodyForces_
+from pydrake.autodiffutils import ExtractValue, InitializeAutoDiff
+from pydrake.solvers import MathematicalProgram
 
-from exotools.conventions import StateConverter
-from exotools.model.loaders import load_pinocchio, make_plant
+from exotools.model.loaders import load_pinocchio
 from exotools.model.params import nominal_spec
 from exotools.model.selection import exoskeleton
 from exotools.model.urdf import build_urdf
 from gait_opt.build import solve_gait, trajectory_of
-from gait_opt.library_build import new_library
+from gait_opt.library_build import build_library, new_library, parse_velocities
 from gait_opt.options import load_options
 
 
@@ -40,6 +44,8 @@ def timeit(fn, repeat: int) -> float:
 
 
 def dynamics_per_knot(repeat: int) -> None:
+    """The dynamics constraint at one double-support knot, four ways."""
+    from gait_opt.drake_dynamics import DrakeDynamics
     from gait_opt.initial_guess import initial_guess
     from gait_opt.transcription import ContactModel, GaitProblem
 
@@ -60,58 +66,61 @@ def dynamics_per_knot(repeat: int) -> None:
         b for b in prog.GetAllConstraints() if b.evaluator().get_description() == "dynamics[1,1]"
     )
     xb = x0[prog.FindDecisionVariableIndices(binding.variables())]
-    xad = InitializeAutoDiff(xb)
+    xad = InitializeAutoDiff(xb).ravel()
     ours = timeit(lambda: binding.evaluator().Eval(xad), repeat)
+
+    # the same call on a constraint of the same size that does nothing
+    n, m = len(xb), binding.evaluator().num_outputs()
+    empty = MathematicalProgram()
+    r, J = np.zeros(m), np.zeros((m, n))
+
+    def nothing(z):
+        ExtractValue(z)
+        return InitializeAutoDiff(r, J).ravel()
+
+    floor_binding = empty.AddConstraint(
+        nothing, r, r, empty.NewContinuousVariables(n)
+    ).evaluator()
+    floor = timeit(lambda: floor_binding.Eval(xad), repeat)
+
     knot = problem.knots[1][1]
     q, _ = problem.config(knot.config, np.zeros(model.nv))
     v = x0[prog.FindDecisionVariableIndices(problem.v[knot.velocity])]
     a = x0[prog.FindDecisionVariableIndices(knot.a)]
-    raw = timeit(
-        lambda: problem.kf.dynamics(
-            q, v, a, np.zeros(12), {"left": np.zeros(6), "right": np.zeros(6)}
-        ),
-        repeat,
+    wrenches = {"left": np.zeros(6), "right": np.zeros(6)}
+    raw = timeit(lambda: problem.kf.dynamics(q, v, a, np.zeros(12), wrenches), repeat)
+    drake = DrakeDynamics(urdf, model, {"left": "left_sole", "right": "right_sole"})
+    drake_time = timeit(
+        lambda: drake.dynamics(q, v, a, np.zeros(12), wrenches), max(5, repeat // 10)
     )
-
-    plant = make_plant(urdf).ToAutoDiffXd()
-    conv = StateConverter(make_plant(urdf), model)
-    ctx = plant.CreateDefaultContext()
-    n = model.nq + 2 * model.nv
-    x = np.concatenate([conv.q_to_drake(q), conv.v_to_drake(q, v), a])
-    ad = InitializeAutoDiff(x).ravel()
-
-    def drake_autodiff():
-        plant.SetPositions(ctx, ad[: model.nq])
-        plant.SetVelocities(ctx, ad[model.nq : model.nq + model.nv])
-        plant.CalcInverseDynamics(
-            ctx, ad[model.nq + model.nv : n], MultibodyForces_[AutoDiffXd](plant)
-        )
-
-    drake = timeit(drake_autodiff, max(5, repeat // 10))
-    print("dynamics constraint, one knot, value + Jacobian:")
-    print(f"  Pinocchio derivatives alone        {raw * 1e6:8.1f} us")
-    print(f"  exotools constraint as Drake calls {ours * 1e6:8.1f} us   (target <= 100 us)")
+    print(f"dynamics constraint, one knot ({n} variables), value + Jacobian:")
+    print(f"  Pinocchio derivatives alone              {raw * 1e6:8.1f} us")
     print(
-        f"  Drake MultibodyPlant<AutoDiffXd>   {drake * 1e6:8.1f} us   ({drake / ours:.1f}x slower)"
+        f"  exotools constraint as Drake calls it    {ours * 1e6:8.1f} us   (target <= 60 us)"
+    )
+    print(f"  pydrake AutoDiff conversion floor        {floor * 1e6:8.1f} us   (a no-op constraint)")
+    print(
+        f"  Drake MultibodyPlant<AutoDiffXd> backend {drake_time * 1e6:8.1f} us   "
+        f"({drake_time / raw:.0f}x Pinocchio)"
     )
 
 
 def solves(quick: bool) -> None:
+    """Cold and warm single gaits, and SNOPT per major iteration."""
     options = load_options()
     if quick:
         options["transcription"].update(knots_single_support=5, knots_double_support=3)
     library = new_library(exoskeleton(nominal_spec()), options)
     model = load_pinocchio(library.model["urdf"])
     cold = solve_gait(library, model, options, 0.15)
-    print(f"cold gait (IPOPT):  {cold.line()}")
-    print(
-        f"  {cold.report.time_s / max(cold.report.iterations, 1) * 1e3:.0f} ms per iteration"
-        "  (target <= 10 s per gait)"
-    )
+    print(f"cold gait (IPOPT):  {cold.line()}  (target <= 10 s)")
+    print(f"  {cold.report.time_s / max(cold.report.iterations, 1) * 1e3:.0f} ms per iteration")
     if cold.gait is None:
         return
-    warm = solve_gait(library, model, options, 0.175, trajectory_of(cold.gait, 0.175))
+    warm = solve_gait(library, model, options, 0.175, cold.trajectory)
     print(f"warm neighbour:     {warm.line()}  (target <= 3 s)")
+    stored = solve_gait(library, model, options, 0.175, trajectory_of(cold.gait, 0.175))
+    print(f"  from the stored gait (no impulses carried): {stored.line()}")
     snopt = copy.deepcopy(options)
     snopt["solver"].update(name="snopt", max_iterations=20 if quick else 40)
     s = solve_gait(library, model, snopt, 0.15)
@@ -122,12 +131,33 @@ def solves(quick: bool) -> None:
     )
 
 
+def library_build() -> None:
+    """The 9-gait nominal library with two jobs, timed end to end."""
+    library = new_library(exoskeleton(nominal_spec()), load_options())
+    velocities = parse_velocities("0.05:0.25:0.025")
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.perf_counter()
+        results = build_library(library, velocities, Path(tmp) / "library.json", jobs=2)
+        elapsed = time.perf_counter() - start
+    solved = sum(r["status"] == "solved" for r in results)
+    print(
+        f"library 0.05:0.25:0.025, 2 jobs: {solved}/{len(velocities)} solved in {elapsed:.1f} s"
+        "  (target <= 60 s)"
+    )
+    for r in results:
+        print(f"  {r['line']}")
+
+
 def main() -> None:
+    """Run the measurements."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="coarse problem, fewer repeats")
+    parser.add_argument("--no-library", action="store_true", help="skip the 9-gait library")
     args = parser.parse_args()
     dynamics_per_knot(200 if args.quick else 1000)
     solves(args.quick)
+    if not args.no_library:
+        library_build()
 
 
 if __name__ == "__main__":

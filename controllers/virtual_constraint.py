@@ -46,6 +46,7 @@ class VirtualConstraintController(LeafSystem):
         joint_names: list[str] | None = None,
         torso_gain: float = 0.0,
         swing_foot_gain: float = 0.0,
+        plant_servo: bool = False,
     ):
         """Declare ports and state; gains and limits are per joint, in file order."""
         super().__init__()
@@ -61,6 +62,7 @@ class VirtualConstraintController(LeafSystem):
         self._early = float(early_touchdown_after_tau)
         self._feedforward = bool(feedforward)
         self._torso_gain, self._swing_gain = float(torso_gain), float(swing_foot_gain)
+        self._plant_servo = bool(plant_servo)
         names = joint_names or []
         index = {n: i for i, n in enumerate(names)}
         self._legs = {
@@ -79,6 +81,9 @@ class VirtualConstraintController(LeafSystem):
         self._state = self.DeclareDiscreteState(3)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._schedule)
         self.torque_port = self.DeclareVectorOutputPort("torque", n, self._calc_torque)
+        self.desired_state_port = self.DeclareVectorOutputPort(
+            "desired_state", 2 * n, self._calc_desired_state
+        )
         self.phase_port = self.DeclareVectorOutputPort(
             "phase",
             4,
@@ -134,7 +139,27 @@ class VirtualConstraintController(LeafSystem):
         tau = min(max(tau, 0.0), 1.0)
         return interpolate_rows(dom.tau_knots, dom.torque_knots, tau)
 
+    def _targets(self, context) -> tuple[int, float, np.ndarray, np.ndarray]:
+        """Domain, phase, and the servo targets q_d + δq (+ balance), q̇_d (file order)."""
+        d, tau = self._tau(context)
+        q_d, qd_d = self.desired(d, tau)
+        offsets = self.offsets_port.Eval(context)
+        if self._torso_gain or self._swing_gain:
+            offsets = offsets + self.balance_offsets(
+                d, tau, self.pelvis_orientation_port.Eval(context)
+            )
+        return d, tau, q_d + offsets, qd_d
+
+    def _calc_desired_state(self, context, output: BasicVector) -> None:
+        _, _, q_t, qd_t = self._targets(context)
+        output.SetFromVector(np.concatenate([q_t[self._order], qd_t[self._order]]))
+
     def _calc_torque(self, context, output: BasicVector) -> None:
+        if self._plant_servo:  # the plant's PD does the rest: only the feedforward here
+            d, tau = self._tau(context)
+            u = self.feedforward(d, tau) if self._feedforward else np.zeros(self._n)
+            output.SetFromVector(u[self._order])
+            return
         d, tau = self._tau(context)
         q_d, qd_d = self.desired(d, tau)
         x = self.joint_state_port.Eval(context)

@@ -19,6 +19,7 @@ import pinocchio as pin
 
 from exotools.conventions import StateConverter
 from gait_opt.knot_functions import KnotFunctions
+from gait_opt.mirror import Mirror
 
 ARG0, ARG1 = pin.ArgumentPosition.ARG0, pin.ArgumentPosition.ARG1
 Blocks = list[np.ndarray] | None
@@ -251,23 +252,26 @@ class TouchdownSpeed(GaitFunction):
 
 
 class Periodicity(GaitFunction):
-    """The cycle's last configuration is its first, shifted forward by v_d × period.
+    """The transcribed part's last configuration is its first, shifted forward by v_d × its
+    duration: the whole cycle's, or, with a `mirror`, the first step's mirror image.
 
     Blocks: dq_first, dq_last, durations.
     """
 
     name = "periodicity"
 
-    def __init__(self, first: Chart, last: Chart, velocity: float):
+    def __init__(self, first: Chart, last: Chart, velocity: float, mirror: Mirror | None = None):
         """At target velocity v_d."""
-        self.first, self.last, self.velocity = first, last, velocity
+        self.first, self.last, self.velocity, self.mirror = first, last, velocity, mirror
         self.model = first.model
 
     def evaluate(self, values, jacobian):
-        """(q_first shifted) ⊖ q_last (nv)."""
+        """(q_first, mirrored if so, shifted) ⊖ q_last (nv)."""
         dq0, dq1, T = values
         q0, J0 = self.first(dq0)
         q1, J1 = self.last(dq1)
+        if self.mirror is not None:  # an automorphism: mirror(q ⊕ ε) = mirror(q) ⊕ M ε
+            q0, J0 = self.mirror.configuration(q0), self.mirror.tangent(J0.T).T
         shifted = q0.copy()
         shifted[0] += self.velocity * np.sum(T)
         r = pin.difference(self.model, shifted, q1)

@@ -32,6 +32,7 @@ from gait_opt.cone import wrench_cone_matrix
 from gait_opt.drake_glue import block_evaluator, scalar_cost_evaluator
 from gait_opt.hybrid import CYCLE, transition
 from gait_opt.knot_functions import KnotFunctions, SoleGeometry
+from gait_opt.mirror import SWAP, Mirror
 from gait_opt.trajectory import DomainTrajectory, GaitTrajectory, knot_counts
 
 GRAVITY = 9.81
@@ -88,7 +89,9 @@ class GaitProblem:
         self.weight = sum(i.mass for i in model.inertias) * GRAVITY
         self.mass = self.weight / GRAVITY
         self.u_scale = float(options["cost"]["torque_scale_nm"])
-        self.counts = knot_counts(options)
+        self.mirror = self._mirror_if_symmetric()
+        self.domains = CYCLE[:2] if self.mirror is not None else CYCLE
+        self.counts = knot_counts(options)[: len(self.domains)]
         self.degrees = [min(int(options["bezier"]["degree"]), n - 1) for n in self.counts]
         self.prog = MathematicalProgram()
         self._probe_rng = np.random.default_rng(0)
@@ -99,21 +102,36 @@ class GaitProblem:
         self._add_stance()
         self._add_collocation()
         self._add_transitions()
-        self._add_periodicity()
+        if self.mirror is None:
+            self._add_periodicity()
+        else:
+            self._add_mirror_periodicity()
         self._add_swing_and_torso()
         self._add_costs()
         self._set_initial_guess(reference)
 
+    def _mirror_if_symmetric(self) -> Mirror | None:
+        """The left/right mirror, when the options ask for a half cycle and the model is its
+        own mirror image (else the whole cycle is transcribed)."""
+        if not self.options["transcription"]["half_cycle"]:
+            return None
+        try:
+            mirror = Mirror(self.model)
+        except ValueError:
+            return None
+        return mirror if mirror.holds(self.contact.frames, np.random.default_rng(0)) else None
+
     # ------------------------------------------------------------------ variables
     def _declare_variables(self, ref: GaitTrajectory) -> None:
         prog = self.prog
-        self.T = prog.NewContinuousVariables(4, "T")
+        nd = len(self.domains)
+        self.T = prog.NewContinuousVariables(nd, "T")
         self.anchor = prog.NewContinuousVariables(4, "anchor")  # xL, yL, xR, yR
         self.charts: list[cf.Chart] = []
         self.dq: list[np.ndarray] = []
         self.v: list[np.ndarray] = []
         self.knots: list[list[Knot]] = []
-        for d, (dom, n) in enumerate(zip(CYCLE, self.counts, strict=True)):
+        for d, (dom, n) in enumerate(zip(self.domains, self.counts, strict=True)):
             knots = []
             for k in range(n):
                 if k == 0 and d > 0:
@@ -123,7 +141,7 @@ class GaitProblem:
                 liftoff_in = d > 0 and transition(d - 1)[0] == "liftoff"
                 if k == 0 and liftoff_in:
                     velocity = self.knots[d - 1][-1].velocity
-                elif k == 0 and d == 0:
+                elif k == 0 and d == 0 and self.mirror is None:
                     velocity = -1  # the cycle's last velocity, set below
                 else:
                     velocity = len(self.v)
@@ -135,11 +153,12 @@ class GaitProblem:
                     knot.w[side] = prog.NewContinuousVariables(6, f"w{side[0]}{d}_{k}")
                 knots.append(knot)
             self.knots.append(knots)
-        # the cycle ends with a lift-off into its own start: same velocity variable
-        self.knots[0][0].velocity = self.knots[-1][-1].velocity
+        if self.mirror is None:
+            # the cycle ends with a lift-off into its own start: same velocity variable
+            self.knots[0][0].velocity = self.knots[-1][-1].velocity
         self.impulse = {
             d: prog.NewContinuousVariables(12, f"impulse{d}")
-            for d in range(4)
+            for d in range(nd)
             if transition(d)[0] == "impact"
         }
         self.alpha = [
@@ -150,11 +169,11 @@ class GaitProblem:
         # constraint local, so the KKT factorization does not fill in along T
         self.h = {
             (d, k): prog.NewContinuousVariables(1, f"h{d}_{k}")
-            for d in range(4)
+            for d in range(nd)
             for k in range(self.counts[d] - 1)
         }
         self.slack = {}
-        for d, dom in enumerate(CYCLE):
+        for d, dom in enumerate(self.domains):
             nc = 6 * len(dom.stance)
             for k in range(self.counts[d] - 1):
                 self.slack[d, k] = (
@@ -163,7 +182,7 @@ class GaitProblem:
                 )
         # constant relaxation directions: the stance Jacobians at the reference
         self.relax = {}
-        for d, dom in enumerate(CYCLE):
+        for d, dom in enumerate(self.domains):
             for k in range(self.counts[d] - 1):
                 q = ref.domains[d].q[k]
                 self.relax[d, k] = np.hstack([self._sole_jacobian(q, s).T for s in dom.stance])
@@ -229,15 +248,14 @@ class GaitProblem:
     # ------------------------------------------------------------------ bounds
     def _add_bounds(self) -> None:
         prog, model, tr = self.prog, self.model, self.options["transcription"]
-        for d, dom in enumerate(CYCLE):
+        for d, dom in enumerate(self.domains):
             lo, hi = tr["single_support_duration_s" if dom.single else "double_support_duration_s"]
             prog.AddBoundingBoxConstraint(lo, hi, self.T[d])
-        for d in range(4):
-            n = self.counts[d]
+        for d, n in enumerate(self.counts):
             prog.AddLinearEqualityConstraint(self.T[d] - (n - 1) * self.h[d, 0][0], 0.0)
             for k in range(n - 2):
                 prog.AddLinearEqualityConstraint(self.h[d, k][0] - self.h[d, k + 1][0], 0.0)
-        if tr["symmetric_durations"]:
+        if tr["symmetric_durations"] and self.mirror is None:  # the mirror makes them so
             prog.AddLinearEqualityConstraint(self.T[0] - self.T[2], 0.0)
             prog.AddLinearEqualityConstraint(self.T[1] - self.T[3], 0.0)
         prog.AddBoundingBoxConstraint(0.0, 0.0, self.anchor[0])  # the left sole starts at x = 0
@@ -262,7 +280,7 @@ class GaitProblem:
                     cone, below, np.zeros(len(cone)), lam[6 * i : 6 * i + 6]
                 )
                 binding.evaluator().set_description(f"impulse_cone[{d},{i}]")
-        for d in range(4):
+        for d in range(len(self.domains)):
             kind, side = transition(d)
             if kind == "liftoff":  # the lifting sole's wrench ends at zero
                 prog.AddBoundingBoxConstraint(0.0, 0.0, self.knots[d][-1].w[side])
@@ -300,7 +318,7 @@ class GaitProblem:
         done_pos, done_vel = set(), set()
         first = self.knots[0][0]
         for knot in self._all_knots():
-            dom = CYCLE[knot.domain]
+            dom = self.domains[knot.domain]
             chart, dq, v = self.charts[knot.config], self.dq[knot.config], self.v[knot.velocity]
             index = f"{knot.domain},{knot.k},"
             for side in dom.stance:
@@ -324,8 +342,8 @@ class GaitProblem:
 
     # ------------------------------------------------------------------ collocation
     def _add_collocation(self) -> None:
-        for d in range(4):
-            for k in range(self.counts[d] - 1):
+        for d, n in enumerate(self.counts):
+            for k in range(n - 1):
                 k0, k1 = self.knots[d][k], self.knots[d][k + 1]
                 P = self.relax[d, k]
                 gq, gv = self.slack[d, k]
@@ -339,7 +357,7 @@ class GaitProblem:
     # ------------------------------------------------------------------ switches
     def _add_transitions(self) -> None:
         swing = self.options["swing"]
-        for d in range(3):  # the last switch closes the cycle (periodicity)
+        for d in range(len(self.domains) - 1):  # the last switch closes the cycle
             kind, side = transition(d)
             if kind != "impact":
                 continue
@@ -361,6 +379,25 @@ class GaitProblem:
         fn = cf.Periodicity(self.charts[first], self.charts[last], self.velocity)
         self._bind_equal(fn, self.nv, [self.dq[first], self.dq[last], self.T], "cycle")
 
+    def _add_mirror_periodicity(self) -> None:
+        """The first step's end is its start mirrored and shifted by one step, in q and v."""
+        first, last = self.knots[0][0], self.knots[-1][-1]
+        fn = cf.Periodicity(
+            self.charts[first.config], self.charts[last.config], self.velocity, self.mirror
+        )
+        blocks = [self.dq[first.config], self.dq[last.config], self.T]
+        self._bind_equal(fn, self.nv, blocks, "half_cycle")
+        A = np.hstack([self.mirror.tangent_matrix(), -np.eye(self.nv)])
+        binding = self.prog.AddLinearEqualityConstraint(
+            A, np.zeros(self.nv), np.concatenate([self.v[first.velocity], self.v[last.velocity]])
+        )
+        binding.evaluator().set_description("half_cycle_velocity")
+        # the start's stance sole is the image of the end's right sole: one step ahead of the
+        # left anchor (the rest of its placement follows from the mirror)
+        self.prog.AddLinearEqualityConstraint(
+            self.anchor[2] - self.velocity * np.sum(self.T), 0.0
+        ).evaluator().set_description("half_cycle_step")
+
     # ------------------------------------------------------------------ swing and torso
     def _add_swing_and_torso(self) -> None:
         torso, swing = self.options["torso"], self.options["swing"]
@@ -369,7 +406,7 @@ class GaitProblem:
         for c, chart in enumerate(self.charts):
             if c != first:
                 self._bind(cf.TorsoAttitude(chart, self.kf), -bound, bound, [self.dq[c]], c)
-        for d, dom in enumerate(CYCLE):
+        for d, dom in enumerate(self.domains):
             if not dom.single:
                 continue
             n = self.counts[d]
@@ -405,7 +442,8 @@ class GaitProblem:
     # ------------------------------------------------------------------ guess and answer
     def _set_initial_guess(self, ref: GaitTrajectory) -> None:
         prog = self.prog
-        prog.SetInitialGuess(self.T, [d.duration for d in ref.domains])
+        nd = len(self.domains)
+        prog.SetInitialGuess(self.T, [d.duration for d in ref.domains[:nd]])
         for (d, _), h in self.h.items():
             prog.SetInitialGuess(h, [ref.domains[d].duration / (self.counts[d] - 1)])
         for dq in self.dq:
@@ -428,7 +466,7 @@ class GaitProblem:
             if guess is None:
                 guess = self._impulse_of(ref, d)
             prog.SetInitialGuess(lam, guess / self.mass)
-        for d, dom in enumerate(ref.domains):
+        for d, dom in enumerate(ref.domains[:nd]):
             tau = np.linspace(0.0, 1.0, self.counts[d])
             coeffs, _ = bezier.fit(tau, dom.q[:, 7:], self.degrees[d])
             prog.SetInitialGuess(self.alpha[d], coeffs)
@@ -454,7 +492,7 @@ class GaitProblem:
         T = val(self.T)
         domains = []
         t0 = 0.0
-        for d, dom in enumerate(CYCLE):
+        for d, dom in enumerate(self.domains):
             n = self.counts[d]
             qs, vs, as_, us, ws = [], [], [], [], {s: [] for s in dom.stance}
             for knot in self.knots[d]:
@@ -480,4 +518,34 @@ class GaitProblem:
             )
             t0 += float(T[d])
         impulses = {d: val(lam) * self.mass for d, lam in self.impulse.items()}
+        if self.mirror is not None:
+            step = self.velocity * float(np.sum(T))
+            for d in range(len(self.domains)):
+                domains.append(self._mirrored(domains[d], CYCLE[d + 2], step, t0))
+                if d in impulses:
+                    impulses[d + 2] = self._mirrored_impulse(impulses[d], CYCLE[d + 1].stance)
         return GaitTrajectory(self.velocity, domains, impulses)
+
+    def _mirrored(self, dom: DomainTrajectory, target, step: float, dt: float):
+        """Domain `target` of the second step: `dom` mirrored, `step` ahead and `dt` later."""
+        m = self.mirror
+        q = np.array([m.configuration(qk) for qk in dom.q])
+        q[:, 0] += step
+        wrench = {side: m.wrench(dom.wrench[SWAP[side]]) for side in target.stance}
+        return DomainTrajectory(
+            target.name,
+            target.stance,
+            dom.duration,
+            dom.t + dt,
+            q,
+            m.tangent(dom.v),
+            m.tangent(dom.a),
+            m.joints(dom.u),
+            wrench,
+            m.joints(dom.bezier.T).T,
+        )
+
+    def _mirrored_impulse(self, impulse: np.ndarray, stance: tuple[str, ...]) -> np.ndarray:
+        """Stacked per-sole impulses of an impact, mirrored (the soles swap places)."""
+        per_sole = dict(zip(stance, np.split(impulse, len(stance)), strict=True))
+        return np.concatenate([self.mirror.wrench(per_sole[SWAP[s]]) for s in stance])

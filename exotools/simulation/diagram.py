@@ -91,7 +91,10 @@ def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) 
         ),
         builder,
     )
-    add_to_plant(plant, urdf)
+    instance = add_to_plant(plant, urdf)
+    plant_servo = gains["pd"]["servo"] == "plant"
+    if plant_servo:
+        _set_servo_gains(plant, gains)
     plant.RegisterCollisionGeometry(
         plant.world_body(), RigidTransform(), HalfSpace(), "ground", CoulombFriction(mu, mu)
     )
@@ -144,8 +147,13 @@ def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) 
             joint_names,
             gains["balance"]["torso_gain"],
             gains["balance"]["swing_foot_gain"],
+            plant_servo,
         ),
     )
+    if plant_servo:
+        builder.Connect(
+            controller.desired_state_port, plant.get_desired_state_input_port(instance)
+        )
     for src, dst in (
         (plant.get_state_output_port(), encoders.plant_state_port),
         (plant.get_state_output_port(), truth.plant_state_port),
@@ -190,7 +198,7 @@ def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) 
     logs = {
         "plant_state": LogVectorOutput(plant.get_state_output_port(), builder, period),
         "pelvis": LogVectorOutput(truth.pelvis_port, builder, period),
-        "torque": LogVectorOutput(controller.torque_port, builder, period),
+        "torque": LogVectorOutput(plant.get_net_actuation_output_port(), builder, period),
         "phase": LogVectorOutput(controller.phase_port, builder, period),
         "normal_force": LogVectorOutput(contact.normal_force_port, builder, period),
         "contact": LogVectorOutput(contact.contact_port, builder, period),
@@ -231,6 +239,18 @@ def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) 
         visualizer,
         gains,
     )
+
+
+def _set_servo_gains(plant: MultibodyPlant, gains: dict) -> None:
+    """Drake's PD-controlled actuators: the joint servo, integrated implicitly by SAP."""
+    from pydrake.multibody.tree import PdControllerGains
+
+    for index in plant.GetJointActuatorIndices():
+        actuator = plant.get_joint_actuator(index)
+        role = actuator.joint().name().split("_", 1)[1]
+        actuator.set_controller_gains(
+            PdControllerGains(p=gains["pd"]["kp"][role], d=gains["pd"]["kd"][role])
+        )
 
 
 def _add_estimator(builder, plant, model, joint_names, config: SimulationConfig, dt: float):

@@ -1,0 +1,93 @@
+"""Is the default collocation grid fine enough? The 0.15 m/s gait at the default grid and at
+twice its intervals, compared (docs/gait_optimization.md, "Grid refinement").
+
+    .venv/bin/python benchmarks/grid_refinement.py [--velocity 0.15] [--factor 2]
+
+Prints a Markdown table: knots, solver status, iterations and time, period, step length, cost,
+peak torque per joint role, and the largest joint-angle difference between the two gaits along
+the phase of every domain (their Bezier curves, which are the optimized trajectories).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from exotools.model.loaders import load_pinocchio
+from exotools.model.params import nominal_spec
+from exotools.model.selection import exoskeleton
+from gait_opt.bezier import evaluate
+from gait_opt.build import GaitOutcome, solve_gait
+from gait_opt.library_build import new_library
+from gait_opt.options import load_options
+
+ROLES = ("hip_frontal", "hip_transverse", "hip_sagittal", "knee", "ankle_sagittal", "ankle_frontal")
+
+
+def solve(velocity: float, knots_single: int, knots_double: int) -> tuple[GaitOutcome, list]:
+    """One gait on a grid; returns the outcome and the library's joint names."""
+    options = load_options(
+        overrides={
+            "transcription.knots_single_support": knots_single,
+            "transcription.knots_double_support": knots_double,
+        }
+    )
+    library = new_library(exoskeleton(nominal_spec()), options)
+    outcome = solve_gait(library, load_pinocchio(library.model["urdf"]), options, velocity)
+    if outcome.gait is None:
+        raise SystemExit(f"{knots_single}/{knots_double} knots: {outcome.line()}")
+    return outcome, library.joint_names
+
+
+def peak_torques(outcome: GaitOutcome, names: list[str]) -> dict[str, float]:
+    """Largest |u| over the cycle, per joint role (both legs)."""
+    u = np.vstack([np.abs(d.knots["u"]) for d in outcome.gait.domains]).max(axis=0)
+    return {role: max(u[i] for i, n in enumerate(names) if n.endswith(role)) for role in ROLES}
+
+
+def angle_gap(a: GaitOutcome, b: GaitOutcome) -> float:
+    """Largest joint-angle difference (rad) between two gaits at the same phase."""
+    tau = np.linspace(0.0, 1.0, 201)
+    return max(
+        float(np.max(np.abs(evaluate(da.bezier, tau) - evaluate(db.bezier, tau))))
+        for da, db in zip(a.gait.domains, b.gait.domains, strict=True)
+    )
+
+
+def main() -> None:
+    """Solve both grids and print the table."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--velocity", type=float, default=0.15)
+    parser.add_argument("--factor", type=int, default=2, help="interval multiplier")
+    args = parser.parse_args()
+    tr = load_options()["transcription"]
+    ns, nd = tr["knots_single_support"], tr["knots_double_support"]
+    grids = [(ns, nd), (args.factor * (ns - 1) + 1, args.factor * (nd - 1) + 1)]
+    runs = [solve(args.velocity, *g) for g in grids]
+    (coarse, names), (fine, _) = runs
+    rows = [("knots per single / double support", *(f"{g[0]} / {g[1]}" for g in grids))]
+    for label, fn in (
+        ("solver", lambda o: f"{o.report.status}, {o.report.iterations} it, {o.report.time_s:.1f} s"),
+        ("period (s)", lambda o: f"{o.gait.period:.4f}"),
+        ("step length (m)", lambda o: f"{o.gait.step_length:.4f}"),
+        ("cost", lambda o: f"{o.report.cost:.4f}"),
+    ):
+        rows.append((label, fn(coarse), fn(fine)))
+    pc, pf = peak_torques(coarse, names), peak_torques(fine, names)
+    for role in ROLES:
+        rows.append((f"peak torque {role} (N·m)", f"{pc[role]:.1f}", f"{pf[role]:.1f}"))
+    print(f"| {args.velocity} m/s | default grid | {args.factor}× the intervals |")
+    print("|---|---|---|")
+    for row in rows:
+        print("| " + " | ".join(row) + " |")
+    print(
+        f"\nlargest joint-angle difference along tau: {angle_gap(coarse, fine):.4f} rad; "
+        f"period {abs(coarse.gait.period - fine.gait.period) / fine.gait.period:.2%}, "
+        f"step {abs(coarse.gait.step_length - fine.gait.step_length) / fine.gait.step_length:.2%}, "
+        f"cost {abs(coarse.report.cost - fine.report.cost) / fine.report.cost:.2%} apart"
+    )
+
+
+if __name__ == "__main__":
+    main()
