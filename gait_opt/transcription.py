@@ -395,7 +395,7 @@ class GaitProblem:
         # the start's stance sole is the image of the end's right sole: one step ahead of the
         # left anchor (the rest of its placement follows from the mirror)
         self.prog.AddLinearEqualityConstraint(
-            self.anchor[2] - self.velocity * np.sum(self.T), 0.0
+            self.anchor[2] - self.velocity * sum(self.T), 0.0
         ).evaluator().set_description("half_cycle_step")
 
     # ------------------------------------------------------------------ swing and torso
