@@ -78,9 +78,7 @@ def dynamics_per_knot(repeat: int) -> None:
         ExtractValue(z)
         return InitializeAutoDiff(r, J).ravel()
 
-    floor_binding = empty.AddConstraint(
-        nothing, r, r, empty.NewContinuousVariables(n)
-    ).evaluator()
+    floor_binding = empty.AddConstraint(nothing, r, r, empty.NewContinuousVariables(n)).evaluator()
     floor = timeit(lambda: floor_binding.Eval(xad), repeat)
 
     knot = problem.knots[1][1]
@@ -95,10 +93,10 @@ def dynamics_per_knot(repeat: int) -> None:
     )
     print(f"dynamics constraint, one knot ({n} variables), value + Jacobian:")
     print(f"  Pinocchio derivatives alone              {raw * 1e6:8.1f} us")
+    print(f"  exotools constraint as Drake calls it    {ours * 1e6:8.1f} us   (target <= 60 us)")
     print(
-        f"  exotools constraint as Drake calls it    {ours * 1e6:8.1f} us   (target <= 60 us)"
+        f"  pydrake AutoDiff conversion floor        {floor * 1e6:8.1f} us   (a no-op constraint)"
     )
-    print(f"  pydrake AutoDiff conversion floor        {floor * 1e6:8.1f} us   (a no-op constraint)")
     print(
         f"  Drake MultibodyPlant<AutoDiffXd> backend {drake_time * 1e6:8.1f} us   "
         f"({drake_time / raw:.0f}x Pinocchio)"

@@ -1,7 +1,7 @@
 """Is the default collocation grid fine enough? The 0.15 m/s gait at the default grid and at
-twice its intervals, compared (docs/gait_optimization.md, "Grid refinement").
+multiples of its intervals, compared (docs/gait_optimization.md, "Grid refinement").
 
-    .venv/bin/python benchmarks/grid_refinement.py [--velocity 0.15] [--factor 2]
+    .venv/bin/python benchmarks/grid_refinement.py [--velocity 0.15] [--factors 1,2,3]
 
 Prints a Markdown table: knots, solver status, iterations and time, period, step length, cost,
 peak torque per joint role, and the largest joint-angle difference between the two gaits along
@@ -56,37 +56,40 @@ def angle_gap(a: GaitOutcome, b: GaitOutcome) -> float:
 
 
 def main() -> None:
-    """Solve both grids and print the table."""
+    """Solve every grid and print the table, each grid against the finest."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--velocity", type=float, default=0.15)
-    parser.add_argument("--factor", type=int, default=2, help="interval multiplier")
+    parser.add_argument(
+        "--factors", default="1,2", help="interval multipliers of the default grid, e.g. 1,2,3"
+    )
     args = parser.parse_args()
     tr = load_options()["transcription"]
     ns, nd = tr["knots_single_support"], tr["knots_double_support"]
-    grids = [(ns, nd), (args.factor * (ns - 1) + 1, args.factor * (nd - 1) + 1)]
+    factors = [int(f) for f in args.factors.split(",")]
+    grids = [(f * (ns - 1) + 1, f * (nd - 1) + 1) for f in factors]
     runs = [solve(args.velocity, *g) for g in grids]
-    (coarse, names), (fine, _) = runs
+    outcomes, names = [o for o, _ in runs], runs[0][1]
+    finest = outcomes[-1]
     rows = [("knots per single / double support", *(f"{g[0]} / {g[1]}" for g in grids))]
     for label, fn in (
-        ("solver", lambda o: f"{o.report.status}, {o.report.iterations} it, {o.report.time_s:.1f} s"),
+        (
+            "solver",
+            lambda o: f"{o.report.status}, {o.report.iterations} it, {o.report.time_s:.1f} s",
+        ),
         ("period (s)", lambda o: f"{o.gait.period:.4f}"),
         ("step length (m)", lambda o: f"{o.gait.step_length:.4f}"),
         ("cost", lambda o: f"{o.report.cost:.4f}"),
+        ("largest joint-angle gap to the finest (rad)", lambda o: f"{angle_gap(o, finest):.4f}"),
     ):
-        rows.append((label, fn(coarse), fn(fine)))
-    pc, pf = peak_torques(coarse, names), peak_torques(fine, names)
+        rows.append((label, *(fn(o) for o in outcomes)))
+    peaks = [peak_torques(o, names) for o in outcomes]
     for role in ROLES:
-        rows.append((f"peak torque {role} (N·m)", f"{pc[role]:.1f}", f"{pf[role]:.1f}"))
-    print(f"| {args.velocity} m/s | default grid | {args.factor}× the intervals |")
-    print("|---|---|---|")
+        rows.append((f"peak torque {role} (N·m)", *(f"{p[role]:.1f}" for p in peaks)))
+    header = " | ".join(f"{f}× the intervals" for f in factors)
+    print(f"| {args.velocity} m/s | {header} |")
+    print("|---" * (len(factors) + 1) + "|")
     for row in rows:
         print("| " + " | ".join(row) + " |")
-    print(
-        f"\nlargest joint-angle difference along tau: {angle_gap(coarse, fine):.4f} rad; "
-        f"period {abs(coarse.gait.period - fine.gait.period) / fine.gait.period:.2%}, "
-        f"step {abs(coarse.gait.step_length - fine.gait.step_length) / fine.gait.step_length:.2%}, "
-        f"cost {abs(coarse.report.cost - fine.report.cost) / fine.report.cost:.2%} apart"
-    )
 
 
 if __name__ == "__main__":

@@ -8,6 +8,7 @@ import multiprocessing as mp
 import queue as queue_module
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
 
 import numpy as np
 import pinocchio as pin
@@ -66,19 +67,25 @@ def _chunks(values: Sequence[float], jobs: int) -> list[list[float]]:
 
 
 def _solve_chunk(library_json: dict, velocities: list[float], seeds: dict, queue) -> None:
-    """Worker: solve `velocities` in order, each warm-started from the last solved neighbour."""
+    """Worker: solve `velocities` from the middle outwards, each warm-started from the last
+    solved neighbour (the middle one from the nearest stored gait, if any: a middle speed
+    converges from the kinematic guess in fewer iterations than the slowest one)."""
     library = GaitLibrary.from_json(library_json)
     model = load_pinocchio(library.model["urdf"])
-    warm = None
     seeds = {float(v): gait_from_json(g, 0, len(library.joint_names)) for v, g in seeds.items()}
-    for v in velocities:
-        if warm is None and seeds:
-            nearest = min(seeds, key=lambda s: abs(s - v))
-            warm = trajectory_of(seeds[nearest], v)
-        outcome = _solve_with_fallback(library, model, v, warm)
-        if outcome.gait is not None:
-            warm = outcome.trajectory  # carries the impulses as well
-        queue.put(_outcome_message(outcome))
+    middle = len(velocities) // 2
+    start = None
+    for branch in (velocities[middle:], velocities[:middle][::-1]):
+        warm = start
+        for v in branch:
+            if warm is None and seeds:
+                nearest = min(seeds, key=lambda s: abs(s - v))
+                warm = trajectory_of(seeds[nearest], v)
+            outcome = _solve_with_fallback(library, model, v, warm)
+            if outcome.gait is not None:
+                warm = outcome.trajectory  # carries the impulses as well
+                start = start or warm
+            queue.put(_outcome_message(outcome))
 
 
 def _solve_chunk_collect(library_json: dict, velocities: list[float], seeds: dict) -> list[dict]:
@@ -91,8 +98,7 @@ def _solve_chunk_collect(library_json: dict, velocities: list[float], seeds: dic
 def _solve_with_fallback(library: GaitLibrary, model: pin.Model, v: float, warm) -> GaitOutcome:
     """Warm start first; if that fails, try again from the default kinematic guess."""
     if warm is not None:
-        warm.velocity = v
-        outcome = solve_gait(library, model, library.options, v, warm)
+        outcome = solve_gait(library, model, library.options, v, replace(warm, velocity=v))
         if outcome.gait is not None:
             return outcome
     return solve_gait(library, model, library.options, v, None)

@@ -126,17 +126,19 @@ _exotools = run_exotools
 
 
 def test_cli_builds_a_coarse_gait_that_passes_both_checkers(tmp_path):
-    """The whole `gait build` path on a small problem: solve, store, check, resume, plot, show."""
+    """The whole `gait build` path on a small problem, at a speed off the default library's
+    grid: solve, store, check, resume, plot, show."""
     options = tmp_path / "coarse.toml"
     options.write_text(COARSE_TOML)
     lib = tmp_path / "library.json"
     out = _exotools(
-        "gait", "build", "--velocities", "0.15", "--options", str(options), "-o", str(lib)
+        "gait", "build", "--velocities", "0.1625", "--options", str(options), "-o", str(lib)
     )
     assert out.returncode == 0, out.stdout + out.stderr
-    assert "v=0.150 m/s  solved" in out.stderr + out.stdout
+    assert "v=0.163 m/s  solved" in out.stderr + out.stdout
     check = _exotools("gait", "check", str(lib))
     assert check.returncode == 0 and "1/1 gaits pass" in check.stdout, check.stdout
+    assert "solver: IPOPT" in check.stdout and "dual" in check.stdout  # the solver record
     if SHARED_CHECKER.exists():
         shared = subprocess.run(
             [sys.executable, str(SHARED_CHECKER), str(lib)], capture_output=True, text=True
@@ -156,7 +158,7 @@ def test_cli_builds_a_coarse_gait_that_passes_both_checkers(tmp_path):
         "gait",
         "build",
         "--velocities",
-        "0.15",
+        "0.1625",
         "--options",
         str(options),
         "--dask-local",
@@ -171,16 +173,18 @@ def test_cli_builds_a_coarse_gait_that_passes_both_checkers(tmp_path):
         np.testing.assert_array_equal(d_local.bezier, d_dask.bezier)
     # a rerun finds the gait and solves nothing
     again = _exotools(
-        "gait", "build", "--velocities", "0.15", "--options", str(options), "-o", str(lib)
+        "gait", "build", "--velocities", "0.1625", "--options", str(options), "-o", str(lib)
     )
     assert again.returncode == 0 and "resuming" in again.stdout
     # figures and the animation
     png = tmp_path / "gait.png"
-    assert _exotools("gait", "plot", str(lib), "--velocity", "0.15", "-o", str(png)).returncode == 0
+    assert (
+        _exotools("gait", "plot", str(lib), "--velocity", "0.1625", "-o", str(png)).returncode == 0
+    )
     assert png.stat().st_size > 50_000
     html = tmp_path / "gait.html"
     shown = _exotools(
-        "gait", "show", str(lib), "--velocity", "0.15", "--cycles", "1", "-o", str(html)
+        "gait", "show", str(lib), "--velocity", "0.1625", "--cycles", "1", "-o", str(html)
     )
     assert shown.returncode == 0 and html.stat().st_size > 100_000
     bad = _exotools("gait", "show", str(lib), "--velocity", "0.2", "-o", str(tmp_path / "x.html"))

@@ -115,8 +115,9 @@ def run_check(args: argparse.Namespace) -> int:
     if not library.gaits:
         raise ExotoolsError(f"{args.library}: the library holds no gaits")
     checks = check_library(library)
-    for c in checks:
+    for gait, c in zip(library.gaits, checks, strict=True):
         print(c.line())
+        print(f"     solver: {_solver_record(gait.solver)}")
     passed = sum(c.ok for c in checks)
     vs = library.velocities
     print(
@@ -124,6 +125,22 @@ def run_check(args: argparse.Namespace) -> int:
         f"(velocities {vs[0]:.3f}..{vs[-1]:.3f} m/s)"
     )
     return 0 if passed == len(checks) else 1
+
+
+def _solver_record(record: dict) -> str:
+    """One line of a gait's solver record: how it ended and how optimal the answer is."""
+
+    def number(key: str, fmt: str) -> str:
+        value = record.get(key)
+        return "–" if value is None else format(value, fmt)
+
+    return (
+        f"{record.get('name', '?')} {record.get('status', '?')}, "
+        f"{number('iterations', 'd')} it, {number('time_s', '.1f')} s, "
+        f"cost {number('cost', '.4g')}, primal {number('max_constraint_violation', '.1e')}, "
+        f"dual {number('dual_infeasibility', '.1e')}, "
+        f"complementarity {number('complementarity', '.1e')}"
+    )
 
 
 def _stored_gait(library, velocity: float):

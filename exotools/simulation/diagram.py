@@ -151,9 +151,7 @@ def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) 
         ),
     )
     if plant_servo:
-        builder.Connect(
-            controller.desired_state_port, plant.get_desired_state_input_port(instance)
-        )
+        builder.Connect(controller.desired_state_port, plant.get_desired_state_input_port(instance))
     for src, dst in (
         (plant.get_state_output_port(), encoders.plant_state_port),
         (plant.get_state_output_port(), truth.plant_state_port),
