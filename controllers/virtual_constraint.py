@@ -12,10 +12,14 @@ DOMAIN, START, STEPS = 0, 1, 2
 
 
 class VirtualConstraintController(LeafSystem):
-    """u = u_ff(τ) − Kp (q − q_d(τ) − δq) − Kd (q̇ − q̇_d(τ)), saturated at the torque limits.
+    """The joint servo's targets q_d(τ) + δq, q̇_d(τ) on the virtual constraints.
 
-    u_ff is the gait's optimized torque, interpolated in τ, when `feedforward` is set (the
-    paper's controller is the PD alone).
+    With `plant_servo` the PD runs in the plant (Drake's PD-controlled actuators, fed by the
+    `desired_state` port) and `torque` carries only the feedforward u_ff (zero without
+    `feedforward`); otherwise `torque` is the explicit
+    u = u_ff(τ) − Kp (q − q_d(τ) − δq) − Kd (q̇ − q̇_d(τ)), saturated at the torque limits.
+    u_ff is the gait's optimized torque, interpolated in τ (the paper's controller is the PD
+    alone).
 
     Balance corrections (gains 0 give the paper's pure joint-space virtual constraints): the
     stance hips' frontal and sagittal targets absorb the pelvis roll/pitch error
@@ -29,8 +33,9 @@ class VirtualConstraintController(LeafSystem):
     system's discrete state.
 
     Input ports: `joint_state` (q, q̇ of the 12 joints, file order), `contact` (left, right
-    flags), `joint_offsets` (δq, 12). Output ports: `torque` (the plant's actuation order) and
-    `phase` (domain index, τ, steps, swing side: +1 left, −1 right, 0 none).
+    flags), `joint_offsets` (δq, 12). Output ports: `torque` (the plant's actuation order),
+    `desired_state` (q and q̇ targets, the plant's actuation order) and `phase` (domain index,
+    τ, steps, swing side: +1 left, −1 right, 0 none).
     """
 
     def __init__(
