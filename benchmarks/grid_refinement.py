@@ -1,7 +1,7 @@
 """Is the default collocation grid fine enough? The 0.15 m/s gait at the default grid and at
 multiples of its intervals, compared (docs/gait_optimization.md, "Grid refinement").
 
-    .venv/bin/python benchmarks/grid_refinement.py [--velocity 0.15] [--factors 1,2,3]
+    .venv/bin/python benchmarks/grid_refinement.py [--velocity 0.15] [--factors 1,1.5,2]
 
 Prints a Markdown table: knots, solver status, iterations and time, period, step length, cost,
 peak torque per joint role, and the largest joint-angle difference between the two gaits along
@@ -25,10 +25,13 @@ from gait_opt.options import load_options
 ROLES = ("hip_frontal", "hip_transverse", "hip_sagittal", "knee", "ankle_sagittal", "ankle_frontal")
 
 
-def solve(velocity: float, knots_single: int, knots_double: int) -> tuple[GaitOutcome, list]:
+def solve(
+    velocity: float, knots_single: int, knots_double: int, method: str
+) -> tuple[GaitOutcome, list]:
     """One gait on a grid; returns the outcome and the library's joint names."""
     options = load_options(
         overrides={
+            "transcription.method": method,
             "transcription.knots_single_support": knots_single,
             "transcription.knots_double_support": knots_double,
         }
@@ -60,14 +63,23 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--velocity", type=float, default=0.15)
     parser.add_argument(
-        "--factors", default="1,2", help="interval multipliers of the default grid, e.g. 1,2,3"
+        "--factors",
+        default="1,2",
+        help="interval multipliers of the default grid, e.g. 1,1.5,2 (rounded to whole knots)",
+    )
+    parser.add_argument("--method", default=None, help="transcription (default: the options' own)")
+    parser.add_argument(
+        "--knots", default=None, help="base grid SINGLE/DOUBLE (default: the options' own)"
     )
     args = parser.parse_args()
     tr = load_options()["transcription"]
+    method = args.method or tr["method"]
     ns, nd = tr["knots_single_support"], tr["knots_double_support"]
-    factors = [int(f) for f in args.factors.split(",")]
-    grids = [(f * (ns - 1) + 1, f * (nd - 1) + 1) for f in factors]
-    runs = [solve(args.velocity, *g) for g in grids]
+    if args.knots:
+        ns, nd = (int(k) for k in args.knots.split("/"))
+    factors = [float(f) for f in args.factors.split(",")]
+    grids = [(round(f * (ns - 1)) + 1, round(f * (nd - 1)) + 1) for f in factors]
+    runs = [solve(args.velocity, *g, method) for g in grids]
     outcomes, names = [o for o, _ in runs], runs[0][1]
     finest = outcomes[-1]
     rows = [("knots per single / double support", *(f"{g[0]} / {g[1]}" for g in grids))]
@@ -85,8 +97,8 @@ def main() -> None:
     peaks = [peak_torques(o, names) for o in outcomes]
     for role in ROLES:
         rows.append((f"peak torque {role} (N·m)", *(f"{p[role]:.1f}" for p in peaks)))
-    header = " | ".join(f"{f}× the intervals" for f in factors)
-    print(f"| {args.velocity} m/s | {header} |")
+    header = " | ".join(f"{f:g}× the intervals" for f in factors)
+    print(f"| {args.velocity} m/s, {method} | {header} |")
     print("|---" * (len(factors) + 1) + "|")
     for row in rows:
         print("| " + " | ".join(row) + " |")

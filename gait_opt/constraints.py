@@ -188,6 +188,102 @@ class ConfigurationCollocation(GaitFunction):
         return r, [D0 @ J0, D1 @ J1, half, half, -self.P, (-0.5 * (v0 + v1))[:, None]]
 
 
+def _two_row_relaxation(P: np.ndarray) -> np.ndarray:
+    """Jacobian of [P γ_s; P γ_m] (subtracted) with respect to [γ_s; γ_m]."""
+    zero = np.zeros_like(P)
+    return np.block([[-P, zero], [zero, -P]])
+
+
+class HermiteSimpsonConfiguration(GaitFunction):
+    """Hermite–Simpson collocation of q over two intervals of step h (H = 2h), with knot c
+    the midpoint:
+
+        q₁ ⊖ q₀ − H (v₀ + 4 v_c + v₁)/6 − P γ = 0          (Simpson)
+        q_c ⊖ q₀ − (q₁ ⊖ q₀)/2 − H (v₀ − v₁)/8 = 0          (Hermite midpoint)
+
+    in the tangent space at q₀, each with its own relaxation P γ (DIRCON's, as for the
+    trapezoid: the midpoint knot is held at the stance constraints too). Blocks: dq₀, dq_c,
+    dq₁, v₀, v_c, v₁, [γ_s; γ_m], h.
+    """
+
+    name = "collocation_q"
+
+    def __init__(self, chart0: Chart, chart_c: Chart, chart1: Chart, relaxation: np.ndarray):
+        """Over one pair of intervals, with relaxation directions P (nv × n_γ)."""
+        self.charts, self.P = (chart0, chart_c, chart1), relaxation
+        self.model = chart0.model
+
+    def evaluate(self, values, jacobian):
+        """[Simpson; midpoint] residuals (2 nv)."""
+        dq0, dqc, dq1, v0, vc, v1, g, h = values
+        (q0, J0), (qc, Jc), (q1, J1) = (
+            c(x) for c, x in zip(self.charts, (dq0, dqc, dq1), strict=True)
+        )
+        H = 2.0 * h[0]
+        d01 = pin.difference(self.model, q0, q1)
+        d0c = pin.difference(self.model, q0, qc)
+        gs, gm = np.split(g, 2)
+        simpson = d01 - H * (v0 + 4.0 * vc + v1) / 6.0 - self.P @ gs
+        middle = d0c - 0.5 * d01 - H * (v0 - v1) / 8.0 - self.P @ gm
+        r = np.concatenate([simpson, middle])
+        if not jacobian:
+            return r, None
+        A0 = pin.dDifference(self.model, q0, q1, ARG0) @ J0
+        A1 = pin.dDifference(self.model, q0, q1, ARG1) @ J1
+        B0 = pin.dDifference(self.model, q0, qc, ARG0) @ J0
+        Bc = pin.dDifference(self.model, q0, qc, ARG1) @ Jc
+        n = len(v0)
+        eye, zero = np.eye(n), np.zeros((n, n))
+        return r, [
+            np.vstack([A0, B0 - 0.5 * A0]),
+            np.vstack([zero, Bc]),
+            np.vstack([A1, -0.5 * A1]),
+            np.vstack([-H / 6.0 * eye, -H / 8.0 * eye]),
+            np.vstack([-4.0 * H / 6.0 * eye, zero]),
+            np.vstack([-H / 6.0 * eye, H / 8.0 * eye]),
+            _two_row_relaxation(self.P),
+            np.concatenate([-(v0 + 4.0 * vc + v1) / 3.0, -(v0 - v1) / 4.0])[:, None],
+        ]
+
+
+class HermiteSimpsonVelocity(GaitFunction):
+    """Hermite–Simpson collocation of v over two intervals (H = 2h), knot c the midpoint:
+
+        v₁ − v₀ − H (a₀ + 4 a_c + a₁)/6 − P γ = 0,   v_c − (v₀ + v₁)/2 − H (a₀ − a₁)/8 = 0.
+
+    Each with its own relaxation. Blocks: v₀, v_c, v₁, a₀, a_c, a₁, [γ_s; γ_m], h.
+    """
+
+    name = "collocation_v"
+
+    def __init__(self, relaxation: np.ndarray):
+        """With relaxation directions P (nv × n_γ)."""
+        self.P = relaxation
+
+    def evaluate(self, values, jacobian):
+        """[Simpson; midpoint] residuals (2 nv)."""
+        v0, vc, v1, a0, ac, a1, g, h = values
+        H = 2.0 * h[0]
+        gs, gm = np.split(g, 2)
+        simpson = v1 - v0 - H * (a0 + 4.0 * ac + a1) / 6.0 - self.P @ gs
+        middle = vc - 0.5 * (v0 + v1) - H * (a0 - a1) / 8.0 - self.P @ gm
+        r = np.concatenate([simpson, middle])
+        if not jacobian:
+            return r, None
+        n = len(v0)
+        eye, zero = np.eye(n), np.zeros((n, n))
+        return r, [
+            np.vstack([-eye, -0.5 * eye]),
+            np.vstack([zero, eye]),
+            np.vstack([eye, -0.5 * eye]),
+            np.vstack([-H / 6.0 * eye, -H / 8.0 * eye]),
+            np.vstack([-4.0 * H / 6.0 * eye, zero]),
+            np.vstack([-H / 6.0 * eye, H / 8.0 * eye]),
+            _two_row_relaxation(self.P),
+            np.concatenate([-(a0 + 4.0 * ac + a1) / 3.0, -(a0 - a1) / 4.0])[:, None],
+        ]
+
+
 class VelocityCollocation(GaitFunction):
     """Trapezoidal collocation of v: v₁ − v₀ − h (a₀ + a₁)/2 − P γ = 0.
 

@@ -26,6 +26,7 @@ import numpy as np
 import pinocchio as pin
 from pydrake.solvers import MathematicalProgram
 
+from exotools.errors import ExotoolsError
 from gait_opt import bezier
 from gait_opt import constraints as cf
 from gait_opt.cone import wrench_cone_matrix
@@ -92,6 +93,16 @@ class GaitProblem:
         self.mirror = self._mirror_if_symmetric()
         self.domains = CYCLE[:2] if self.mirror is not None else CYCLE
         self.counts = knot_counts(options)[: len(self.domains)]
+        method = options["transcription"]["method"]
+        if method not in ("trapezoidal", "hermite_simpson"):
+            raise ExotoolsError(
+                f"gait option transcription.method = {method!r}: trapezoidal or hermite_simpson"
+            )
+        if method == "hermite_simpson" and any(n % 2 == 0 for n in self.counts):
+            raise ExotoolsError(
+                "gait option transcription.method = 'hermite_simpson' needs an odd number of "
+                f"knots per domain (pairs of intervals), got {self.counts}"
+            )
         self.degrees = [min(int(options["bezier"]["degree"]), n - 1) for n in self.counts]
         self.prog = MathematicalProgram()
         self._probe_rng = np.random.default_rng(0)
@@ -174,8 +185,8 @@ class GaitProblem:
         }
         self.slack = {}
         for d, dom in enumerate(self.domains):
-            nc = 6 * len(dom.stance)
-            for k in range(self.counts[d] - 1):
+            nc = 6 * len(dom.stance) * (2 if self.hermite_simpson else 1)
+            for k in self.segments(d):
                 self.slack[d, k] = (
                     prog.NewContinuousVariables(nc, f"gq{d}_{k}"),
                     prog.NewContinuousVariables(nc, f"gv{d}_{k}"),
@@ -183,9 +194,19 @@ class GaitProblem:
         # constant relaxation directions: the stance Jacobians at the reference
         self.relax = {}
         for d, dom in enumerate(self.domains):
-            for k in range(self.counts[d] - 1):
+            for k in self.segments(d):
                 q = ref.domains[d].q[k]
                 self.relax[d, k] = np.hstack([self._sole_jacobian(q, s).T for s in dom.stance])
+
+    @property
+    def hermite_simpson(self) -> bool:
+        """Whether the transcription is Hermite–Simpson (else trapezoidal)."""
+        return self.options["transcription"]["method"] == "hermite_simpson"
+
+    def segments(self, d: int) -> range:
+        """First knots of domain d's collocation segments: every interval (trapezoidal), or
+        every pair of intervals, whose middle knot is the Hermite–Simpson midpoint."""
+        return range(0, self.counts[d] - 1, 2 if self.hermite_simpson else 1)
 
     def _new_config(self, q_ref: np.ndarray) -> int:
         self.charts.append(cf.Chart(self.model, np.array(q_ref, dtype=float)))
@@ -342,12 +363,24 @@ class GaitProblem:
 
     # ------------------------------------------------------------------ collocation
     def _add_collocation(self) -> None:
-        for d, n in enumerate(self.counts):
-            for k in range(n - 1):
-                k0, k1 = self.knots[d][k], self.knots[d][k + 1]
+        for d in range(len(self.domains)):
+            for k in self.segments(d):
                 P = self.relax[d, k]
                 gq, gv = self.slack[d, k]
-                v0, v1, h = self.v[k0.velocity], self.v[k1.velocity], self.h[d, k]
+                h = self.h[d, k]
+                if self.hermite_simpson:
+                    k0, kc, k1 = self.knots[d][k : k + 3]
+                    charts = [self.charts[x.config] for x in (k0, kc, k1)]
+                    dqs = [self.dq[x.config] for x in (k0, kc, k1)]
+                    vs = [self.v[x.velocity] for x in (k0, kc, k1)]
+                    fq = cf.HermiteSimpsonConfiguration(*charts, P)
+                    self._bind_equal(fq, 2 * self.nv, [*dqs, *vs, gq, h], f"{d},{k}")
+                    fv = cf.HermiteSimpsonVelocity(P)
+                    accelerations = [k0.a, kc.a, k1.a]
+                    self._bind_equal(fv, 2 * self.nv, [*vs, *accelerations, gv, h], f"{d},{k}")
+                    continue
+                k0, k1 = self.knots[d][k], self.knots[d][k + 1]
+                v0, v1 = self.v[k0.velocity], self.v[k1.velocity]
                 fq = cf.ConfigurationCollocation(self.charts[k0.config], self.charts[k1.config], P)
                 blocks = [self.dq[k0.config], self.dq[k1.config], v0, v1, gq, h]
                 self._bind_equal(fq, self.nv, blocks, f"{d},{k}")
@@ -426,7 +459,7 @@ class GaitProblem:
         cost = self.options["cost"]
         for knot in self._all_knots():
             n = self.counts[knot.domain]
-            edge = 0.5 if knot.k in (0, n - 1) else 1.0
+            edge = self._quadrature_weight(knot.k, n)
             h = self.h[knot.domain, min(knot.k, n - 2)]
             fn = cf.KnotEffort(cost["torque_weight"], cost["acceleration_weight"], edge)
             blocks = [knot.u, knot.a, h, self.T]
@@ -438,6 +471,15 @@ class GaitProblem:
         self.prog.AddQuadraticCost(
             cost["slack_weight"] * np.eye(len(slack)), np.zeros(len(slack)), slack, is_convex=True
         )
+
+    def _quadrature_weight(self, k: int, n: int) -> float:
+        """Weight of knot k of n in the domain's quadrature, in units of the knot spacing:
+        the trapezoid rule, or Simpson's on each pair of intervals."""
+        if not self.hermite_simpson:
+            return 0.5 if k in (0, n - 1) else 1.0
+        if k % 2:
+            return 4.0 / 3.0
+        return 1.0 / 3.0 if k in (0, n - 1) else 2.0 / 3.0
 
     # ------------------------------------------------------------------ guess and answer
     def _set_initial_guess(self, ref: GaitTrajectory) -> None:

@@ -109,8 +109,24 @@ def test_knot_function_jacobians_match_finite_differences(pin_model, soles):
     assert close(J["a"], fd_x(lambda x: kf.sole_acceleration(q, v, x, "right", False)[0], a))
 
 
-def test_every_program_constraint_jacobian_matches_finite_differences(coarse_problem):
-    """Each custom constraint of the transcription, as Drake sees it (AutoDiff in, AutoDiff out)."""
+@pytest.fixture(scope="module")
+def coarse_hermite_simpson(pin_model, soles):
+    options = load_options(
+        overrides={
+            "transcription.method": "hermite_simpson",
+            "transcription.knots_single_support": 5,
+            "transcription.knots_double_support": 3,
+        }
+    )
+    guess = initial_guess(pin_model, soles, 0.15, options)
+    return GaitProblem(pin_model, ContactModel(soles, 0.1375, 0.0595, 0.7), options, 0.15, guess)
+
+
+@pytest.mark.parametrize("problem", ["coarse_problem", "coarse_hermite_simpson"])
+def test_every_program_constraint_jacobian_matches_finite_differences(request, problem):
+    """Each custom constraint and cost of the transcription, as Drake sees it (AutoDiff in,
+    AutoDiff out), for both transcriptions."""
+    coarse_problem = request.getfixturevalue(problem)
     prog = coarse_problem.prog
     rng = np.random.default_rng(5)
     x0 = prog.initial_guess() + rng.normal(scale=1e-2, size=prog.num_vars())
@@ -264,6 +280,15 @@ def test_bezier_fit_keeps_the_ends_and_reports_its_error():
     few = np.linspace(0, 1, 4)
     exact, err = fit(few, np.column_stack([np.sin(2 * few), few]), degree=6)  # fewer knots
     assert exact.shape[1] == 4 and err < 1e-12
+
+
+def test_hermite_simpson_needs_odd_knot_counts(pin_model, soles):
+    from exotools.errors import ExotoolsError
+
+    options = load_options(overrides={"transcription.method": "hermite_simpson"})  # 8 / 4
+    guess = initial_guess(pin_model, soles, 0.15, options)
+    with pytest.raises(ExotoolsError, match="odd number of knots"):
+        GaitProblem(pin_model, ContactModel(soles, 0.1375, 0.0595, 0.7), options, 0.15, guess)
 
 
 def test_unreachable_speed_is_reported_not_guessed(pin_model, soles):
