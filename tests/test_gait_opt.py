@@ -294,3 +294,29 @@ def test_hermite_simpson_needs_odd_knot_counts(pin_model, soles):
 def test_unreachable_speed_is_reported_not_guessed(pin_model, soles):
     with pytest.raises(StepOutOfReachError, match="shortest allowed step time"):
         initial_guess(pin_model, soles, 2.0, load_options())
+
+
+def test_mirror_is_an_automorphism_and_detects_an_asymmetric_model(pin_model, soles):
+    """The half-cycle transcription rests on two facts: the mirror commutes with the manifold's
+    integration, and the model really is its own mirror image (a heavier left thigh is not)."""
+    from gait_opt.mirror import Mirror
+
+    mirror = Mirror(pin_model)
+    rng = np.random.default_rng(4)
+    q = random_configuration(pin_model, rng)
+    e = rng.normal(size=pin_model.nv) * 0.3
+    image = mirror.configuration(pin.integrate(pin_model, q, e))
+    np.testing.assert_allclose(
+        pin.difference(
+            pin_model, image, pin.integrate(pin_model, mirror.configuration(q), mirror.tangent(e))
+        ),
+        0.0,
+        atol=1e-12,
+    )
+    np.testing.assert_array_equal(mirror.configuration(mirror.configuration(q)), q)
+    assert mirror.holds(soles, rng)
+    heavier = pin.Model(pin_model)
+    thigh = heavier.getJointId("left_hip_sagittal")
+    inertia = heavier.inertias[thigh]
+    heavier.inertias[thigh] = pin.Inertia(inertia.mass + 1.0, inertia.lever, inertia.inertia)
+    assert not Mirror(heavier).holds(soles, rng)
