@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/gait_solve.py [--quick] [--no-library]
 
-Prints, measured in this run, each against its target (DESIGN.md, "Reference figures"):
+Prints, measured in this run, each against its target (docs/gait_optimization.md, "Figures"):
 - the dynamics constraint, value + Jacobian, at one knot as Drake's MathematicalProgram calls
   it (AutoDiff in, AutoDiff out), beside the floor pydrake's AutoDiff conversion sets (a
   constraint over as many variables that does no work), Pinocchio's derivatives alone, and the

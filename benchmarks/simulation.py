@@ -5,7 +5,7 @@
 Prints, measured in this run: the real-time factor of a closed-loop run (plant at 1 kHz,
 controller, foot-placement regulator) without and with Meshcat recording, and the mean time of
 one controller tick (PD torque + regulator update), evaluated on the diagram's own context.
-Target (DESIGN.md): real-time factor >= 3 without recording; one tick <= 150 us.
+Target (docs/simulation.md, "Performance"): real-time factor >= 3 without recording; one tick <= 150 us.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The heuristic foot-placement regulator (paper, eq. for δq_x, δq_y; DESIGN.md).
+"""The heuristic foot-placement regulator (paper, eq. for δq_x, δq_y; docs/simulation.md).
 
 Once per step, at the lift-off that starts a single support, it measures the forward velocity
 averaged over the step that just ended and the lateral velocity averaged over the last two steps

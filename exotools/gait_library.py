@@ -1,4 +1,5 @@
-"""The gait library file (DESIGN.md, "Gait library file"): JSON, version 1, validated on read.
+"""The gait library file (docs/gait_optimization.md, "The gait library file"): JSON, version 1,
+validated on read.
 
 A library holds the model it was made for (with its URDF embedded), the contact geometry, the
 optimization options and the gaits sorted by velocity. `GaitLibrary.at(v)` interpolates the
