@@ -160,23 +160,14 @@ class VirtualConstraintController(LeafSystem):
         output.SetFromVector(np.concatenate([q_t[self._order], qd_t[self._order]]))
 
     def _calc_torque(self, context, output: BasicVector) -> None:
-        if self._plant_servo:  # the plant's PD does the rest: only the feedforward here
-            d, tau = self._tau(context)
-            u = self.feedforward(d, tau) if self._feedforward else np.zeros(self._n)
-            output.SetFromVector(u[self._order])
-            return
         d, tau = self._tau(context)
-        q_d, qd_d = self.desired(d, tau)
-        x = self.joint_state_port.Eval(context)
-        offsets = self.offsets_port.Eval(context)
-        if self._torso_gain or self._swing_gain:
-            offsets = offsets + self.balance_offsets(
-                d, tau, self.pelvis_orientation_port.Eval(context)
-            )
-        u = -self._kp * (x[: self._n] - q_d - offsets) - self._kd * (x[self._n :] - qd_d)
-        if self._feedforward:
-            u += self.feedforward(d, tau)
-        output.SetFromVector(np.clip(u, -self._limit, self._limit)[self._order])
+        u = self.feedforward(d, tau) if self._feedforward else np.zeros(self._n)
+        if not self._plant_servo:  # else the plant's PD does the rest
+            _, _, q_t, qd_t = self._targets(context)
+            x = self.joint_state_port.Eval(context)
+            u += -self._kp * (x[: self._n] - q_t) - self._kd * (x[self._n :] - qd_t)
+            u = np.clip(u, -self._limit, self._limit)
+        output.SetFromVector(u[self._order])
 
     def _calc_phase(self, context, output: BasicVector) -> None:
         d, tau = self._tau(context)
