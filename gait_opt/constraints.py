@@ -129,16 +129,17 @@ class SoleVelocity(GaitFunction):
     """A stance sole's spatial velocity is zero. Blocks: dq, v."""
 
     name = "sole_velocity"
+    quantity = "sole_velocity"  # the KnotFunctions method: (q, v, side, jac)
 
     def __init__(self, chart: Chart, kf: KnotFunctions, side: str):
-        """For one knot and one stance side."""
+        """For one knot and one sole."""
         self.chart, self.kf, self.side = chart, kf, side
 
     def evaluate(self, values, jacobian):
-        """Sole twist in its own frame (6)."""
+        """The sole's velocity quantity and its blocks."""
         dq, v = values
         q, Jc = self.chart(dq)
-        r, J = self.kf.sole_velocity(q, v, self.side, jacobian)
+        r, J = getattr(self.kf, self.quantity)(q, v, self.side, jacobian)
         return r, ([J["q"] @ Jc, J["v"]] if jacobian else None)
 
 
@@ -330,21 +331,11 @@ class Impact(GaitFunction):
         return r, [J["q"] @ Jc, J["v_minus"], J["v_plus"], J["impulse"] * self.scale]
 
 
-class TouchdownSpeed(GaitFunction):
+class TouchdownSpeed(SoleVelocity):
     """World vertical speed of the landing sole just before touchdown. Blocks: dq, v⁻."""
 
     name = "impact_speed"
-
-    def __init__(self, chart: Chart, kf: KnotFunctions, side: str):
-        """For the landing side."""
-        self.chart, self.kf, self.side = chart, kf, side
-
-    def evaluate(self, values, jacobian):
-        """ḣ (1)."""
-        dq, v = values
-        q, Jc = self.chart(dq)
-        r, J = self.kf.sole_vertical_velocity(q, v, self.side, jacobian)
-        return r, ([J["q"] @ Jc, J["v"]] if jacobian else None)
+    quantity = "sole_vertical_velocity"
 
 
 class Periodicity(GaitFunction):

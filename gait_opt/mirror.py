@@ -89,9 +89,14 @@ class Mirror:
         """Whether the model is its own mirror: kinematics of the soles and the dynamics."""
         model, data = self.model, self.model.createData()
         for _ in range(3):
-            q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
-            q[7:] = rng.uniform(model.lowerPositionLimit[7:], model.upperPositionLimit[7:])
-            q[3:7] /= np.linalg.norm(q[3:7])
+            quaternion = rng.normal(size=4)
+            q = np.concatenate(
+                [
+                    rng.uniform(-1.0, 1.0, 3),
+                    quaternion / np.linalg.norm(quaternion),
+                    rng.uniform(model.lowerPositionLimit[7:], model.upperPositionLimit[7:]),
+                ]
+            )
             v, a = rng.normal(size=model.nv), rng.normal(size=model.nv)
             tau = pin.rnea(model, data, q, v, a).copy()
             pin.framesForwardKinematics(model, data, q)

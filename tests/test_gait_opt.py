@@ -196,6 +196,21 @@ def test_knot_angles_are_the_bezier_outputs_by_construction(coarse_problem):
     for d in traj.domains:
         tau = (d.t - d.t[0]) / d.duration
         np.testing.assert_allclose(evaluate(d.bezier, tau), d.q[:, 7:], atol=1e-9)
+    # away from the guess each row is B(τ_k) α − q_joints, computed here independently
+    y = x + np.random.default_rng(2).normal(scale=1e-2, size=len(x))
+    traj = coarse_problem.trajectory(y)
+    residuals = {}
+    for binding in prog.GetAllConstraints():
+        name = binding.evaluator().get_description()
+        if name.startswith("virtual_constraint"):
+            c = binding.evaluator()
+            residuals[name] = c.Eval(y[prog.FindDecisionVariableIndices(binding.variables())])
+            residuals[name] = residuals[name] - c.lower_bound()
+    for d, dom in enumerate(traj.domains[: len(coarse_problem.domains)]):
+        tau = (dom.t - dom.t[0]) / dom.duration
+        gap = evaluate(dom.bezier, tau) - dom.q[:, 7:]
+        for k in range(len(tau)):
+            np.testing.assert_allclose(residuals[f"virtual_constraint[{d},{k}]"], gap[k], atol=1e-9)
 
 
 def _pulling_impact(model, soles, trailing_fz: float):
