@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
-from controllers.foot_placement import VX, VY, FootPlacementRegulator
+from controllers.config import AdaptiveConfig, FootPlacementConfig
+from controllers.foot_placement import FootPlacementRegulator, StepMemory
 
 
 def sigmoid(x: np.ndarray) -> np.ndarray:
@@ -18,34 +21,36 @@ class AdaptiveRegulator(FootPlacementRegulator):
     x̄_x = [v_x, pitch, e_x, 1] and x̄_y = [v_y, roll, e_y, 1], each normalised by fixed scales.
     V̂ is drawn once from a seeded normal distribution and never learned; Ŵ (one vector per
     direction) starts at zero, or at saved weights, and learns once per step by the delta rule
-    ΔŴ_i = −γ E_i h_i with E_i the step-averaged velocity error. Ŵ lives in the regulator's
-    discrete state, so a run is reproducible and can be restarted from a context.
+    ΔŴ_i = −γ E_i h_i with E_i the mid-step velocity error. Ŵ is its own discrete-state group,
+    so a run is reproducible and can be restarted from a context. The forward network learns
+    only once the forward regulator is on.
     """
 
     def __init__(
         self,
-        joint_names: list[str],
-        target_velocity: tuple[float, float],
-        gains: dict,
-        adaptive: dict,
-        period: float,
+        *,
+        joint_names: Sequence[str],
+        gains: FootPlacementConfig,
+        network: AdaptiveConfig,
+        control_period: float,
         initial_weights: np.ndarray | None = None,
     ):
-        """Draw V̂, declare Ŵ as extra discrete state."""
-        n = int(adaptive["neurons"])
-        self._neurons = n
-        weights = (
-            np.zeros((2, n)) if initial_weights is None else np.asarray(initial_weights, float)
-        )
+        """Draw V̂, declare Ŵ as discrete state."""
+        n = network.neurons
+        weights = np.zeros((2, n)) if initial_weights is None else np.array(initial_weights, float)
         if weights.shape != (2, n):
             raise ValueError(f"adaptive weights must have shape (2, {n}), got {weights.shape}")
-        super().__init__(joint_names, target_velocity, gains, period, extra_state=weights.ravel())
-        rng = np.random.default_rng(int(adaptive["seed"]))
+        if not np.all(np.isfinite(weights)):
+            raise ValueError("adaptive weights must be finite")
+        self._neurons = n
+        super().__init__(joint_names=joint_names, gains=gains, control_period=control_period)
+        self._weights = self.DeclareDiscreteState(weights.ravel())
+        rng = np.random.default_rng(network.seed)
         self._V = rng.normal(size=(2, 4, n))  # direction, input, neuron
-        self._k = np.array([adaptive["k_x"], adaptive["k_y"]], dtype=float)
-        self._gamma = float(adaptive["learning_rate"])
+        self._k = np.array([network.k_x, network.k_y])
+        self._gamma = network.learning_rate
         self._scale = np.array(
-            [adaptive["velocity_scale"], adaptive["angle_scale"], adaptive["error_scale"], 1.0]
+            [network.velocity_scale, network.angle_scale, network.error_scale, 1.0]
         )
 
     def hidden(self, direction: int, velocity: float, angle: float, error: float) -> np.ndarray:
@@ -53,25 +58,25 @@ class AdaptiveRegulator(FootPlacementRegulator):
         x = np.array([velocity, angle, error, 1.0]) / self._scale
         return sigmoid(x @ self._V[direction])
 
-    def weights(self, s: np.ndarray) -> np.ndarray:
-        """Ŵ as (2, neurons) from a state vector."""
-        return s[self._extra].reshape(2, self._neurons)
+    def weights(self, context) -> np.ndarray:
+        """Ŵ as (2, neurons), from this system's own context."""
+        return context.get_discrete_state(self._weights).get_value().reshape(2, self._neurons).copy()
 
-    def correction(self, s: np.ndarray, error: np.ndarray, context) -> np.ndarray:
+    def correction(self, context, discrete_state, memory: StepMemory, error: np.ndarray):
         """Ψ for this step, after learning from the error of the step that just ended."""
         roll, pitch = self.torso_port.Eval(context)
-        W = self.weights(s).copy()
+        W = self.weights(context)
+        learning = np.array([context.get_time() >= self._on[0], True])
         psi = np.zeros(2)
-        for i, (velocity, angle) in enumerate(((s[VX], pitch), (s[VY], roll))):
+        for i, (velocity, angle) in enumerate(((memory.vx, pitch), (memory.vy, roll))):
+            if not learning[i]:
+                continue
             h = self.hidden(i, velocity, angle, error[i])
             W[i] -= self._gamma * error[i] * h
             psi[i] = self._k[i] * W[i] @ h
-        if context.get_time() < self._on[0]:  # the forward part learns once it is switched on
-            W[0] = self.weights(s)[0]
-            psi[0] = 0.0
-        s[self._extra] = W.ravel()
+        discrete_state.get_mutable_vector(self._weights).SetFromVector(W.ravel())
         return psi
 
-    def weight_norms(self, s: np.ndarray) -> np.ndarray:
+    def weight_norms(self, context) -> np.ndarray:
         """|Ŵ_x|, |Ŵ_y|."""
-        return np.linalg.norm(self.weights(s), axis=1)
+        return np.linalg.norm(self.weights(context), axis=1)

@@ -1,43 +1,297 @@
-"""The controller gains file (controllers/gains.toml)."""
+"""Typed controller settings, read from controllers/gains.toml and optional user overrides.
+
+Every table of the gains file becomes a frozen dataclass. Loading checks each key against the
+dataclass: an unknown or mistyped key, a non-finite number or a value out of range fails at load
+with the file and the key named, before any simulation is built.
+"""
 
 from __future__ import annotations
 
 import copy
+import dataclasses
+import math
 import tomllib
+import typing
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
+
+import numpy as np
 
 from exotools.errors import ExotoolsError
 
 GAINS_FILE = Path(__file__).with_name("gains.toml")
 ESTIMATOR_FILE = Path(__file__).with_name("estimator.toml")
 
+JOINT_ROLES = (
+    "hip_frontal",
+    "hip_transverse",
+    "hip_sagittal",
+    "knee",
+    "ankle_sagittal",
+    "ankle_frontal",
+)
+
+
+@dataclass(frozen=True)
+class JointGains:
+    """One gain per joint role, the same on both legs."""
+
+    hip_frontal: float
+    hip_transverse: float
+    hip_sagittal: float
+    knee: float
+    ankle_sagittal: float
+    ankle_frontal: float
+
+    def for_joints(self, joint_names: list[str]) -> np.ndarray:
+        """The gains in the order of `joint_names` ("left_knee", ...)."""
+        return np.array([self.of_joint(n) for n in joint_names])
+
+    def of_joint(self, joint_name: str) -> float:
+        """The gain of one joint, by its role ("right_hip_sagittal" -> hip_sagittal)."""
+        role = joint_name.split("_", 1)[-1]
+        if role not in JOINT_ROLES:
+            raise ExotoolsError(f"joint {joint_name!r} has no gain role (one of {JOINT_ROLES})")
+        return float(getattr(self, role))
+
+    def check(self, where: str) -> None:
+        """Gains are non-negative."""
+        for role in JOINT_ROLES:
+            _require(getattr(self, role) >= 0.0, f"{where}.{role} must be >= 0")
+
+
+@dataclass(frozen=True)
+class ServoConfig:
+    """The joint servo u = u_ff − Kp (q − q_d − δq) − Kd (q̇ − q̇_d).
+
+    `servo = "plant"` runs it as Drake's PD-controlled actuators (implicit in SAP, saturated at
+    the effort limits); `"explicit"` computes it in the controller once per control step.
+    `feedforward` adds the gait's optimized torque u_ff (the paper's PD has none).
+    """
+
+    kp: JointGains
+    kd: JointGains
+    servo: Literal["plant", "explicit"]
+    feedforward: bool
+
+    def check(self, where: str) -> None:
+        """Both gain sets are non-negative."""
+        self.kp.check(f"{where}.kp")
+        self.kd.check(f"{where}.kd")
+
+
+@dataclass(frozen=True)
+class BalanceConfig:
+    """Pelvis roll/pitch corrections on the joint targets (0, 0: the paper's controller)."""
+
+    torso_gain: float
+    swing_foot_gain: float
+
+
+@dataclass(frozen=True)
+class SchedulingConfig:
+    """A single support ends at τ ≥ 1, or at swing touchdown after `early_touchdown_after_tau`."""
+
+    early_touchdown_after_tau: float
+
+    def check(self, where: str) -> None:
+        """The early-touchdown phase is a phase."""
+        _require(
+            0.0 <= self.early_touchdown_after_tau <= 1.0,
+            f"{where}.early_touchdown_after_tau must be in [0, 1]",
+        )
+
+
+@dataclass(frozen=True)
+class StartConfig:
+    """The start from rest: stand for `stand_s`, then ramp the command at `acceleration_m_s2`."""
+
+    stand_s: float
+    acceleration_m_s2: float
+
+    def check(self, where: str) -> None:
+        """A non-negative standing time and a positive ramp."""
+        _require(self.stand_s >= 0.0, f"{where}.stand_s must be >= 0")
+        _require(self.acceleration_m_s2 > 0.0, f"{where}.acceleration_m_s2 must be > 0")
+
+
+@dataclass(frozen=True)
+class ContactConfig:
+    """Sole contact from its normal force, with hysteresis, as fractions of the nominal weight."""
+
+    on_fraction: float
+    off_fraction: float
+
+    def check(self, where: str) -> None:
+        """0 < off < on."""
+        _require(
+            0.0 < self.off_fraction < self.on_fraction,
+            f"{where}: need 0 < off_fraction < on_fraction",
+        )
+
+
+@dataclass(frozen=True)
+class FootPlacementConfig:
+    """The paper's heuristic regulator (docs/simulation.md, "Foot-placement regulator")."""
+
+    kp_x: float
+    kd_x: float
+    kp_y: float
+    kd_y: float
+    mid_step_window: float
+    stance_offset: Literal["hold", "release"]
+    max_offset: float
+    forward_on_at_s: float
+    lateral_on_at_s: float
+
+    def check(self, where: str) -> None:
+        """The window is a phase interval; the clip is positive."""
+        _require(0.0 < self.mid_step_window <= 1.0, f"{where}.mid_step_window must be in (0, 1]")
+        _require(self.max_offset > 0.0, f"{where}.max_offset must be > 0")
+
+
+@dataclass(frozen=True)
+class AdaptiveConfig:
+    """The paper's neural-network term Ψ_i = k_i Ŵ_iᵀ σ(V̂_iᵀ x̄_i)."""
+
+    neurons: int
+    seed: int
+    learning_rate: float
+    k_x: float
+    k_y: float
+    velocity_scale: float
+    angle_scale: float
+    error_scale: float
+
+    def check(self, where: str) -> None:
+        """Positive sizes and scales."""
+        _require(self.neurons > 0, f"{where}.neurons must be > 0")
+        _require(self.seed >= 0, f"{where}.seed must be >= 0")
+        _require(self.learning_rate >= 0.0, f"{where}.learning_rate must be >= 0")
+        for name in ("velocity_scale", "angle_scale", "error_scale"):
+            _require(getattr(self, name) > 0.0, f"{where}.{name} must be > 0")
+
+
+@dataclass(frozen=True)
+class ControllerGains:
+    """Everything in a gains file, one typed table per section."""
+
+    pd: ServoConfig
+    balance: BalanceConfig
+    scheduling: SchedulingConfig
+    start: StartConfig
+    contact: ContactConfig
+    foot_placement: FootPlacementConfig
+    adaptive: AdaptiveConfig
+
+    def replace(self, section: str, **values) -> ControllerGains:
+        """A copy with some keys of one section changed (checked like a file)."""
+        table = dataclasses.asdict(getattr(self, section))
+        table.update(values)
+        sections = {f.name: dataclasses.asdict(getattr(self, f.name)) for f in _fields(self)}
+        sections[section] = table
+        return _build(ControllerGains, sections, "")
+
+
+def _key(where: str, name: str) -> str:
+    return f"{where}.{name}" if where else name
+
+
+def _require(condition: bool, message: str) -> None:
+    if not condition:
+        raise ExotoolsError(message)
+
+
+def _fields(cls) -> tuple[dataclasses.Field, ...]:
+    return dataclasses.fields(cls)
+
+
+def _convert(kind, value, where: str):
+    """`value` as the annotated `kind`, or an error naming `where`."""
+    if kind is JointGains and isinstance(value, int | float) and not isinstance(value, bool):
+        value = dict.fromkeys(JOINT_ROLES, value)  # one number: the same gain on every joint
+    if dataclasses.is_dataclass(kind):
+        return _build(kind, value, where)
+    if typing.get_origin(kind) is Literal:
+        allowed = typing.get_args(kind)
+        _require(value in allowed, f"{where} must be one of {list(allowed)}, not {value!r}")
+        return value
+    if kind is bool:
+        _require(isinstance(value, bool), f"{where} must be true or false, not {value!r}")
+        return value
+    if kind is int:
+        _require(
+            isinstance(value, int) and not isinstance(value, bool),
+            f"{where} must be an integer, not {value!r}",
+        )
+        return value
+    if kind is float:
+        _require(
+            isinstance(value, int | float) and not isinstance(value, bool),
+            f"{where} must be a number, not {value!r}",
+        )
+        _require(math.isfinite(value), f"{where} must be finite, not {value!r}")
+        return float(value)
+    raise TypeError(f"unsupported settings type {kind!r}")
+
+
+def _build(cls, table, where: str):
+    """Instantiate the dataclass `cls` from a TOML table, checking every key."""
+    _require(isinstance(table, dict), f"[{where}] must be a table")
+    hints = typing.get_type_hints(cls)
+    names = [f.name for f in _fields(cls)]
+    unknown = sorted(set(table) - set(names))
+    if unknown:
+        raise ExotoolsError(f"unknown key {_key(where, unknown[0])!r} (known: {', '.join(names)})")
+    missing = [n for n in names if n not in table]
+    if missing:
+        raise ExotoolsError(f"missing key {_key(where, missing[0])!r}")
+    obj = cls(**{n: _convert(hints[n], table[n], _key(where, n)) for n in names})
+    if hasattr(obj, "check"):
+        obj.check(where)
+    return obj
+
+
+def _merge(base: dict, user: dict, where: str) -> dict:
+    """`base` with `user`'s keys laid over it, recursively; keys must already exist in `base`."""
+    merged = copy.deepcopy(base)
+    for key, value in user.items():
+        _require(key in merged, f"unknown key {_key(where, key)!r}")
+        if isinstance(value, dict) and isinstance(merged[key], int | float):
+            merged[key] = dict.fromkeys(JOINT_ROLES, merged[key])  # per-joint gains, by role
+        if isinstance(merged[key], dict) and isinstance(value, dict):
+            merged[key] = _merge(merged[key], value, _key(where, key))
+        else:
+            merged[key] = value
+    return merged
+
+
+def _read_toml(path: str | Path, what: str) -> dict:
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except OSError as e:
+        raise ExotoolsError(f"cannot read {what} {str(path)!r}: {e.strerror}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise ExotoolsError(f"{what} {str(path)!r} is not valid TOML: {e}") from None
+
+
+def load_gains(path: str | Path | None = None, overrides: dict | None = None) -> ControllerGains:
+    """The default gains, with those of `path` and then `overrides` laid over them (same
+    layout, any subset)."""
+    source = str(path or GAINS_FILE) + (" with overrides" if overrides else "")
+    try:
+        raw = _read_toml(GAINS_FILE, "gains")
+        if path is not None:
+            raw = _merge(raw, _read_toml(path, "gains"), "")
+        if overrides:
+            raw = _merge(raw, overrides, "")
+        return _build(ControllerGains, raw, "")
+    except ExotoolsError as e:
+        raise ExotoolsError(f"gains {source}: {e}") from None
+
 
 def load_estimator_config(path: str | Path | None = None) -> dict:
     """IMU noise and filter settings (controllers/estimator.toml, or `path`)."""
-    try:
-        with open(path or ESTIMATOR_FILE, "rb") as f:
-            return tomllib.load(f)
-    except (OSError, tomllib.TOMLDecodeError) as e:
-        raise ExotoolsError(f"cannot read estimator settings {str(path)!r}: {e}") from None
-
-
-def load_gains(path: str | Path | None = None) -> dict:
-    """The default gains, or those of `path` (same layout, every section optional)."""
-    with open(GAINS_FILE, "rb") as f:
-        gains = tomllib.load(f)
-    if path is None:
-        return gains
-    try:
-        with open(path, "rb") as f:
-            user = tomllib.load(f)
-    except (OSError, tomllib.TOMLDecodeError) as e:
-        raise ExotoolsError(f"cannot read gains {str(path)!r}: {e}") from None
-    merged = copy.deepcopy(gains)
-    for section, table in user.items():
-        if section not in merged:
-            raise ExotoolsError(f"{path}: unknown gains section [{section}]")
-        for key, value in table.items():
-            if key not in merged[section]:
-                raise ExotoolsError(f"{path}: unknown gain {section}.{key}")
-            merged[section][key] = value
-    return merged
+    return _read_toml(path or ESTIMATOR_FILE, "estimator settings")

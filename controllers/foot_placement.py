@@ -1,32 +1,54 @@
 """The heuristic foot-placement regulator (paper, eq. for δq_x, δq_y; docs/simulation.md).
 
-Once per step, at the lift-off that starts a single support, it measures the forward velocity
-averaged over the step that just ended and the lateral velocity averaged over the last two steps
-(one stride: the side-to-side sway cancels, so a straight gait reads zero), and computes
+Per step k, at the lift-off that starts a single support, with v[k] the pelvis velocity
+averaged over the middle `mid_step_window` of the single support that just ended:
 
     δq_x[k] = Kpx (v_x^d − v_x[k]) + Kdx (v_x[k] − v_x[k−1])     (swing hip sagittal)
-    δq_y[k] = Kpy (v_y^d − v_y[k]) + Kdy (v_y[k] − v_y[k−1])     (swing sole sideways)
+    δq_y[k] = Kpy (v_y^d − v_y[k]) + Kdy (v_y[k] − v_y[k−1])     (swing hip frontal)
 
 During each single support the swing hip's offsets move from the values they held to the new
 ones along a smooth step, and in double support they are held, so the desired trajectories
 never jump. The stance hip either keeps its offset (`stance_offset = "hold"`) or returns to its
 nominal trajectory over that single support (`"release"`). The forward part switches on at
-`forward_on_at_s`.
+`forward_on_at_s`, the lateral part at `lateral_on_at_s`.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
+from pydrake.common.containers import namedview
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
-# discrete state layout; offsets are ordered (left sagittal, right sagittal, left lateral,
-# right lateral)
-HELD, START, TARGET = slice(0, 4), slice(4, 8), slice(8, 12)
-VX, VX_PREV, VY, VY_PREV = 12, 13, 14, 15
-SUM_VX, N_VX, SUM_VY, N_VY = 16, 17, 18, 19
-LAST_DOMAIN, STEP, SWING, LAST_TAU, PSI_X, PSI_Y = 20, 21, 22, 23, 24, 25
-PREV_SUM_VY, PREV_N_VY = 26, 27
-STATE_SIZE = 28
+from controllers.config import FootPlacementConfig
+from controllers.virtual_constraint import Phase
+
+#: Hip offsets of both legs: sagittal (x) and frontal (y, positive moves the sole to the left).
+SideOffsets = namedview("SideOffsets", ["left_x", "right_x", "left_y", "right_y"])
+#: What the regulator remembers between control ticks.
+StepMemory = namedview(
+    "StepMemory",
+    [
+        "last_domain",  # domain at the previous tick (−1 before the first)
+        "last_tau",
+        "swing",  # swing side of the single support in progress (+1 left, −1 right, 0 none)
+        "step",  # steps measured so far
+        "sum_vx",  # sums over the current single support's mid-step window
+        "sum_vy",
+        "samples",
+        "vx",  # v[k] and v[k−1]
+        "vy",
+        "vx_prev",
+        "vy_prev",
+        "psi_x",  # the adaptive term of the current step (0 for the heuristic)
+        "psi_y",
+    ],
+)
+#: The `regulator` output: the swing hip's new offsets, v[k], Ψ, step count, |Ŵ|.
+RegulatorInfo = namedview(
+    "RegulatorInfo", ["dq_x", "dq_y", "v_x", "v_y", "psi_x", "psi_y", "step", "w_x", "w_y"]
+)
 
 
 def smoothstep(s: float) -> float:
@@ -36,135 +58,155 @@ def smoothstep(s: float) -> float:
 
 
 class FootPlacementRegulator(LeafSystem):
-    """Offsets δq on the swing hip's sagittal and frontal joints from step-averaged velocities.
+    """Offsets δq on the swing hip's sagittal and frontal joints from mid-step velocities.
 
-    Input ports: `phase` (from the controller), `velocity` (pelvis velocity in the world frame;
-    ground truth or the estimator, behind the same port), `torso` (roll, pitch). Output ports:
-    `joint_offsets` (12, file joint order) and `regulator` (dq_x, dq_y, v_x[k], v_y[k], Ψ_x, Ψ_y,
-    step, |Ŵ_x|, |Ŵ_y|).
+    Input ports: `phase` (the controller's `Phase`), `velocity` (pelvis velocity in the world
+    frame; ground truth or the estimator, behind the same port), `torso` (roll, pitch),
+    `commanded_velocity` (forward m/s; the lateral command is 0). Output ports: `joint_offsets`
+    (δq, `joint_names` order) and `regulator` (a `RegulatorInfo`).
     """
 
     def __init__(
         self,
-        joint_names: list[str],
-        target_velocity: tuple[float, float],
-        gains: dict,
-        period: float,
-        extra_state: np.ndarray | None = None,
+        *,
+        joint_names: Sequence[str],
+        gains: FootPlacementConfig,
+        control_period: float,
     ):
-        """Declare ports and the discrete state (plus the `extra_state` of subclasses)."""
+        """Declare ports and the discrete state."""
         super().__init__()
-        self._vd = np.asarray(target_velocity, dtype=float)
-        g = gains
-        self._kp = np.array([g["kp_x"], g["kp_y"]], dtype=float)
-        self._kd = np.array([g["kd_x"], g["kd_y"]], dtype=float)
-        self._max = float(g["max_offset"])
-        self._on = np.array([g["forward_on_at_s"], g["lateral_on_at_s"]], dtype=float)
-        if g["stance_offset"] not in ("hold", "release"):
-            raise ValueError("foot_placement.stance_offset must be 'hold' or 'release'")
-        self._hold = g["stance_offset"] == "hold"
-        self._sag = [joint_names.index(f"{s}_hip_sagittal") for s in ("left", "right")]
-        self._front = [joint_names.index(f"{s}_hip_frontal") for s in ("left", "right")]
-        self._nj = len(joint_names)
-        self.phase_port = self.DeclareVectorInputPort("phase", 4)
+        names = list(joint_names)
+        self._gains = gains
+        self._kp = np.array([gains.kp_x, gains.kp_y])
+        self._kd = np.array([gains.kd_x, gains.kd_y])
+        self._on = np.array([gains.forward_on_at_s, gains.lateral_on_at_s])
+        half = gains.mid_step_window / 2
+        self._window = (0.5 - half, 0.5 + half)
+        self._sagittal = [names.index(f"{s}_hip_sagittal") for s in ("left", "right")]
+        self._frontal = [names.index(f"{s}_hip_frontal") for s in ("left", "right")]
+        self._n = len(names)
+
+        self.phase_port = self.DeclareVectorInputPort("phase", len(Phase.get_fields()))
         self.velocity_port = self.DeclareVectorInputPort("velocity", 3)
         self.torso_port = self.DeclareVectorInputPort("torso", 2)
-        extra = np.zeros(0) if extra_state is None else np.asarray(extra_state, dtype=float)
-        initial = np.concatenate([np.zeros(STATE_SIZE), extra])
-        initial[LAST_DOMAIN] = -1.0
-        self._state = self.DeclareDiscreteState(initial)
-        self._extra = slice(STATE_SIZE, STATE_SIZE + len(extra))
-        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
-        only_state_and_phase = {self.discrete_state_ticket(self._state), self.phase_port.ticket()}
+        self.command_port = self.DeclareVectorInputPort("commanded_velocity", 1)
+
+        size = len(SideOffsets.get_fields())
+        self._held = self.DeclareDiscreteState(size)
+        self._blend_from = self.DeclareDiscreteState(size)
+        self._blend_to = self.DeclareDiscreteState(size)
+        memory = np.zeros(len(StepMemory.get_fields()))
+        StepMemory(memory).last_domain = -1.0
+        self._memory = self.DeclareDiscreteState(memory)
+        self.DeclarePeriodicDiscreteUpdateEvent(control_period, 0.0, self._update)
+
+        own_state = {
+            self.discrete_state_ticket(i)
+            for i in (self._held, self._blend_from, self._blend_to, self._memory)
+        }
         self.offsets_port = self.DeclareVectorOutputPort(
             "joint_offsets",
-            self._nj,
+            self._n,
             self._calc_offsets,
-            prerequisites_of_calc=only_state_and_phase,
+            prerequisites_of_calc=own_state | {self.phase_port.ticket()},
         )
         self.regulator_port = self.DeclareVectorOutputPort(
             "regulator",
-            9,
+            len(RegulatorInfo.get_fields()),
             self._calc_info,
-            prerequisites_of_calc={self.discrete_state_ticket(self._state)},
+            prerequisites_of_calc={self.xd_ticket()},
         )
 
     # -------------------------------------------------------------- hooks for the adaptive one
-    def correction(self, s: np.ndarray, error: np.ndarray, context) -> np.ndarray:
+    def correction(self, context, discrete_state, memory: StepMemory, error: np.ndarray):
         """Extra offset (Ψ_x, Ψ_y) added at each step; the heuristic regulator adds none."""
         return np.zeros(2)
 
-    def weight_norms(self, s: np.ndarray) -> np.ndarray:
+    def weight_norms(self, context) -> np.ndarray:
         """Norms of any learned weights (none here)."""
         return np.zeros(2)
 
-    def state_vector(self, context) -> np.ndarray:
-        """The regulator's whole discrete state in a (root or own) context."""
-        return self.GetMyContextFromRoot(context).get_discrete_state(self._state).get_value().copy()
+    # -------------------------------------------------------------- per-tick logic
+    def _vector(self, context, index: int) -> np.ndarray:
+        return context.get_discrete_state(index).get_value()
 
-    # -------------------------------------------------------------- per-step logic
     def _update(self, context, discrete_state) -> EventStatus:
-        s = context.get_discrete_state(self._state).get_value().copy()
-        domain, tau, _, swing = self.phase_port.Eval(context)
-        v = self.velocity_port.Eval(context)
-        s[SUM_VX] += v[0]
-        s[N_VX] += 1.0
-        s[SUM_VY] += v[1]
-        s[N_VY] += 1.0
-        if domain != s[LAST_DOMAIN]:
-            if s[SWING] != 0.0:  # a single support just ended: hold where the blends got to
-                s[HELD] = s[START] + (s[TARGET] - s[START]) * smoothstep(s[LAST_TAU])
-                s[SWING] = 0.0
-            if swing != 0.0 and s[LAST_DOMAIN] >= 0:  # lift-off: a new step starts
-                self._new_step(s, swing, context)
-            s[LAST_DOMAIN] = domain
-        s[LAST_TAU] = tau
-        discrete_state.get_mutable_vector(self._state).SetFromVector(s)
+        phase = Phase(self.phase_port.Eval(context))
+        memory = StepMemory(discrete_state.get_mutable_vector(self._memory).get_mutable_value())
+        held = discrete_state.get_mutable_vector(self._held).get_mutable_value()
+        if phase.swing != 0.0 and self._window[0] <= phase.tau <= self._window[1]:
+            v = self.velocity_port.Eval(context)
+            memory.sum_vx += v[0]
+            memory.sum_vy += v[1]
+            memory.samples += 1.0
+        if phase.domain != memory.last_domain:
+            if memory.swing != 0.0:  # a single support just ended: hold where the blend got to
+                held[:] = self._blend(context, memory.last_tau)
+                memory.swing = 0.0
+            if phase.swing != 0.0 and memory.last_domain >= 0:  # lift-off: a new step
+                self._new_step(context, discrete_state, memory, held, phase.swing)
+            memory.last_domain = phase.domain
+        memory.last_tau = phase.tau
         return EventStatus.Succeeded()
 
-    def _new_step(self, s: np.ndarray, swing: float, context) -> None:
-        t = context.get_time()
-        s[VX_PREV], s[VY_PREV] = s[VX], s[VY]
-        s[VX] = s[SUM_VX] / max(s[N_VX], 1.0)
-        s[VY] = (s[SUM_VY] + s[PREV_SUM_VY]) / max(s[N_VY] + s[PREV_N_VY], 1.0)
-        s[PREV_SUM_VY], s[PREV_N_VY] = s[SUM_VY], s[N_VY]
-        s[SUM_VX] = s[N_VX] = s[SUM_VY] = s[N_VY] = 0.0
-        s[STEP] += 1.0
-        v = np.array([s[VX], s[VY]])
-        v_prev = np.array([s[VX_PREV], s[VY_PREV]])
-        error = self._vd - v
-        derivative = (v - v_prev) if s[STEP] >= 2 else np.zeros(2)
-        delta = self._kp * error + self._kd * derivative
-        psi = self.correction(s, error, context)
-        active = t >= self._on
-        delta = np.where(active, np.clip(delta + psi, -self._max, self._max), 0.0)
-        s[PSI_X], s[PSI_Y] = np.where(active, psi, 0.0)
-        side = 0 if swing > 0 else 1
-        # the stance hip keeps its offset ("hold") or returns to its nominal trajectory
-        target = s[HELD].copy() if self._hold else np.zeros(4)
-        target[[side, 2 + side]] = delta
-        s[START] = s[HELD]
-        s[TARGET] = target
-        s[SWING] = swing
+    def _new_step(self, context, discrete_state, memory, held, swing: float) -> None:
+        if memory.samples > 0:  # v[k] of the single support that just ended
+            memory.vx_prev, memory.vy_prev = memory.vx, memory.vy
+            memory.vx = memory.sum_vx / memory.samples
+            memory.vy = memory.sum_vy / memory.samples
+            memory.step += 1.0
+        memory.sum_vx = memory.sum_vy = memory.samples = 0.0
+        v = np.array([memory.vx, memory.vy])
+        target = np.array([float(self.command_port.Eval(context)[0]), 0.0])
+        error = target - v
+        derivative = v - np.array([memory.vx_prev, memory.vy_prev])
+        if memory.step < 2:
+            derivative[:] = 0.0
+        psi = self.correction(context, discrete_state, memory, error)
+        active = (context.get_time() >= self._on) & (memory.step >= 1)
+        delta = self._kp * error + self._kd * derivative + psi
+        delta = np.where(active, np.clip(delta, -self._gains.max_offset, self._gains.max_offset), 0)
+        memory.psi_x, memory.psi_y = np.where(active, psi, 0.0)
+        new = held.copy() if self._gains.stance_offset == "hold" else np.zeros_like(held)
+        goal = SideOffsets(new)
+        if swing > 0:
+            goal.left_x, goal.left_y = delta
+        else:
+            goal.right_x, goal.right_y = delta
+        discrete_state.get_mutable_vector(self._blend_from).SetFromVector(held)
+        discrete_state.get_mutable_vector(self._blend_to).SetFromVector(new)
+        memory.swing = swing
+
+    def _blend(self, context, tau: float) -> np.ndarray:
+        """The hip offsets at phase τ of the single support in progress."""
+        start = self._vector(context, self._blend_from)
+        goal = self._vector(context, self._blend_to)
+        return start + (goal - start) * smoothstep(tau)
 
     # -------------------------------------------------------------- outputs
-    def offsets(self, s: np.ndarray, tau: float) -> np.ndarray:
-        """Joint offsets (file order) for state `s` at phase τ."""
-        current = s[HELD]
-        if s[SWING] != 0.0:
-            current = s[START] + (s[TARGET] - s[START]) * smoothstep(tau)
-        out = np.zeros(self._nj)
-        out[self._sag] = current[:2]
-        out[self._front] = current[2:] * np.array([1.0, -1.0])  # abduct left / adduct right = left
-        return out
+    def hip_offsets(self, context) -> SideOffsets:
+        """The four hip offsets now (a copy)."""
+        memory = StepMemory(self._vector(context, self._memory))
+        if memory.swing != 0.0:
+            return SideOffsets(self._blend(context, Phase(self.phase_port.Eval(context)).tau))
+        return SideOffsets(self._vector(context, self._held).copy())
 
     def _calc_offsets(self, context, output: BasicVector) -> None:
-        s = context.get_discrete_state(self._state).get_value()
-        output.SetFromVector(self.offsets(s, float(self.phase_port.Eval(context)[1])))
+        hips = self.hip_offsets(context)
+        out = output.get_mutable_value()
+        out[:] = 0.0
+        out[self._sagittal] = hips.left_x, hips.right_x
+        # +y moves the swing sole to the left: abduct the left hip, adduct the right one
+        out[self._frontal] = hips.left_y, -hips.right_y
 
     def _calc_info(self, context, output: BasicVector) -> None:
-        s = context.get_discrete_state(self._state).get_value()
-        swing = 0 if s[SWING] >= 0 else 1
-        targets = s[TARGET][[swing, 2 + swing]]
-        norms = self.weight_norms(s)
-        output.SetFromVector([*targets, s[VX], s[VY], s[PSI_X], s[PSI_Y], s[STEP], *norms])
+        memory = StepMemory(self._vector(context, self._memory))
+        goal = SideOffsets(self._vector(context, self._blend_to))
+        left = memory.swing >= 0
+        info = RegulatorInfo(output.get_mutable_value())
+        info.dq_x = goal.left_x if left else goal.right_x
+        info.dq_y = goal.left_y if left else goal.right_y
+        info.v_x, info.v_y = memory.vx, memory.vy
+        info.psi_x, info.psi_y = memory.psi_x, memory.psi_y
+        info.step = memory.step
+        info.w_x, info.w_y = self.weight_norms(context)

@@ -1,10 +1,12 @@
 """Studies: TOML files of simulation cases, run in parallel, gathered into figures and tables.
 
 A study file has a `[study]` table (name, title, library, robot, duration_s, estimator, seed,
-figure, recordings) and cases, either listed as `[[case]]` tables or produced by a `[grid]` of
-lists (their product). Case keys: name, velocity, regulator, library, robot (the description a
-robot's library was built from), pushes ("T:DURATION:FX[,FY]"), pelvis_mass_delta_kg,
-pelvis_com_offset_m, patient_mass_kg, patient_height_m, seed.
+start, gains, figure, recordings) and cases, either listed as `[[case]]` tables or produced by a
+`[grid]` of lists (their product). Case keys: name, velocity, regulator, library, robot (the
+description a robot's library was built from), pushes ("T:DURATION:FX[,FY]"),
+pelvis_mass_delta_kg, pelvis_com_offset_m, patient_mass_kg, patient_height_m, seed, start
+("rest", the paper's start and the default, or "orbit"), gains (overrides of the gains file, in
+its layout, laid over the study's own `gains`).
 """
 
 from __future__ import annotations
@@ -35,6 +37,10 @@ CASE_KEYS = {
     "seed",
     "push_magnitude_n",
     "robot",
+    "start",
+    "gains",
+    "duration_s",
+    "estimator",
 }
 PATIENT_KEYS = (
     "patient_mass_kg",
@@ -52,6 +58,8 @@ STUDY_KEYS = {
     "seed",
     "figure",
     "recordings",
+    "start",
+    "gains",
 }
 # a [random] table (exotools.envelope) adds seeded Monte-Carlo scenarios, each run with every
 # regulator, and makes the study an envelope study
@@ -109,6 +117,7 @@ def load_study(path: str | Path) -> Study:
         "duration_s": float(study.get("duration_s", 60.0)),
         "estimator": study.get("estimator", "inekf"),
         "seed": int(study.get("seed", 0)),
+        "start": study.get("start", "rest"),
     }
     cases = [dict(c) for c in raw.get("case", [])]
     grid = raw.get("grid", {})
@@ -135,6 +144,9 @@ def load_study(path: str | Path) -> Study:
                 "model, not to a robot"
             )
         full["pushes"] = list(case.get("pushes", []))
+        full["gains"] = _case_gains(study.get("gains", {}), case.get("gains", {}), path, i)
+        if full["start"] not in ("rest", "orbit"):
+            raise ExotoolsError(f"{path.name}: case {i + 1}: start must be 'rest' or 'orbit'")
         full.setdefault("name", _case_name(full, own_seed="seed" in case))
         out.append(full)
     names = [c["name"] for c in out]
@@ -149,6 +161,28 @@ def load_study(path: str | Path) -> Study:
         source=path,
         envelope="random" in raw,
     )
+
+
+def _overlay(base: dict, top: dict) -> dict:
+    """`top`'s keys laid over `base`, recursively through tables."""
+    out = dict(base)
+    for key, value in top.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            value = _overlay(out[key], value)
+        out[key] = value
+    return out
+
+
+def _case_gains(study_gains: dict, case_gains: dict, path: Path, i: int) -> dict:
+    """The case's gain overrides (study's, then the case's), checked against the gains file."""
+    from controllers.config import load_gains
+
+    merged = _overlay(study_gains, case_gains)
+    try:
+        load_gains(overrides=merged)
+    except ExotoolsError as e:
+        raise ExotoolsError(f"{path.name}: case {i + 1}: {e}") from None
+    return merged
 
 
 def case_folder(name: str) -> str:
@@ -173,6 +207,7 @@ def run_case(case: dict, out_dir: str, record: bool) -> dict:
 
     Pure: configuration in, files and a result record out. Failures come back as records.
     """
+    from controllers.config import load_gains
     from controllers.push import Push
     from exotools.gait_library import GaitLibrary
     from exotools.model.params import nominal_spec
@@ -201,7 +236,8 @@ def run_case(case: dict, out_dir: str, record: bool) -> dict:
             seed=int(case["seed"]),
             record=record,
             estimator=case["estimator"],
-            gains_file=gains_file,
+            gains=load_gains(gains_file, overrides=case.get("gains") or None),
+            start=case.get("start", "rest"),
         )
         result = run_simulation(library, urdf, config)
         summary = dict(result.summary)

@@ -10,6 +10,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
+from controllers.config import load_gains
 from exotools.simulation.diagram import _set_servo_gains
 
 MASS, LENGTH, GRAVITY = 5.0, 0.4, 9.81
@@ -46,7 +47,7 @@ def _hold_horizontal(kp: float, kd: float, effort: float, seconds: float = 2.0) 
     (instance,) = Parser(plant).AddModelsFromString(
         PENDULUM.format(l=LENGTH, m=MASS, effort=effort), "urdf"
     )
-    _set_servo_gains(plant, {"pd": {"kp": {"knee": kp}, "kd": {"knee": kd}}})
+    _set_servo_gains(plant, load_gains(overrides={"pd": {"kp": kp, "kd": kd}}).pd)
     plant.Finalize()
     desired = builder.AddSystem(ConstantVectorSource(np.zeros(2)))
     builder.Connect(desired.get_output_port(), plant.get_desired_state_input_port(instance))
@@ -72,45 +73,3 @@ def test_servo_saturates_at_the_effort_limit():
     load = MASS * GRAVITY * LENGTH
     q = _hold_horizontal(1e5, 1e3, effort=0.5 * load)
     assert q > 1.0  # fell far below the horizontal
-
-
-def test_desired_state_carries_the_offset_on_its_joint_only(library):
-    """The controller's desired-state port: the gait's q_d(τ) with δq added on the joint it
-    names (here the right hip sagittal) and no other, q̇_d(τ) untouched; with the plant's
-    servo its torque port carries only the feedforward."""
-    from controllers.virtual_constraint import VirtualConstraintController
-
-    names = library.joint_names
-    n = len(names)
-    gait = library.at(0.15)
-    order = np.arange(n)[::-1]  # a non-trivial actuation order
-    controller = VirtualConstraintController(
-        gait,
-        np.full(n, 1e4),
-        np.full(n, 300.0),
-        np.full(n, 500.0),
-        order,
-        1e-3,
-        0.6,
-        feedforward=False,
-        joint_names=names,
-        plant_servo=True,
-    )
-    context = controller.CreateDefaultContext()
-    context.SetTime(0.3)
-    offsets = np.zeros(n)
-    target = names.index("right_hip_sagittal")
-    offsets[target] = 0.05
-    controller.joint_state_port.FixValue(context, np.zeros(2 * n))
-    controller.contact_port.FixValue(context, [1.0, 0.0])
-    controller.offsets_port.FixValue(context, offsets)
-    controller.pelvis_orientation_port.FixValue(context, np.zeros(2))
-    desired = controller.desired_state_port.Eval(context)
-    q_d, qd_d = controller.desired(0, 0.3 / gait.domains[0].duration)
-    q_out, qd_out = np.empty(n), np.empty(n)
-    q_out[order], qd_out[order] = desired[:n], desired[n:]
-    difference = q_out - q_d
-    assert difference[target] == pytest.approx(0.05)
-    assert np.all(np.delete(difference, target) == 0.0)
-    np.testing.assert_array_equal(qd_out, qd_d)
-    np.testing.assert_array_equal(controller.torque_port.Eval(context), np.zeros(n))

@@ -10,6 +10,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
+from controllers.config import load_gains
 from controllers.push import PelvisPush, Push
 from exotools.model.loaders import add_to_plant
 from exotools.model.urdf import build_urdf
@@ -35,6 +36,22 @@ def test_it_walks_with_the_foot_placement_regulator(library):
     times, pelvis = result.logs["pelvis"]
     assert pelvis[-1, 0] - pelvis[0, 0] > 1.2  # it went somewhere: ~0.14 m/s for 12 s
     assert np.all(pelvis[:, 2] > 0.85)  # and stayed upright
+
+
+def test_a_start_from_rest_reaches_the_commanded_speed(library):
+    """Standing in double support, the command ramps up through the library (here a single
+    gait, so it steps straight to 0.15 m/s): the last 10 steps average within 0.02 m/s."""
+    config = SimulationConfig(
+        velocity=0.15, start="rest", regulator="lateral", duration=22.0, estimator="ground-truth"
+    )
+    result = run_simulation(library, library.model["urdf"], config)
+    s = result.summary
+    assert not s["fell"], s
+    assert abs(s["steady_state_error"]) <= 0.02, s
+    times, pelvis = result.logs["pelvis"]
+    standing = times < load_gains().start.stand_s
+    assert np.ptp(pelvis[standing, 0]) < 0.01  # it stood still first
+    assert s["start"] == "rest" and s["velocity_schedule"].startswith("0:0,")
 
 
 def test_same_seed_gives_identical_logs(library):
@@ -194,35 +211,6 @@ def test_cli_bad_input_is_one_line_and_writes_nothing(library_file, tmp_path, ar
     assert not out.exists()
 
 
-def test_adaptive_delta_rule(urdf):
-    from controllers.adaptive import AdaptiveRegulator
-    from controllers.config import load_gains
-    from exotools.model.params import joint_names
-
-    gains = load_gains()
-    reg = AdaptiveRegulator(
-        joint_names(), (0.15, 0.0), gains["foot_placement"], gains["adaptive"], 1e-3
-    )
-    context = reg.CreateDefaultContext()
-    context.SetTime(25.0)  # both parts switched on
-    reg.torso_port.FixValue(context, [0.02, 0.05])
-    s = reg.state_vector(context)
-    s[12], s[14] = 0.14, 0.01  # step-averaged v_x, v_y
-    error = np.array([0.01, -0.01])
-    before = reg.weights(s).copy()
-    psi = reg.correction(s, error, context)
-    after = reg.weights(s)
-    gamma, k = (
-        gains["adaptive"]["learning_rate"],
-        np.array([gains["adaptive"]["k_x"], gains["adaptive"]["k_y"]]),
-    )
-    for i, (v, angle) in enumerate(((0.14, 0.05), (0.01, 0.02))):
-        h = reg.hidden(i, v, angle, error[i])
-        np.testing.assert_allclose(after[i] - before[i], -gamma * error[i] * h)
-        assert psi[i] == pytest.approx(k[i] * after[i] @ h)
-        assert np.all((h > 0) & (h < 1)) and len(h) == 1000
-
-
 def test_adaptive_regulator_learns_reduces_the_error_and_reloads(library, tmp_path):
     gains = tmp_path / "gains.toml"
     gains.write_text("[foot_placement]\nforward_on_at_s = 4.0\n")
@@ -255,5 +243,6 @@ def test_adaptive_regulator_learns_reduces_the_error_and_reloads(library, tmp_pa
             adaptive_weights=adaptive.adaptive_weights,
         ),
     )
-    start = sim.regulator.weights(sim.regulator.state_vector(sim.diagram.CreateDefaultContext()))
+    context = sim.diagram.CreateDefaultContext()
+    start = sim.regulator.weights(sim.regulator.GetMyContextFromRoot(context))
     np.testing.assert_array_equal(start, adaptive.adaptive_weights)

@@ -16,12 +16,31 @@ from exotools.errors import ExotoolsError
 def register(subparsers) -> None:
     """Add the `simulate` command."""
     from exotools import paths
-    from exotools.simulation.diagram import ESTIMATORS, REGULATORS
+    from exotools.simulation.diagram import ESTIMATORS, REGULATORS, STARTS
 
     p = subparsers.add_parser("simulate", help="closed-loop walking simulation in Drake")
     p.add_argument("--library", required=True, metavar="LIBRARY.json")
-    p.add_argument("--velocity", type=float, required=True, metavar="V", help="commanded m/s")
-    p.add_argument("--regulator", choices=REGULATORS, default="foot-placement")
+    speed = p.add_mutually_exclusive_group(required=True)
+    speed.add_argument("--velocity", type=float, metavar="V", help="commanded m/s")
+    speed.add_argument(
+        "--velocity-schedule",
+        metavar="T:V,...",
+        help="commanded m/s over time, linear between points (e.g. 0:0,2:0.05,8:0.15); the robot "
+        "stands while the command is below the library's slowest gait",
+    )
+    p.add_argument(
+        "--start",
+        choices=STARTS,
+        default="rest",
+        help="rest: stand in double support, then ramp the command up through the library "
+        "(as in the paper); orbit: start on the gait's periodic orbit",
+    )
+    p.add_argument(
+        "--regulator",
+        choices=REGULATORS,
+        default="foot-placement",
+        help="lateral: only the lateral part of the foot-placement regulator",
+    )
     p.add_argument(
         "--estimator",
         choices=ESTIMATORS,
@@ -90,6 +109,35 @@ def _load_weights(path: str) -> np.ndarray:
         raise ExotoolsError(f"cannot read adaptive weights {path!r}: {e}") from None
 
 
+def _schedule(args, library):
+    """The commanded velocity over time, checked against the library's range."""
+    from controllers.velocity_command import VelocitySchedule
+
+    if args.velocity_schedule is None:
+        if not math.isfinite(args.velocity):
+            raise ExotoolsError("--velocity must be a finite number")
+        library.at(args.velocity)  # raises a clear error outside the library's range
+        return VelocitySchedule.constant(args.velocity)
+    schedule = VelocitySchedule.parse(args.velocity_schedule)
+    slowest, fastest = library.velocities[0], library.velocities[-1]
+    for t, v in schedule.points:
+        if v > fastest + 1e-9:
+            raise ExotoolsError(
+                f"--velocity-schedule: {v:g} m/s at {t:g} s is above the library's fastest "
+                f"gait ({fastest:g} m/s)"
+            )
+    if args.start == "orbit" and schedule.at(0.0) < slowest - 1e-9:
+        raise ExotoolsError(
+            f"--start orbit needs a command of at least {slowest:g} m/s at 0 s (or --start rest)"
+        )
+    if schedule.final < slowest - 1e-9:
+        raise ExotoolsError(
+            f"--velocity-schedule ends at {schedule.final:g} m/s, below the library's slowest "
+            f"gait ({slowest:g} m/s)"
+        )
+    return schedule
+
+
 def run(args: argparse.Namespace) -> int:
     """Validate everything, simulate, then move the finished outputs into DIR."""
     from tqdm import tqdm
@@ -111,13 +159,15 @@ def run(args: argparse.Namespace) -> int:
         raise ExotoolsError("--duration must be a positive number of seconds")
     pushes = [Push.parse(p) for p in args.push]
     library = GaitLibrary.load(args.library)
-    library.at(args.velocity)  # raises a clear error outside the library's range
+    schedule = _schedule(args, library)
     refuse_patient_options_with_robot(args)
     gains_file = run_gains(library, args.robot, args.gains)
     urdf, model_info = _simulated_urdf(args, library)
     weights = _load_weights(args.adaptive_weights) if args.adaptive_weights else None
     config = SimulationConfig(
-        velocity=args.velocity,
+        velocity=schedule.final,
+        velocity_schedule=schedule if args.velocity_schedule else None,
+        start=args.start,
         regulator=args.regulator,
         duration=args.duration,
         pushes=pushes,
@@ -150,12 +200,12 @@ def run(args: argparse.Namespace) -> int:
         model=model_info,
         pushes=push_records(pushes),
     )
-    write_run(out, result, args.velocity, pushes, summary)
+    write_run(out, result, schedule.final, pushes, summary)
     fell = f"fell at {summary['fell_at_s']:.2f} s" if summary["fell"] else "did not fall"
     print(
         f"{out}: {fell}; mean velocity over the last 10 steps "
         f"{summary['mean_velocity_last_10_steps']:.4f} m/s "
-        f"(target {args.velocity:g}, error {summary['steady_state_error']:+.4f}); "
+        f"(target {schedule.final:g}, error {summary['steady_state_error']:+.4f}); "
         f"real-time factor {summary['real_time_factor']:.2f}"
     )
     return 0

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import pinocchio as pin
 from pydrake.geometry import Box, HalfSpace, ProximityProperties, Role, RoleAssign
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import (
@@ -13,25 +14,34 @@ from pydrake.multibody.plant import (
     MultibodyPlant,
     MultibodyPlantConfig,
 )
+from pydrake.multibody.tree import PdControllerGains
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, VectorLogSink
 
-from controllers.config import load_gains
+from controllers.config import ControllerGains, ServoConfig, load_gains
 from controllers.foot_placement import FootPlacementRegulator
 from controllers.push import PelvisPush, Push
 from controllers.sensing import JointEncoders, PelvisTruth, SoleContactSensor
+from controllers.velocity_command import VelocitySchedule
 from controllers.virtual_constraint import VirtualConstraintController
 from exotools.conventions import StateConverter
 from exotools.gait_library import GaitLibrary
 from exotools.model.loaders import add_to_plant, load_pinocchio
 
-REGULATORS = ("none", "foot-placement", "adaptive")
+REGULATORS = ("none", "lateral", "foot-placement", "adaptive")
 ESTIMATORS = ("inekf", "ground-truth")
+STARTS = ("orbit", "rest")
 
 
 @dataclass
 class SimulationConfig:
-    """Everything that defines one closed-loop run."""
+    """Everything that defines one closed-loop run.
+
+    `velocity` is the commanded speed; `velocity_schedule`, when given, commands a speed that
+    changes over time instead (a start from rest without one ramps up to `velocity`).
+    `regulator = "lateral"` runs only the lateral part of the foot-placement regulator.
+    `gains` replaces the gains file when given.
+    """
 
     velocity: float
     regulator: str = "foot-placement"
@@ -41,11 +51,26 @@ class SimulationConfig:
     seed: int = 0
     record: bool = False
     gains_file: str | None = None
+    gains: ControllerGains | None = None
     log_period: float = 0.01
     estimator: str = "inekf"
     estimator_file: str | None = None
+    start: str = "orbit"
+    velocity_schedule: VelocitySchedule | None = None
     initial_state: tuple[np.ndarray, np.ndarray] | None = None  # (q, v), for the estimator
     adaptive_weights: np.ndarray | None = None  # (2, neurons), learned in an earlier run
+
+    def controller_gains(self) -> ControllerGains:
+        """The run's gains: `gains`, else the gains file's, else the defaults."""
+        return self.gains if self.gains is not None else load_gains(self.gains_file)
+
+    def schedule(self, gains: ControllerGains, slowest: float) -> VelocitySchedule:
+        """The commanded velocity over time."""
+        if self.velocity_schedule is not None:
+            return self.velocity_schedule
+        if self.start == "rest":
+            return VelocitySchedule.from_rest(self.velocity, slowest, gains.start)
+        return VelocitySchedule.constant(self.velocity)
 
 
 @dataclass
@@ -61,7 +86,8 @@ class Simulation:
     logs: dict[str, VectorLogSink]
     meshcat: object | None
     visualizer: object | None
-    gains: dict
+    gains: ControllerGains
+    schedule: VelocitySchedule
 
 
 def _set_sole_friction(plant: MultibodyPlant, scene_graph, mu: float) -> None:
@@ -82,19 +108,84 @@ def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) 
     """The closed loop for `config`, on the model `urdf`, walking the library's gaits."""
     if config.regulator not in REGULATORS:
         raise ValueError(f"unknown regulator {config.regulator!r}")
-    gains = load_gains(config.gains_file)
-    mu = float(library.contact["friction"])
+    if config.estimator not in ESTIMATORS:
+        raise ValueError(f"unknown estimator {config.estimator!r}")
+    if config.start not in STARTS:
+        raise ValueError(f"unknown start {config.start!r}")
+    gains = config.controller_gains()
+    schedule = config.schedule(gains, library.velocities[0])
     builder = DiagramBuilder()
+    plant, scene_graph, instance = _add_plant(builder, urdf, library, gains, config.time_step)
+    model = load_pinocchio(urdf)
+    converter = StateConverter(plant, model)
+    if library.joint_names != converter.joint_names:
+        raise ValueError("the simulated model's joints differ from the library's")
+    sensors = _add_sensors(builder, plant, converter, library, gains, config.time_step)
+    command = builder.AddNamedSystem("velocity_command", schedule.source())
+    controller = _add_controller(builder, plant, instance, model, converter, library, gains, config)
+    builder.Connect(sensors.encoders.joint_state_port, controller.joint_state_port)
+    builder.Connect(sensors.contact.contact_port, controller.contact_port)
+    builder.Connect(command.get_output_port(), controller.command_port)
+
+    # what the controller and the regulator believe about the pelvis
+    estimator = imu = None
+    velocity_source, torso_source = sensors.truth.velocity_port, sensors.truth.torso_port
+    if config.estimator == "inekf":
+        estimator, imu = _add_estimator(builder, plant, model, library.joint_names, config)
+        builder.Connect(sensors.encoders.joint_state_port, estimator.joint_state_port)
+        builder.Connect(sensors.contact.contact_port, estimator.contact_port)
+        velocity_source, torso_source = estimator.velocity_port, estimator.torso_port
+    builder.Connect(torso_source, controller.pelvis_orientation_port)
+
+    regulator = _add_regulator(builder, library.joint_names, gains, config)
+    if regulator is None:
+        zero = builder.AddNamedSystem(
+            "no_regulator", ConstantVectorSource(np.zeros(len(library.joint_names)))
+        )
+        builder.Connect(zero.get_output_port(), controller.offsets_port)
+    else:
+        builder.Connect(controller.phase_port, regulator.phase_port)
+        builder.Connect(velocity_source, regulator.velocity_port)
+        builder.Connect(torso_source, regulator.torso_port)
+        builder.Connect(command.get_output_port(), regulator.command_port)
+        builder.Connect(regulator.offsets_port, controller.offsets_port)
+
+    push = builder.AddNamedSystem("push", PelvisPush(plant, config.pushes))
+    builder.Connect(push.spatial_forces_port, plant.get_applied_spatial_force_input_port())
+
+    logs = _add_logs(
+        builder, plant, sensors, controller, estimator, imu, regulator, command, config
+    )
+    meshcat = visualizer = None
+    if config.record:
+        meshcat, visualizer = _add_visualizer(builder, scene_graph, schedule, config)
+    return Simulation(
+        diagram=builder.Build(),
+        plant=plant,
+        converter=converter,
+        controller=controller,
+        regulator=regulator,
+        estimator=estimator,
+        logs=logs,
+        meshcat=meshcat,
+        visualizer=visualizer,
+        gains=gains,
+        schedule=schedule,
+    )
+
+
+def _add_plant(builder, urdf: str, library: GaitLibrary, gains: ControllerGains, dt: float):
+    """The discrete SAP plant with the model, its servo, the ground and the soles' friction."""
+    mu = float(library.contact["friction"])
     plant, scene_graph = AddMultibodyPlant(
         MultibodyPlantConfig(
-            time_step=config.time_step, discrete_contact_approximation="sap", contact_model="point"
+            time_step=dt, discrete_contact_approximation="sap", contact_model="point"
         ),
         builder,
     )
     instance = add_to_plant(plant, urdf)
-    plant_servo = gains["pd"]["servo"] == "plant"
-    if plant_servo:
-        _set_servo_gains(plant, gains)
+    if gains.pd.servo == "plant":
+        _set_servo_gains(plant, gains.pd)
     plant.RegisterCollisionGeometry(
         plant.world_body(), RigidTransform(), HalfSpace(), "ground", CoulombFriction(mu, mu)
     )
@@ -107,14 +198,29 @@ def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) 
     )
     plant.Finalize()
     _set_sole_friction(plant, scene_graph, mu)
-    model = load_pinocchio(urdf)
-    converter = StateConverter(plant, model)
-    joint_names = library.joint_names
-    if joint_names != converter.joint_names:
-        raise ValueError("the simulated model's joints differ from the library's")
-    dt = config.time_step
-    weight = plant.CalcTotalMass(plant.CreateDefaultContext()) * 9.81
+    return plant, scene_graph, instance
 
+
+def _set_servo_gains(plant: MultibodyPlant, servo: ServoConfig) -> None:
+    """Drake's PD-controlled actuators: the joint servo, integrated implicitly by SAP."""
+    for index in plant.GetJointActuatorIndices():
+        actuator = plant.get_joint_actuator(index)
+        name = actuator.joint().name()
+        actuator.set_controller_gains(
+            PdControllerGains(p=servo.kp.of_joint(name), d=servo.kd.of_joint(name))
+        )
+
+
+@dataclass(frozen=True)
+class _Sensors:
+    encoders: JointEncoders
+    truth: PelvisTruth
+    contact: SoleContactSensor
+
+
+def _add_sensors(builder, plant, converter, library: GaitLibrary, gains, dt: float) -> _Sensors:
+    """Encoders, the ground-truth pelvis, and sole contact with the nominal model's weight."""
+    nominal_weight = pin.computeTotalMass(load_pinocchio(library.model["urdf"])) * 9.81
     encoders = builder.AddNamedSystem("encoders", JointEncoders(converter))
     truth = builder.AddNamedSystem("pelvis_truth", PelvisTruth(converter))
     contact = builder.AddNamedSystem(
@@ -122,141 +228,114 @@ def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) 
         SoleContactSensor(
             plant,
             {"left": "left_foot", "right": "right_foot"},
-            gains["contact"]["on_fraction"] * weight,
-            gains["contact"]["off_fraction"] * weight,
+            gains.contact.on_fraction * nominal_weight,
+            gains.contact.off_fraction * nominal_weight,
             dt,
         ),
     )
-    roles = [n.split("_", 1)[1] for n in joint_names]
-    kp = np.array([gains["pd"]["kp"][r] for r in roles])
-    kd = np.array([gains["pd"]["kd"][r] for r in roles])
-    effort = np.array(
-        [model.effortLimit[model.joints[model.getJointId(n)].idx_v] for n in joint_names]
-    )
+    builder.Connect(plant.get_state_output_port(), encoders.plant_state_port)
+    builder.Connect(plant.get_state_output_port(), truth.plant_state_port)
+    builder.Connect(plant.get_contact_results_output_port(), contact.contact_results_port)
+    return _Sensors(encoders, truth, contact)
+
+
+def _add_controller(builder, plant, instance, model, converter, library, gains, config):
+    """The virtual-constraint controller, wired to the servo (or to the actuation input)."""
+    names = library.joint_names
+    effort = np.array([model.effortLimit[model.joints[model.getJointId(n)].idx_v] for n in names])
     controller = builder.AddNamedSystem(
         "controller",
         VirtualConstraintController(
-            library.at(config.velocity),
-            kp,
-            kd,
-            effort,
-            converter.actuation_order,
-            dt,
-            gains["scheduling"]["early_touchdown_after_tau"],
-            gains["pd"]["feedforward"],
-            joint_names,
-            gains["balance"]["torso_gain"],
-            gains["balance"]["swing_foot_gain"],
-            plant_servo,
+            library=library,
+            joint_names=names,
+            actuation_order=converter.actuation_order,
+            effort_limit=effort,
+            servo=gains.pd,
+            balance=gains.balance,
+            scheduling=gains.scheduling,
+            control_period=config.time_step,
+            initial_velocity=config.schedule(gains, library.velocities[0]).at(0.0),
+            start=config.start,
         ),
     )
-    if plant_servo:
+    if gains.pd.servo == "plant":
         builder.Connect(controller.desired_state_port, plant.get_desired_state_input_port(instance))
-    for src, dst in (
-        (plant.get_state_output_port(), encoders.plant_state_port),
-        (plant.get_state_output_port(), truth.plant_state_port),
-        (plant.get_contact_results_output_port(), contact.contact_results_port),
-        (encoders.joint_state_port, controller.joint_state_port),
-        (contact.contact_port, controller.contact_port),
-        (controller.torque_port, plant.get_actuation_input_port()),
-    ):
-        builder.Connect(src, dst)
-    # what the controller and the regulator believe about the pelvis
-    estimator = None
-    velocity_source, torso_source = truth.velocity_port, truth.torso_port
-    if config.estimator == "inekf":
-        estimator, imu = _add_estimator(builder, plant, model, joint_names, config, dt)
-        builder.Connect(encoders.joint_state_port, estimator.joint_state_port)
-        builder.Connect(contact.contact_port, estimator.contact_port)
-        velocity_source, torso_source = estimator.velocity_port, estimator.torso_port
-    elif config.estimator != "ground-truth":
-        raise ValueError(f"unknown estimator {config.estimator!r}")
-    builder.Connect(torso_source, controller.pelvis_orientation_port)
+    builder.Connect(controller.torque_port, plant.get_actuation_input_port())
+    return controller
 
-    regulator = None
+
+def _add_regulator(builder, joint_names, gains: ControllerGains, config: SimulationConfig):
+    """The chosen foot-placement regulator, or None."""
     if config.regulator == "none":
-        zero = builder.AddNamedSystem(
-            "no_regulator", ConstantVectorSource(np.zeros(len(joint_names)))
+        return None
+    foot = gains.foot_placement
+    if config.regulator == "lateral":
+        foot = gains.replace("foot_placement", kp_x=0.0, kd_x=0.0).foot_placement
+    if config.regulator == "adaptive":
+        from controllers.adaptive import AdaptiveRegulator
+
+        system = AdaptiveRegulator(
+            joint_names=joint_names,
+            gains=foot,
+            network=gains.adaptive,
+            control_period=config.time_step,
+            initial_weights=config.adaptive_weights,
         )
-        builder.Connect(zero.get_output_port(), controller.offsets_port)
     else:
-        regulator = builder.AddNamedSystem(
-            "regulator",
-            _make_regulator(config, joint_names, gains, dt),
+        system = FootPlacementRegulator(
+            joint_names=joint_names, gains=foot, control_period=config.time_step
         )
-        builder.Connect(controller.phase_port, regulator.phase_port)
-        builder.Connect(velocity_source, regulator.velocity_port)
-        builder.Connect(torso_source, regulator.torso_port)
-        builder.Connect(regulator.offsets_port, controller.offsets_port)
+    return builder.AddNamedSystem("regulator", system)
 
-    push = builder.AddNamedSystem("push", PelvisPush(plant, config.pushes))
-    builder.Connect(push.spatial_forces_port, plant.get_applied_spatial_force_input_port())
 
+def _add_logs(builder, plant, sensors, controller, estimator, imu, regulator, command, config):
+    """Vector logs of everything a run's summary, figures and files need."""
     period = config.log_period
-    logs = {
-        "plant_state": LogVectorOutput(plant.get_state_output_port(), builder, period),
-        "pelvis": LogVectorOutput(truth.pelvis_port, builder, period),
-        "torque": LogVectorOutput(plant.get_net_actuation_output_port(), builder, period),
-        "phase": LogVectorOutput(controller.phase_port, builder, period),
-        "normal_force": LogVectorOutput(contact.normal_force_port, builder, period),
-        "contact": LogVectorOutput(contact.contact_port, builder, period),
+    sources = {
+        "plant_state": plant.get_state_output_port(),
+        "pelvis": sensors.truth.pelvis_port,
+        "torque": plant.get_net_actuation_output_port(),
+        "phase": controller.phase_port,
+        "command": command.get_output_port(),
+        "normal_force": sensors.contact.normal_force_port,
+        "contact": sensors.contact.contact_port,
     }
     if estimator is not None:
-        logs["estimate"] = LogVectorOutput(estimator.estimate_port, builder, period)
-        logs["covariance"] = LogVectorOutput(estimator.covariance_port, builder, period)
-        logs["rejected"] = LogVectorOutput(estimator.rejected_port, builder, period)
-        logs["estimator_contacts"] = LogVectorOutput(estimator.contacts_port, builder, period)
-        logs["imu"] = LogVectorOutput(imu.imu_port, builder, period)
-        logs["imu_bias"] = LogVectorOutput(imu.bias_port, builder, period)
+        sources.update(
+            estimate=estimator.estimate_port,
+            covariance=estimator.covariance_port,
+            rejected=estimator.rejected_port,
+            estimator_contacts=estimator.contacts_port,
+            imu=imu.imu_port,
+            imu_bias=imu.bias_port,
+        )
     if regulator is not None:
-        logs["regulator"] = LogVectorOutput(regulator.regulator_port, builder, period)
-        logs["joint_offsets"] = LogVectorOutput(regulator.offsets_port, builder, period)
+        sources.update(regulator=regulator.regulator_port, joint_offsets=regulator.offsets_port)
+    return {name: LogVectorOutput(port, builder, period) for name, port in sources.items()}
 
-    meshcat = visualizer = None
-    if config.record:
-        from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
 
-        from exotools.meshcat_html import local_meshcat
+def _add_visualizer(builder, scene_graph, schedule: VelocitySchedule, config: SimulationConfig):
+    """A localhost Meshcat recording, the camera on the middle of the walk."""
+    from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
 
-        meshcat = local_meshcat()
-        visualizer = MeshcatVisualizer.AddToBuilder(
-            builder, scene_graph, meshcat, MeshcatVisualizerParams(publish_period=1 / 30)
-        )
-        ahead = 0.5 * config.velocity * config.duration
-        meshcat.SetCameraPose([ahead + 1.2, -2.6, 1.3], [ahead, 0.0, 0.6])
-    diagram = builder.Build()
-    return Simulation(
-        diagram,
-        plant,
-        converter,
-        controller,
-        regulator,
-        estimator,
-        logs,
-        meshcat,
-        visualizer,
-        gains,
+    from exotools.meshcat_html import local_meshcat
+
+    meshcat = local_meshcat()
+    visualizer = MeshcatVisualizer.AddToBuilder(
+        builder, scene_graph, meshcat, MeshcatVisualizerParams(publish_period=1 / 30)
     )
+    ahead = 0.5 * schedule.final * config.duration
+    meshcat.SetCameraPose([ahead + 1.2, -2.6, 1.3], [ahead, 0.0, 0.6])
+    return meshcat, visualizer
 
 
-def _set_servo_gains(plant: MultibodyPlant, gains: dict) -> None:
-    """Drake's PD-controlled actuators: the joint servo, integrated implicitly by SAP."""
-    from pydrake.multibody.tree import PdControllerGains
-
-    for index in plant.GetJointActuatorIndices():
-        actuator = plant.get_joint_actuator(index)
-        role = actuator.joint().name().split("_", 1)[1]
-        actuator.set_controller_gains(
-            PdControllerGains(p=gains["pd"]["kp"][role], d=gains["pd"]["kd"][role])
-        )
-
-
-def _add_estimator(builder, plant, model, joint_names, config: SimulationConfig, dt: float):
+def _add_estimator(builder, plant, model, joint_names, config: SimulationConfig):
     """The pelvis IMU and the invariant EKF, started at the run's initial state."""
     from controllers.config import load_estimator_config
     from controllers.imu import add_pelvis_imu
     from controllers.invariant_ekf import InvariantEKF
 
+    dt = config.time_step
     settings = load_estimator_config(config.estimator_file)
     imu_cfg = settings["imu"]
     rng = np.random.default_rng(config.seed)
@@ -285,14 +364,3 @@ def _add_estimator(builder, plant, model, joint_names, config: SimulationConfig,
     )
     builder.Connect(imu.imu_port, estimator.imu_port)
     return estimator, imu
-
-
-def _make_regulator(config: SimulationConfig, joint_names: list[str], gains: dict, dt: float):
-    target = (config.velocity, 0.0)
-    if config.regulator == "foot-placement":
-        return FootPlacementRegulator(joint_names, target, gains["foot_placement"], dt)
-    from controllers.adaptive import AdaptiveRegulator
-
-    return AdaptiveRegulator(
-        joint_names, target, gains["foot_placement"], gains["adaptive"], dt, config.adaptive_weights
-    )

@@ -31,9 +31,21 @@ class RunResult:
     adaptive_weights: np.ndarray | None = None
 
 
-def initial_state(library: GaitLibrary, velocity: float) -> tuple[np.ndarray, np.ndarray]:
-    """The gait's first knot: base from the nearest stored gait, joints from the (interpolated)
-    virtual constraints at τ = 0 of the left single support."""
+def initial_state(
+    library: GaitLibrary, velocity: float, start: str = "orbit"
+) -> tuple[np.ndarray, np.ndarray]:
+    """Where a run starts (Pinocchio q, v).
+
+    "orbit": the gait's first knot, base from the nearest stored gait, joints from the
+    (interpolated) virtual constraints at τ = 0 of the left single support. "rest": standing
+    still in the initial pose of the slowest gait's last double support, where a start from
+    rest begins to walk.
+    """
+    if start == "rest":
+        slowest = library.gaits[0]
+        q = np.array(slowest.domains[-1].knots["q"][0], dtype=float)
+        q[7:] = evaluate(library.at(slowest.velocity).domains[-1].bezier, 0.0)[0]
+        return q, np.zeros(len(slowest.domains[-1].knots["v"][0]))
     nearest = min(library.gaits, key=lambda g: abs(g.velocity - velocity))
     q = np.array(nearest.domains[0].knots["q"][0], dtype=float)
     v = np.array(nearest.domains[0].knots["v"][0], dtype=float)
@@ -50,7 +62,7 @@ def run_simulation(
     on_progress: Callable[[float], None] | None = None,
 ) -> RunResult:
     """Simulate `config.duration` seconds (or until a fall) and summarize."""
-    q0, v0 = initial_state(library, config.velocity)
+    q0, v0 = initial_state(library, config.velocity, config.start)
     config = dataclasses.replace(config, initial_state=(q0, v0))
     sim = build_simulation(library, urdf, config)
     simulator = Simulator(sim.diagram)
@@ -97,13 +109,13 @@ def run_simulation(
         recording = sim.meshcat.StaticHtml()
     times, pelvis = logs["pelvis"]
     regulator_on = None
-    if config.regulator != "none":
-        regulator_on = float(sim.gains["foot_placement"]["forward_on_at_s"])
+    if config.regulator in ("foot-placement", "adaptive"):
+        regulator_on = sim.gains.foot_placement.forward_on_at_s
     summary = summarize(
         times,
         pelvis,
         logs["phase"][1],
-        config.velocity,
+        sim.schedule.final,
         fell_at[0] if fell_at else None,
         config.duration,
         wall,
@@ -115,8 +127,9 @@ def run_simulation(
                 times, pelvis, logs["phase"][1], logs["estimate"][1], logs["rejected"][1]
             )
         )
+    summary.update(start=config.start, velocity_schedule=str(sim.schedule))
     weights = None
     if sim.regulator is not None and hasattr(sim.regulator, "weights"):
-        weights = sim.regulator.weights(sim.regulator.state_vector(context))
+        weights = sim.regulator.weights(sim.regulator.GetMyContextFromRoot(context))
         summary["adaptive_weight_norm"] = [float(x) for x in np.linalg.norm(weights, axis=1)]
     return RunResult(logs, summary, recording, weights)

@@ -1,0 +1,338 @@
+"""The bare controller and regulators in a Simulator, with fixed inputs; their typed gains."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+
+from controllers.adaptive import AdaptiveRegulator
+from controllers.config import load_gains
+from controllers.foot_placement import FootPlacementRegulator, RegulatorInfo
+from controllers.velocity_command import VelocitySchedule
+from controllers.virtual_constraint import Mode, Phase, VirtualConstraintController
+from exotools.errors import ExotoolsError
+
+DT = 1e-3
+
+
+def make_controller(library, start="orbit", velocity=0.15, **servo):
+    gains = load_gains()
+    if servo:
+        gains = gains.replace("pd", **servo)
+    n = len(library.joint_names)
+    return VirtualConstraintController(
+        library=library,
+        joint_names=library.joint_names,
+        actuation_order=np.arange(n),
+        effort_limit=np.full(n, 500.0),
+        servo=gains.pd,
+        balance=gains.balance,
+        scheduling=gains.scheduling,
+        control_period=DT,
+        initial_velocity=velocity,
+        start=start,
+    )
+
+
+def fixed_inputs(controller, context, contact=(1.0, 0.0), command=0.15, offsets=None):
+    n = controller.offsets_port.size()
+    controller.joint_state_port.FixValue(context, np.zeros(2 * n))
+    controller.contact_port.FixValue(context, list(contact))
+    controller.offsets_port.FixValue(context, np.zeros(n) if offsets is None else offsets)
+    controller.pelvis_orientation_port.FixValue(context, np.zeros(2))
+    controller.command_port.FixValue(context, [command])
+
+
+def test_domains_switch_on_the_clock_without_touchdown(library):
+    """Only the stance soles touch, the swing sole never does: each domain lasts its duration."""
+    controller = make_controller(library)
+    simulator = Simulator(controller)
+    context = simulator.get_mutable_context()
+    fixed_inputs(controller, context)
+    domains = library.at(0.15).domains
+    switches, last = [], 0
+    t = 0.0
+    while t < sum(d.duration for d in domains) + 0.01:
+        stance = domains[last].stance
+        controller.contact_port.FixValue(context, [side in stance for side in ("left", "right")])
+        t += DT
+        simulator.AdvanceTo(t)
+        domain = int(Phase(controller.phase_port.Eval(context)).domain)
+        if domain != last:
+            switches.append(context.get_time())
+            last = domain
+    # each domain starts at the first control tick after τ reaches 1
+    lasted = np.diff([0.0, *switches[:4]])
+    np.testing.assert_allclose(lasted, [d.duration for d in domains], atol=2 * DT)
+    assert Phase(controller.phase_port.Eval(context)).steps == 2  # two single supports done
+
+
+def test_early_touchdown_ends_the_single_support(library):
+    """The swing (right) sole touches at once: the switch waits for τ = 0.6, then happens."""
+    controller = make_controller(library)
+    simulator = Simulator(controller)
+    context = simulator.get_mutable_context()
+    fixed_inputs(controller, context, contact=(1.0, 1.0))
+    duration = library.at(0.15).domains[0].duration
+    early = load_gains().scheduling.early_touchdown_after_tau
+    simulator.AdvanceTo(early * duration - 0.01)
+    assert Phase(controller.phase_port.Eval(context)).domain == 0
+    simulator.AdvanceTo(early * duration + 0.01)
+    assert Phase(controller.phase_port.Eval(context)).domain == 1
+
+
+def test_desired_state_carries_the_offset_on_its_joint_only(library):
+    """The gait's q_d(τ) with δq added on the joint it names (here the right hip sagittal) and
+    no other, q̇_d(τ) untouched, in the actuation order; with the plant's servo the torque port
+    carries only the (disabled) feedforward."""
+    names = library.joint_names
+    n = len(names)
+    gains = load_gains()
+    order = np.arange(n)[::-1]  # a non-trivial actuation order
+    controller = VirtualConstraintController(
+        library=library,
+        joint_names=names,
+        actuation_order=order,
+        effort_limit=np.full(n, 500.0),
+        servo=gains.pd,
+        balance=gains.balance,
+        scheduling=gains.scheduling,
+        control_period=DT,
+        initial_velocity=0.15,
+    )
+    context = controller.CreateDefaultContext()
+    context.SetTime(0.3)
+    offsets = np.zeros(n)
+    target = names.index("right_hip_sagittal")
+    offsets[target] = 0.05
+    fixed_inputs(controller, context, offsets=offsets)
+    q_d, qd_d = controller.desired(context)
+    desired = controller.desired_state_port.Eval(context)
+    q_out, qd_out = np.empty(n), np.empty(n)
+    q_out[order], qd_out[order] = desired[:n], desired[n:]
+    difference = q_out - q_d
+    assert difference[target] == pytest.approx(0.05)
+    assert np.all(np.delete(difference, target) == 0.0)
+    np.testing.assert_array_equal(qd_out, qd_d)
+    # q_d is the gait's Bezier curve at τ = 0.3 s / T
+    gait = library.at(0.15).domains[0]
+    from gait_opt.bezier import evaluate
+
+    np.testing.assert_allclose(q_d, evaluate(gait.bezier, 0.3 / gait.duration)[0], atol=1e-12)
+    np.testing.assert_array_equal(controller.torque_port.Eval(context), np.zeros(n))
+
+
+def test_a_start_from_rest_stands_until_the_command_reaches_the_library(library):
+    controller = make_controller(library, start="rest", velocity=0.0)
+    simulator = Simulator(controller)
+    context = simulator.get_mutable_context()
+    fixed_inputs(controller, context, command=0.0)
+    simulator.AdvanceTo(0.5)
+    mode = controller.mode(context)
+    assert not mode.walking and mode.domain == 3
+    q_d, qd_d = controller.desired(context)
+    np.testing.assert_array_equal(qd_d, 0.0)  # standing still
+    slowest = library.velocities[0]
+    controller.command_port.FixValue(context, [slowest])
+    simulator.AdvanceTo(0.6)
+    mode = controller.mode(context)
+    assert mode.walking and mode.gait_velocity == pytest.approx(slowest)
+    assert mode.start_time == pytest.approx(0.5, abs=2 * DT)
+
+
+def test_a_new_command_takes_effect_at_the_next_domain(library):
+    library = copy.deepcopy(library)  # a second gait (the same one) at 0.20 m/s
+    library.add(dataclasses.replace(library.gaits[0], velocity=0.20))
+    controller = make_controller(library, velocity=0.15)
+    simulator = Simulator(controller)
+    context = simulator.get_mutable_context()
+    fixed_inputs(controller, context, contact=(1.0, 0.0), command=0.20)
+    first = library.at(0.15).domains[0].duration
+    simulator.AdvanceTo(first - 0.01)
+    assert controller.mode(context).gait_velocity == pytest.approx(0.15)
+    simulator.AdvanceTo(first + 0.01)
+    assert controller.mode(context).gait_velocity == pytest.approx(0.20)
+
+
+def test_the_controller_needs_the_libraries_joint_names(library):
+    with pytest.raises(ValueError, match="joint_names"):
+        gains = load_gains()
+        VirtualConstraintController(
+            library=library,
+            joint_names=list(reversed(library.joint_names)),
+            actuation_order=np.arange(12),
+            effort_limit=np.full(12, 500.0),
+            servo=gains.pd,
+            balance=gains.balance,
+            scheduling=gains.scheduling,
+            control_period=DT,
+            initial_velocity=0.15,
+        )
+    with pytest.raises(TypeError):  # keyword-only
+        VirtualConstraintController(library, library.joint_names)
+
+
+# ---------------------------------------------------------------------- the regulators
+def make_regulator(library, kind=FootPlacementRegulator, **foot):
+    gains = load_gains()
+    foot = {"forward_on_at_s": 0.0, "lateral_on_at_s": 0.0, **foot}
+    gains = gains.replace("foot_placement", **foot)
+    if kind is AdaptiveRegulator:
+        return kind(
+            joint_names=library.joint_names,
+            gains=gains.foot_placement,
+            network=gains.adaptive,
+            control_period=DT,
+        ), gains
+    return kind(
+        joint_names=library.joint_names, gains=gains.foot_placement, control_period=DT
+    ), gains
+
+
+def walk_steps(regulator, steps, velocity_at, command=0.15):
+    """Feed the regulator a phase sequence of `steps` single supports (swing right, left, ...)
+    with double supports between, the velocity given by velocity_at(tau, swing)."""
+    simulator = Simulator(regulator)
+    context = simulator.get_mutable_context()
+    regulator.torso_port.FixValue(context, [0.0, 0.0])
+    regulator.command_port.FixValue(context, [command])
+    t = 0.0
+    for k in range(steps):
+        swing = -1.0 if k % 2 == 0 else 1.0
+        domain = 0.0 if swing < 0 else 2.0
+        for tau in np.linspace(0.0, 1.0, 101):
+            regulator.phase_port.FixValue(context, [domain, tau, k, swing])
+            regulator.velocity_port.FixValue(context, [velocity_at(tau, swing), 0.0, 0.0])
+            t += DT
+            simulator.AdvanceTo(t)
+        for _ in range(20):  # double support
+            regulator.phase_port.FixValue(context, [domain + 1.0, 0.5, k + 1, 0.0])
+            t += DT
+            simulator.AdvanceTo(t)
+    return simulator, context
+
+
+def test_heuristic_offset_from_the_mid_step_velocity_on_the_swing_hip(library):
+    """Too slow by 0.03 m/s around mid-step (and far off outside the window, which must not
+    count): after the lift-off of the left leg the left hip sagittal gets Kpx · 0.03."""
+    regulator, gains = make_regulator(library, kd_x=0.0, kd_y=0.0)
+
+    def velocity(tau, swing):
+        return 0.12 if 0.2 <= tau <= 0.8 else 1.0
+
+    # one single support (swing right) done; the next one (swing left) has just begun
+    simulator, context = walk_steps(regulator, 1, velocity)
+    regulator.phase_port.FixValue(context, [2.0, 0.0, 1, 1.0])
+    simulator.AdvanceTo(context.get_time() + DT)
+    info = RegulatorInfo(regulator.regulator_port.Eval(context))
+    assert info.v_x == pytest.approx(0.12)
+    assert info.dq_x == pytest.approx(gains.foot_placement.kp_x * 0.03)
+    # at the end of that single support the swing hip holds the whole offset, others none
+    regulator.phase_port.FixValue(context, [2.0, 1.0, 1, 1.0])
+    offsets = regulator.offsets_port.Eval(context)
+    names = library.joint_names
+    left = names.index("left_hip_sagittal")
+    assert offsets[left] == pytest.approx(info.dq_x)
+    assert np.count_nonzero(offsets) == 1
+    # and the blend starts where the hip was: no jump at lift-off
+    regulator.phase_port.FixValue(context, [2.0, 0.0, 1, 1.0])
+    assert regulator.offsets_port.Eval(context)[left] == pytest.approx(0.0)
+
+
+def test_lateral_offset_goes_on_the_swing_hip_frontal_joint(library):
+    """Drifting right (v_y < 0): the swing sole steps to the right, i.e. a left swing hip
+    adducts; the sign convention of SideOffsets is +y = to the left."""
+    regulator, gains = make_regulator(library, kp_x=0.0, kd_x=0.0, kd_y=0.0)
+    simulator = Simulator(regulator)
+    context = simulator.get_mutable_context()
+    regulator.torso_port.FixValue(context, [0.0, 0.0])
+    regulator.command_port.FixValue(context, [0.15])
+    regulator.velocity_port.FixValue(context, [0.15, -0.02, 0.0])
+    t = 0.0
+    for domain, tau, swing in ((0, 0.5, -1.0), (1, 0.5, 0.0), (2, 0.0, 1.0), (2, 1.0, 1.0)):
+        regulator.phase_port.FixValue(context, [domain, tau, 0, swing])
+        for _ in range(10):
+            t += DT
+            simulator.AdvanceTo(t)
+    hips = regulator.hip_offsets(context)
+    assert hips.left_y == pytest.approx(gains.foot_placement.kp_y * 0.02)
+    offsets = regulator.offsets_port.Eval(context)
+    frontal = library.joint_names.index("left_hip_frontal")
+    assert offsets[frontal] == pytest.approx(hips.left_y)
+    assert np.count_nonzero(offsets) == 1
+
+
+def test_forward_regulator_waits_for_its_switch_on_time(library):
+    regulator, _ = make_regulator(library, forward_on_at_s=100.0, kd_x=0.0)
+    simulator, context = walk_steps(regulator, 4, lambda tau, swing: 0.12)
+    hips = regulator.hip_offsets(context)
+    assert hips.left_x == 0.0 and hips.right_x == 0.0
+
+
+def test_adaptive_delta_rule(library):
+    """After one measured step the weights moved by −γ E h and Ψ = k Ŵᵀ h."""
+    regulator, gains = make_regulator(library, AdaptiveRegulator)
+    simulator, context = walk_steps(regulator, 1, lambda tau, swing: 0.14)
+    before = regulator.weights(context)
+    assert np.all(before == 0.0)
+    regulator.phase_port.FixValue(context, [2.0, 0.0, 1, 1.0])
+    simulator.AdvanceTo(context.get_time() + DT)
+    after = regulator.weights(context)
+    info = RegulatorInfo(regulator.regulator_port.Eval(context))
+    net = gains.adaptive
+    for i, (v, error) in enumerate(((0.14, 0.01), (0.0, 0.0))):
+        h = regulator.hidden(i, v, 0.0, error)
+        np.testing.assert_allclose(after[i] - before[i], -net.learning_rate * error * h)
+        psi = (info.psi_x, info.psi_y)[i]
+        assert psi == pytest.approx((net.k_x, net.k_y)[i] * after[i] @ h)
+    assert info.psi_x != 0.0 and info.w_x > 0.0
+
+
+# ---------------------------------------------------------------------- gains and commands
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("[pd]\nkp = { knee = nan }\n", "pd.kp.knee must be finite"),
+        ("[gird]\n", "unknown key 'gird'"),
+        ("[pd]\nservo = 'magic'\n", "pd.servo must be one of"),
+        ("[adaptive]\nneurons = 1.5\n", "adaptive.neurons must be an integer"),
+        ("[pd]\nfeedforward = 1\n", "pd.feedforward must be true or false"),
+        ("[foot_placement]\nkp_x = '0.3'\n", "foot_placement.kp_x must be a number"),
+        ("[contact]\non_fraction = 0.01\n", "off_fraction < on_fraction"),
+    ],
+)
+def test_bad_gains_fail_at_load_naming_the_key(tmp_path, text, message):
+    path = tmp_path / "gains.toml"
+    path.write_text(text)
+    with pytest.raises(ExotoolsError, match=message):
+        load_gains(path)
+
+
+def test_one_number_sets_a_gain_on_every_joint(tmp_path):
+    path = tmp_path / "gains.toml"
+    path.write_text("[pd]\nkp = 3000.0\n")
+    gains = load_gains(path)
+    assert gains.pd.kp.of_joint("left_knee") == gains.pd.kp.of_joint("right_hip_frontal") == 3000
+    assert gains.pd.kd == load_gains().pd.kd  # the rest stays the default
+
+
+def test_velocity_schedule_from_rest_and_parsed():
+    gains = load_gains()
+    schedule = VelocitySchedule.from_rest(0.15, 0.05, gains.start)
+    assert schedule.at(0.0) == 0.0 and schedule.at(gains.start.stand_s) == pytest.approx(0.05)
+    assert schedule.at(100.0) == pytest.approx(0.15) and schedule.final == 0.15
+    parsed = VelocitySchedule.parse("0:0,2:0.05,8:0.15")
+    assert parsed.at(5.0) == pytest.approx(0.10)
+    assert VelocitySchedule.parse(str(parsed)) == parsed
+    for bad in ("0:0,0:0.1", "1:nan", "a:b", "0:-0.1"):
+        with pytest.raises(ExotoolsError):
+            VelocitySchedule.parse(bad)
+
+
+def test_mode_and_phase_views_name_every_entry():
+    assert Phase.get_fields() == ("domain", "tau", "steps", "swing")
+    assert "walking" in Mode.get_fields()
