@@ -60,7 +60,9 @@ class AdaptiveRegulator(FootPlacementRegulator):
 
     def weights(self, context) -> np.ndarray:
         """Ŵ as (2, neurons), from this system's own context."""
-        return context.get_discrete_state(self._weights).get_value().reshape(2, self._neurons).copy()
+        return (
+            context.get_discrete_state(self._weights).get_value().reshape(2, self._neurons).copy()
+        )
 
     def correction(self, context, discrete_state, memory: StepMemory, error: np.ndarray):
         """Ψ for this step, after learning from the error of the step that just ended."""

@@ -61,6 +61,25 @@ class VelocitySchedule:
             points.append((walk + (velocity - slowest) / start.acceleration_m_s2, velocity))
         return cls(tuple(points))
 
+    def check_within(self, slowest: float, fastest: float, start: str) -> None:
+        """Refuse commands the library cannot walk: above its fastest gait, ending below its
+        slowest, or (for a start on the orbit) starting below it."""
+        for t, v in self.points:
+            if v > fastest + 1e-9:
+                raise ExotoolsError(
+                    f"commanded velocity {v:g} m/s at {t:g} s is outside the library's range "
+                    f"({slowest:g} to {fastest:g} m/s)"
+                )
+        if self.final < slowest - 1e-9:
+            raise ExotoolsError(
+                f"commanded velocity {self.final:g} m/s is outside the library's range "
+                f"({slowest:g} to {fastest:g} m/s)"
+            )
+        if start == "orbit" and self.at(0.0) < slowest - 1e-9:
+            raise ExotoolsError(
+                f"a start on the orbit needs a command of at least {slowest:g} m/s at 0 s"
+            )
+
     @property
     def final(self) -> float:
         """The velocity held after the last point."""

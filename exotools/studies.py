@@ -1,7 +1,7 @@
 """Studies: TOML files of simulation cases, run in parallel, gathered into figures and tables.
 
-A study file has a `[study]` table (name, title, library, robot, duration_s, estimator, seed,
-start, gains, figure, recordings) and cases, either listed as `[[case]]` tables or produced by a
+A study file has a `[study]` table (name, title, library, robot, duration_s, estimator, seed or
+seeds (every case once per seed), start, gains, figure, recordings) and cases, either listed as `[[case]]` tables or produced by a
 `[grid]` of lists (their product). Case keys: name, velocity, regulator, library, robot (the
 description a robot's library was built from), pushes ("T:DURATION:FX[,FY]"),
 pelvis_mass_delta_kg, pelvis_com_offset_m, patient_mass_kg, patient_height_m, seed, start
@@ -58,6 +58,7 @@ STUDY_KEYS = {
     "seed",
     "figure",
     "recordings",
+    "seeds",
     "start",
     "gains",
 }
@@ -129,6 +130,17 @@ def load_study(path: str | Path) -> Study:
         cases += random_cases(raw["random"], path.name)
     if not cases:
         raise ExotoolsError(f"{path.name}: no cases ([[case]] tables, a [grid] or [random])")
+    seeds = study.get("seeds")
+    if seeds is not None:  # every case once per seed
+        if not (
+            isinstance(seeds, list)
+            and seeds
+            and all(isinstance(x, int) and not isinstance(x, bool) and x >= 0 for x in seeds)
+        ):
+            raise ExotoolsError(f"{path.name}: seeds must be a list of non-negative integers")
+        if any("seed" in c for c in cases):
+            raise ExotoolsError(f"{path.name}: give seeds in [study] or per case, not both")
+        cases = [{**c, "seed": seed} for c in cases for seed in seeds]
     out = []
     for i, case in enumerate(cases):
         unknown = set(case) - CASE_KEYS
@@ -371,7 +383,8 @@ def write_results_table(study: Study, results: list[dict], out_dir: Path) -> Non
         "",
         f"Study file: `{study.source}`. Steady-state error: target minus the mean velocity over the "
         "last 10 steps. RMS error: over the steps after the forward regulator switches on. "
-        "Settle: seconds after it switches on until every later step average stays within 0.01 m/s.",
+        "Settle: seconds after it switches on until every later step average stays within 0.01 m/s. "
+        "Runs that fell, and runs without a forward regulator, show no such figures (–).",
         "",
         "| case | fell | fell at [s] | steady-state error [m/s] | RMS error after on [m/s] | settle [s] |",
         "|---|---|---|---|---|---|",
@@ -382,14 +395,15 @@ def write_results_table(study: Study, results: list[dict], out_dir: Path) -> Non
             lines.append(f"| {name} | run failed: {r['error']} | | | | |")
             continue
         s = r["summary"]
-        on = s.get("regulator_on_at_s", 20.0)
-        settle = settle_time(r["t_step"], r["v_step"], r["case"]["velocity"], on)
-        rms = s.get("velocity_rms_error_after_regulator_on", s["velocity_rms_error"])
+        on = s.get("regulator_on_at_s")  # None: no forward regulator in this case
         fell = "yes" if s["fell"] else "no"
         fell_at = f"{s['fell_at_s']:.1f}" if s["fell"] else "–"
-        settled = "–" if settle is None else f"{settle:.1f}"
-        rms_text = f"{rms:.4f}" if rms is not None and math.isfinite(rms) else "–"  # never on
-        lines.append(
-            f"| {name} | {fell} | {fell_at} | {s['steady_state_error']:+.4f} | {rms_text} | {settled} |"
-        )
+        error = "–" if s["fell"] else f"{s['steady_state_error']:+.4f}"
+        rms = settled = "–"
+        if on is not None and not s["fell"]:
+            value = s.get("velocity_rms_error_after_regulator_on")
+            rms = f"{value:.4f}" if value is not None and math.isfinite(value) else "–"
+            settle = settle_time(r["t_step"], r["v_step"], r["case"]["velocity"], on)
+            settled = "–" if settle is None else f"{settle:.1f}"
+        lines.append(f"| {name} | {fell} | {fell_at} | {error} | {rms} | {settled} |")
     (out_dir / "results.md").write_text("\n".join(lines) + "\n")

@@ -119,22 +119,7 @@ def _schedule(args, library):
         library.at(args.velocity)  # raises a clear error outside the library's range
         return VelocitySchedule.constant(args.velocity)
     schedule = VelocitySchedule.parse(args.velocity_schedule)
-    slowest, fastest = library.velocities[0], library.velocities[-1]
-    for t, v in schedule.points:
-        if v > fastest + 1e-9:
-            raise ExotoolsError(
-                f"--velocity-schedule: {v:g} m/s at {t:g} s is above the library's fastest "
-                f"gait ({fastest:g} m/s)"
-            )
-    if args.start == "orbit" and schedule.at(0.0) < slowest - 1e-9:
-        raise ExotoolsError(
-            f"--start orbit needs a command of at least {slowest:g} m/s at 0 s (or --start rest)"
-        )
-    if schedule.final < slowest - 1e-9:
-        raise ExotoolsError(
-            f"--velocity-schedule ends at {schedule.final:g} m/s, below the library's slowest "
-            f"gait ({slowest:g} m/s)"
-        )
+    schedule.check_within(library.velocities[0], library.velocities[-1], args.start)
     return schedule
 
 
