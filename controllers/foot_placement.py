@@ -1,10 +1,16 @@
 """The heuristic foot-placement regulator (paper, eq. for δq_x, δq_y; docs/simulation.md).
 
 Per step k, at the lift-off that starts a single support, with v[k] the pelvis velocity
-averaged over the middle `mid_step_window` of the single support that just ended:
+averaged over the middle `mid_step_window` of the single support that just ended, and v^d[k]
+the gait's own pelvis velocity averaged over the same window (the controller's
+`reference_velocity`; a robot exactly on its gait reads zero error, although the pelvis is
+slower at mid-step than on average):
 
-    δq_x[k] = Kpx (v_x^d − v_x[k]) + Kdx (v_x[k] − v_x[k−1])     (swing hip sagittal)
-    δq_y[k] = Kpy (v_y^d − v_y[k]) + Kdy (v_y[k] − v_y[k−1])     (swing hip frontal)
+    δq_x[k] = Kpx (v_x^d[k] − v_x[k]) + Kdx Δ_x[k]     (swing hip sagittal)
+    δq_y[k] = Kpy (v_y^d[k] − v_y[k]) + Kdy Δ_y[k]     (swing hip frontal)
+
+with Δ[k] = (v[k] − v^d[k]) − (v[k−1] − v^d[k−1]), the paper's v[k] − v[k−1] for a constant
+reference (the gait's lateral mid-step velocity alternates with the stance side).
 
 During each single support the swing hip's offsets move from the values they held to the new
 ones along a smooth step, and in double support they are held, so the desired trajectories
@@ -36,7 +42,13 @@ StepMemory = namedview(
         "step",  # steps measured so far
         "sum_vx",  # sums over the current single support's mid-step window
         "sum_vy",
+        "sum_ref_x",  # the same for the gait's reference velocity
+        "sum_ref_y",
         "samples",
+        "ref_x",  # v^d[k] and v^d[k−1]
+        "ref_y",
+        "ref_x_prev",
+        "ref_y_prev",
         "vx",  # v[k] and v[k−1]
         "vy",
         "vx_prev",
@@ -62,8 +74,8 @@ class FootPlacementRegulator(LeafSystem):
 
     Input ports: `phase` (the controller's `Phase`), `velocity` (pelvis velocity in the world
     frame; ground truth or the estimator, behind the same port), `torso` (roll, pitch),
-    `commanded_velocity` (forward m/s; the lateral command is 0). Output ports: `joint_offsets`
-    (δq, `joint_names` order) and `regulator` (a `RegulatorInfo`).
+    `reference_velocity` (the gait's pelvis velocity, world frame, from the controller). Output
+    ports: `joint_offsets` (δq, `joint_names` order) and `regulator` (a `RegulatorInfo`).
     """
 
     def __init__(
@@ -89,7 +101,7 @@ class FootPlacementRegulator(LeafSystem):
         self.phase_port = self.DeclareVectorInputPort("phase", len(Phase.get_fields()))
         self.velocity_port = self.DeclareVectorInputPort("velocity", 3)
         self.torso_port = self.DeclareVectorInputPort("torso", 2)
-        self.command_port = self.DeclareVectorInputPort("commanded_velocity", 1)
+        self.reference_port = self.DeclareVectorInputPort("reference_velocity", 3)
 
         size = len(SideOffsets.get_fields())
         self._held = self.DeclareDiscreteState(size)
@@ -136,8 +148,11 @@ class FootPlacementRegulator(LeafSystem):
         held = discrete_state.get_mutable_vector(self._held).get_mutable_value()
         if phase.swing != 0.0 and self._window[0] <= phase.tau <= self._window[1]:
             v = self.velocity_port.Eval(context)
+            ref = self.reference_port.Eval(context)
             memory.sum_vx += v[0]
             memory.sum_vy += v[1]
+            memory.sum_ref_x += ref[0]
+            memory.sum_ref_y += ref[1]
             memory.samples += 1.0
         if phase.domain != memory.last_domain:
             if memory.swing != 0.0:  # a single support just ended: hold where the blend got to
@@ -152,14 +167,21 @@ class FootPlacementRegulator(LeafSystem):
     def _new_step(self, context, discrete_state, memory, held, swing: float) -> None:
         if memory.samples > 0:  # v[k] of the single support that just ended
             memory.vx_prev, memory.vy_prev = memory.vx, memory.vy
+            memory.ref_x_prev, memory.ref_y_prev = memory.ref_x, memory.ref_y
             memory.vx = memory.sum_vx / memory.samples
             memory.vy = memory.sum_vy / memory.samples
+            memory.ref_x = memory.sum_ref_x / memory.samples
+            memory.ref_y = memory.sum_ref_y / memory.samples
             memory.step += 1.0
-        memory.sum_vx = memory.sum_vy = memory.samples = 0.0
+        memory.sum_vx = memory.sum_vy = memory.sum_ref_x = memory.sum_ref_y = 0.0
+        memory.samples = 0.0
         v = np.array([memory.vx, memory.vy])
-        target = np.array([float(self.command_port.Eval(context)[0]), 0.0])
-        error = target - v
-        derivative = v - np.array([memory.vx_prev, memory.vy_prev])
+        error = np.array([memory.ref_x, memory.ref_y]) - v
+        # the change of v[k] relative to the gait's own change (the gait's lateral mid-step
+        # velocity alternates with the stance side)
+        v_prev = np.array([memory.vx_prev, memory.vy_prev])
+        ref = np.array([memory.ref_x, memory.ref_y])
+        derivative = (v - ref) - (v_prev - np.array([memory.ref_x_prev, memory.ref_y_prev]))
         if memory.step < 2:
             derivative[:] = 0.0
         psi = self.correction(context, discrete_state, memory, error)

@@ -83,7 +83,9 @@ class VirtualConstraintController(LeafSystem):
     Input ports: `joint_state` (q, q̇ of the joints, `joint_names` order), `contact` (left,
     right flags), `joint_offsets` (δq), `pelvis_orientation` (roll, pitch; read only with
     balance gains), `commanded_velocity` (m/s). Output ports: `torque` and `desired_state`
-    (the plant's actuation order) and `phase` (a `Phase`).
+    (the plant's actuation order), `phase` (a `Phase`) and `reference_velocity` (the gait's
+    pelvis velocity in the world frame at the current phase, zero while standing: what the
+    regulators compare the measured velocity with).
     """
 
     def __init__(
@@ -165,11 +167,12 @@ class VirtualConstraintController(LeafSystem):
             self._calc_desired_state,
             prerequisites_of_calc=targets_depend_on,
         )
+        on_phase = {self.time_ticket(), self.discrete_state_ticket(self._mode)}
         self.phase_port = self.DeclareVectorOutputPort(
-            "phase",
-            len(Phase.get_fields()),
-            self._calc_phase,
-            prerequisites_of_calc={self.time_ticket(), self.discrete_state_ticket(self._mode)},
+            "phase", len(Phase.get_fields()), self._calc_phase, prerequisites_of_calc=on_phase
+        )
+        self.reference_velocity_port = self.DeclareVectorOutputPort(
+            "reference_velocity", 3, self._calc_reference_velocity, prerequisites_of_calc=on_phase
         )
 
     @property
@@ -247,6 +250,14 @@ class VirtualConstraintController(LeafSystem):
         dom = gait.reference.domains[int(m.domain)]
         return interpolate_rows(dom.tau_knots, dom.torque_knots, min(max(tau, 0.0), 1.0))
 
+    def reference_velocity(self, context) -> np.ndarray:
+        """The gait's pelvis velocity (world frame) at the current phase; zero while standing."""
+        m, gait, tau = self._phase(context)
+        if not m.walking:
+            return np.zeros(3)
+        dom = gait.reference.domains[int(m.domain)]
+        return interpolate_rows(dom.tau_knots, dom.pelvis_velocity_knots, min(max(tau, 0.0), 1.0))
+
     def targets(self, context) -> tuple[np.ndarray, np.ndarray]:
         """The servo's targets q_d + δq (+ balance) and q̇_d, in joint order."""
         q_d, qd_d = self.desired(context)
@@ -268,6 +279,9 @@ class VirtualConstraintController(LeafSystem):
             u += -self._kp * (x[: self._n] - q_t) - self._kd * (x[self._n :] - qd_t)
             u = np.clip(u, -self._limit, self._limit)
         output.SetFromVector(u[self._order])
+
+    def _calc_reference_velocity(self, context, output: BasicVector) -> None:
+        output.SetFromVector(self.reference_velocity(context))
 
     def _calc_phase(self, context, output: BasicVector) -> None:
         m, _, tau = self._phase(context)

@@ -88,6 +88,7 @@ class DomainReference:
     tau_knots: np.ndarray
     torque_knots: np.ndarray
     pelvis_rp_knots: np.ndarray  # pelvis roll and pitch at the knots
+    pelvis_velocity_knots: np.ndarray  # pelvis linear velocity (world frame) at the knots
 
 
 @dataclass(frozen=True)
@@ -183,6 +184,7 @@ class GaitLibrary:
                     tau,
                     (1 - s) * u_lo + s * u_hi,
                     (1 - s) * _pelvis_roll_pitch(dl) + s * _pelvis_roll_pitch(dh),
+                    (1 - s) * _pelvis_velocity(dl) + s * _pelvis_velocity(dh),
                 )
             )
         return GaitReference(float(velocity), tuple(domains))
@@ -270,6 +272,22 @@ def _pelvis_roll_pitch(domain: Domain) -> np.ndarray:
     roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
     pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
     return np.column_stack([roll, pitch])
+
+
+def _pelvis_velocity(domain: Domain) -> np.ndarray:
+    """World-frame linear velocity of the pelvis at each knot of a domain, (N, 3).
+
+    Knot velocities are Pinocchio's free-flyer velocities, in the pelvis frame.
+    """
+    import pinocchio as pin
+
+    q, v = np.asarray(domain.knots["q"]), np.asarray(domain.knots["v"])
+    return np.array(
+        [
+            pin.Quaternion(qk[6], *qk[3:6]).toRotationMatrix() @ vk[:3]
+            for qk, vk in zip(q, v, strict=True)
+        ]
+    )
 
 
 def _field(table: dict, key: str, kind, where: str = ""):

@@ -193,13 +193,13 @@ def make_regulator(library, kind=FootPlacementRegulator, **foot):
     ), gains
 
 
-def walk_steps(regulator, steps, velocity_at, command=0.15):
+def walk_steps(regulator, steps, velocity_at, reference=0.15):
     """Feed the regulator a phase sequence of `steps` single supports (swing right, left, ...)
     with double supports between, the velocity given by velocity_at(tau, swing)."""
     simulator = Simulator(regulator)
     context = simulator.get_mutable_context()
     regulator.torso_port.FixValue(context, [0.0, 0.0])
-    regulator.command_port.FixValue(context, [command])
+    regulator.reference_port.FixValue(context, [reference, 0.0, 0.0])
     t = 0.0
     for k in range(steps):
         swing = -1.0 if k % 2 == 0 else 1.0
@@ -250,7 +250,7 @@ def test_lateral_offset_goes_on_the_swing_hip_frontal_joint(library):
     simulator = Simulator(regulator)
     context = simulator.get_mutable_context()
     regulator.torso_port.FixValue(context, [0.0, 0.0])
-    regulator.command_port.FixValue(context, [0.15])
+    regulator.reference_port.FixValue(context, [0.15, 0.0, 0.0])
     regulator.velocity_port.FixValue(context, [0.15, -0.02, 0.0])
     t = 0.0
     for domain, tau, swing in ((0, 0.5, -1.0), (1, 0.5, 0.0), (2, 0.0, 1.0), (2, 1.0, 1.0)):
@@ -336,3 +336,43 @@ def test_velocity_schedule_from_rest_and_parsed():
 def test_mode_and_phase_views_name_every_entry():
     assert Phase.get_fields() == ("domain", "tau", "steps", "swing")
     assert "walking" in Mode.get_fields()
+
+
+def test_reference_velocity_integrates_to_the_gaits_progress(library):
+    """The gait's pelvis velocity over one cycle integrates to velocity × period."""
+    controller = make_controller(library)
+    context = controller.CreateDefaultContext()
+    fixed_inputs(controller, context)
+    gait = library.at(0.15)
+    distance, start = 0.0, 0.0
+    values = Mode(context.get_mutable_discrete_state(0).get_mutable_value())
+    for d, dom in enumerate(gait.domains):
+        values.domain, values.start_time = d, start
+        times = start + np.linspace(0.0, dom.duration, 401)
+        speeds = []
+        for t in times:
+            context.SetTime(t)
+            speeds.append(controller.reference_velocity_port.Eval(context)[0])
+        distance += np.trapezoid(speeds, times)
+        start += dom.duration
+    assert distance == pytest.approx(0.15 * gait.period, rel=0.03)
+
+
+def test_a_robot_on_its_gait_reads_no_error(library):
+    """Measured velocity equal to the gait's own (slow at mid-step): no offset at all."""
+    regulator, _ = make_regulator(library)
+    simulator = Simulator(regulator)
+    context = simulator.get_mutable_context()
+    regulator.torso_port.FixValue(context, [0.0, 0.0])
+    t = 0.0
+    for domain, swing in ((0, -1.0), (1, 0.0), (2, 1.0), (3, 0.0), (0, -1.0)):
+        for tau in np.linspace(0.0, 1.0, 51):
+            gait_speed = [0.15 - 0.05 * np.sin(np.pi * tau), 0.02 * swing, 0.0]
+            regulator.phase_port.FixValue(context, [domain, tau, 0, swing])
+            regulator.reference_port.FixValue(context, gait_speed)
+            regulator.velocity_port.FixValue(context, gait_speed)
+            t += DT
+            simulator.AdvanceTo(t)
+    info = RegulatorInfo(regulator.regulator_port.Eval(context))
+    assert info.step == 2 and info.v_x < 0.12  # it did measure the slow mid-step speed
+    np.testing.assert_allclose(regulator.offsets_port.Eval(context), 0.0, atol=1e-12)

@@ -148,7 +148,7 @@ def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) 
         builder.Connect(controller.phase_port, regulator.phase_port)
         builder.Connect(velocity_source, regulator.velocity_port)
         builder.Connect(torso_source, regulator.torso_port)
-        builder.Connect(command.get_output_port(), regulator.command_port)
+        builder.Connect(controller.reference_velocity_port, regulator.reference_port)
         builder.Connect(regulator.offsets_port, controller.offsets_port)
 
     push = builder.AddNamedSystem("push", PelvisPush(plant, config.pushes))
