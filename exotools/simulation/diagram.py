@@ -123,7 +123,9 @@ def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) 
         raise ValueError("the simulated model's joints differ from the library's")
     sensors = _add_sensors(builder, plant, converter, library, gains, config.time_step)
     command = builder.AddNamedSystem("velocity_command", schedule.source())
-    controller = _add_controller(builder, plant, instance, model, converter, library, gains, config)
+    controller = _add_controller(
+        builder, plant, instance, model, converter, library, gains, config, schedule.at(0.0)
+    )
     builder.Connect(sensors.encoders.joint_state_port, controller.joint_state_port)
     builder.Connect(sensors.contact.contact_port, controller.contact_port)
     builder.Connect(command.get_output_port(), controller.command_port)
@@ -240,7 +242,9 @@ def _add_sensors(builder, plant, converter, library: GaitLibrary, gains, dt: flo
     return _Sensors(encoders, truth, contact)
 
 
-def _add_controller(builder, plant, instance, model, converter, library, gains, config):
+def _add_controller(
+    builder, plant, instance, model, converter, library, gains, config, initial_velocity: float
+):
     """The virtual-constraint controller, wired to the servo (or to the actuation input)."""
     names = library.joint_names
     effort = np.array([model.effortLimit[model.joints[model.getJointId(n)].idx_v] for n in names])
@@ -255,7 +259,7 @@ def _add_controller(builder, plant, instance, model, converter, library, gains, 
             balance=gains.balance,
             scheduling=gains.scheduling,
             control_period=config.time_step,
-            initial_velocity=config.schedule(gains, library.velocities[0]).at(0.0),
+            initial_velocity=initial_velocity,
             start=config.start,
         ),
     )
