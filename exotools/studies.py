@@ -6,7 +6,8 @@ seeds (every case once per seed), start, gains, figure, recordings) and cases, e
 description a robot's library was built from), pushes ("T:DURATION:FX[,FY]"),
 pelvis_mass_delta_kg, pelvis_com_offset_m, patient_mass_kg, patient_height_m, seed, start
 ("rest", the paper's start and the default, or "orbit"), gains (overrides of the gains file, in
-its layout, laid over the study's own `gains`).
+its layout, laid over the study's own `gains`), joint_offsets (constant joint-target offsets in
+rad, by joint name, with regulator "none": a sensitivity study).
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ CASE_KEYS = {
     "gains",
     "duration_s",
     "estimator",
+    "joint_offsets",
 }
 PATIENT_KEYS = (
     "patient_mass_kg",
@@ -250,6 +252,7 @@ def run_case(case: dict, out_dir: str, record: bool) -> dict:
             estimator=case["estimator"],
             gains=load_gains(gains_file, overrides=case.get("gains") or None),
             start=case.get("start", "rest"),
+            joint_offsets=dict(case.get("joint_offsets", {})),
         )
         result = run_simulation(library, urdf, config)
         summary = dict(result.summary)

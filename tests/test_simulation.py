@@ -246,3 +246,35 @@ def test_adaptive_regulator_learns_acts_and_reloads(library, tmp_path):
     context = sim.diagram.CreateDefaultContext()
     start = sim.regulator.weights(sim.regulator.GetMyContextFromRoot(context))
     np.testing.assert_array_equal(start, adaptive.adaptive_weights)
+
+
+def test_fixed_joint_offsets_reach_the_controller_and_need_no_regulator(library):
+    config = SimulationConfig(
+        velocity=0.15,
+        regulator="none",
+        estimator="ground-truth",
+        joint_offsets={"left_hip_sagittal": 0.05},
+    )
+    sim = build_simulation(library, library.model["urdf"], config)
+    context = sim.diagram.CreateDefaultContext()
+    offsets = sim.controller.offsets_port.Eval(sim.controller.GetMyContextFromRoot(context))
+    expected = np.zeros(12)
+    expected[library.joint_names.index("left_hip_sagittal")] = 0.05
+    np.testing.assert_array_equal(offsets, expected)
+    with pytest.raises(ValueError, match="regulator 'none'"):
+        build_simulation(
+            library,
+            library.model["urdf"],
+            SimulationConfig(velocity=0.15, joint_offsets={"left_knee": 0.1}),
+        )
+    with pytest.raises(ValueError, match="unknown joint"):
+        build_simulation(
+            library,
+            library.model["urdf"],
+            SimulationConfig(
+                velocity=0.15,
+                regulator="none",
+                estimator="ground-truth",
+                joint_offsets={"knee": 0.1},
+            ),
+        )

@@ -59,6 +59,7 @@ class SimulationConfig:
     velocity_schedule: VelocitySchedule | None = None
     initial_state: tuple[np.ndarray, np.ndarray] | None = None  # (q, v), for the estimator
     adaptive_weights: np.ndarray | None = None  # (2, neurons), learned in an earlier run
+    joint_offsets: dict[str, float] = field(default_factory=dict)  # constant δq, no regulator
 
     def controller_gains(self) -> ControllerGains:
         """The run's gains: `gains`, else the gains file's, else the defaults."""
@@ -112,6 +113,8 @@ def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) 
         raise ValueError(f"unknown estimator {config.estimator!r}")
     if config.start not in STARTS:
         raise ValueError(f"unknown start {config.start!r}")
+    if config.joint_offsets and config.regulator != "none":
+        raise ValueError("joint_offsets replace the regulator: use them with regulator 'none'")
     gains = config.controller_gains()
     schedule = config.schedule(gains, library.velocities[0])
     schedule.check_within(library.velocities[0], library.velocities[-1], config.start)
@@ -142,10 +145,10 @@ def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) 
 
     regulator = _add_regulator(builder, library.joint_names, gains, config)
     if regulator is None:
-        zero = builder.AddNamedSystem(
-            "no_regulator", ConstantVectorSource(np.zeros(len(library.joint_names)))
+        fixed = builder.AddNamedSystem(
+            "no_regulator", ConstantVectorSource(_fixed_offsets(library.joint_names, config))
         )
-        builder.Connect(zero.get_output_port(), controller.offsets_port)
+        builder.Connect(fixed.get_output_port(), controller.offsets_port)
     else:
         builder.Connect(controller.phase_port, regulator.phase_port)
         builder.Connect(velocity_source, regulator.velocity_port)
@@ -267,6 +270,18 @@ def _add_controller(
         builder.Connect(controller.desired_state_port, plant.get_desired_state_input_port(instance))
     builder.Connect(controller.torque_port, plant.get_actuation_input_port())
     return controller
+
+
+def _fixed_offsets(joint_names: list[str], config: SimulationConfig) -> np.ndarray:
+    """The constant joint-target offsets of a run without a regulator (a sensitivity study)."""
+    offsets = np.zeros(len(joint_names))
+    for name, value in config.joint_offsets.items():
+        if name not in joint_names:
+            raise ValueError(f"joint_offsets: unknown joint {name!r}")
+        if not np.isfinite(value):
+            raise ValueError(f"joint_offsets: {name} must be finite")
+        offsets[joint_names.index(name)] = value
+    return offsets
 
 
 def _add_regulator(builder, joint_names, gains: ControllerGains, config: SimulationConfig):
