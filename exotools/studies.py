@@ -43,6 +43,7 @@ CASE_KEYS = {
     "duration_s",
     "estimator",
     "joint_offsets",
+    "group",
 }
 PATIENT_KEYS = (
     "patient_mass_kg",
@@ -161,7 +162,12 @@ def load_study(path: str | Path) -> Study:
         full["gains"] = _case_gains(study.get("gains", {}), case.get("gains", {}), path, i)
         if full["start"] not in ("rest", "orbit"):
             raise ExotoolsError(f"{path.name}: case {i + 1}: start must be 'rest' or 'orbit'")
+        seeded = seeds is not None
         full.setdefault("name", _case_name(full, own_seed="seed" in case))
+        if seeded:  # the case over several seeds: the name of its row in the seeds table
+            full.setdefault("group", _case_name(full) if "name" not in case else case["name"])
+            if "name" in case:
+                full["name"] = f"{case['name']}, seed {full['seed']}"
         out.append(full)
     names = [c["name"] for c in out]
     if len(set(names)) != len(names):
@@ -379,8 +385,71 @@ def write_figures(study: Study, results: list[dict], out_dir: Path) -> None:
     plt.close(fig)
 
 
+def _case_figures(r: dict) -> dict:
+    """What a results row shows for one run; None where the figure does not apply."""
+    s = r["summary"]
+    on = s.get("regulator_on_at_s")  # None: no forward regulator in this case
+    out = {"fell": s["fell"], "fell_at": s.get("fell_at_s"), "error": None, "rms": None}
+    out["settle"] = None
+    if s["fell"]:
+        return out
+    out["error"] = s["steady_state_error"]
+    if on is not None:
+        value = s.get("velocity_rms_error_after_regulator_on")
+        out["rms"] = value if value is not None and math.isfinite(value) else None
+        out["settle"] = settle_time(r["t_step"], r["v_step"], r["case"]["velocity"], on)
+    return out
+
+
+def _spread(values: list[float], fmt: str) -> str:
+    """mean ± half the range over seeds ("–" when there is none)."""
+    if not values:
+        return "–"
+    mean, half = float(np.mean(values)), (max(values) - min(values)) / 2
+    return f"{mean:{fmt}} ± {half:.4f}" if len(values) > 1 else f"{mean:{fmt}}"
+
+
+def _seeds_table(results: list[dict]) -> list[str]:
+    """One row per case over its seeds: falls, and mean ± half-range of each figure over the
+    runs that walked (never settled counts as a miss)."""
+    groups: dict[str, list[dict]] = {}
+    for r in results:
+        if "group" in r["case"]:
+            groups.setdefault(r["case"]["group"], []).append(r)
+    if not groups:
+        return []
+    lines = [
+        "",
+        "## Over seeds",
+        "",
+        "Mean ± half the range over the seeds that walked; settle counts the seeds that settled.",
+        "",
+        "| case | seeds | fell | steady-state error [m/s] | RMS error after on [m/s] | "
+        "settle [s] (settled/walked) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, runs in groups.items():
+        done = [_case_figures(r) for r in runs if r["ok"]]
+        failed = len(runs) - len(done)
+        walked = [f for f in done if not f["fell"]]
+        fell = sum(f["fell"] for f in done)
+        fell_text = f"{fell}" + (f" (+{failed} failed to run)" if failed else "")
+        settles = [f["settle"] for f in walked if f["settle"] is not None]
+        has_on = any(f["rms"] is not None for f in walked)
+        settle_text = "–"
+        if has_on:
+            settle_text = f"{_spread(settles, '.1f')} ({len(settles)}/{len(walked)})"
+        lines.append(
+            f"| {name} | {len(runs)} | {fell_text} | "
+            f"{_spread([f['error'] for f in walked], '+.4f')} | "
+            f"{_spread([f['rms'] for f in walked if f['rms'] is not None], '.4f')} | "
+            f"{settle_text} |"
+        )
+    return lines
+
+
 def write_results_table(study: Study, results: list[dict], out_dir: Path) -> None:
-    """results.md: one row per case."""
+    """results.md: one row per run, and one per case over its seeds."""
     lines = [
         f"# {study.title}",
         "",
@@ -397,16 +466,13 @@ def write_results_table(study: Study, results: list[dict], out_dir: Path) -> Non
         if not r["ok"]:
             lines.append(f"| {name} | run failed: {r['error']} | | | | |")
             continue
-        s = r["summary"]
-        on = s.get("regulator_on_at_s")  # None: no forward regulator in this case
-        fell = "yes" if s["fell"] else "no"
-        fell_at = f"{s['fell_at_s']:.1f}" if s["fell"] else "–"
-        error = "–" if s["fell"] else f"{s['steady_state_error']:+.4f}"
-        rms = settled = "–"
-        if on is not None and not s["fell"]:
-            value = s.get("velocity_rms_error_after_regulator_on")
-            rms = f"{value:.4f}" if value is not None and math.isfinite(value) else "–"
-            settle = settle_time(r["t_step"], r["v_step"], r["case"]["velocity"], on)
-            settled = "–" if settle is None else f"{settle:.1f}"
-        lines.append(f"| {name} | {fell} | {fell_at} | {error} | {rms} | {settled} |")
+        f = _case_figures(r)
+        lines.append(
+            f"| {name} | {'yes' if f['fell'] else 'no'} | "
+            f"{'–' if f['fell_at'] is None else format(f['fell_at'], '.1f')} | "
+            f"{'–' if f['error'] is None else format(f['error'], '+.4f')} | "
+            f"{'–' if f['rms'] is None else format(f['rms'], '.4f')} | "
+            f"{'–' if f['settle'] is None else format(f['settle'], '.1f')} |"
+        )
+    lines += _seeds_table(results)
     (out_dir / "results.md").write_text("\n".join(lines) + "\n")

@@ -191,3 +191,28 @@ def test_envelope_cases_are_seeded_and_aggregated(tmp_path):
     for name in ("envelope.md", "envelope_push.png", "envelope_push.svg", "envelope_patient.png"):
         assert (tmp_path / name).exists()
     assert "| adaptive | 3 | 3 | 100% |" in (tmp_path / "envelope.md").read_text()
+
+
+def test_seeds_table_counts_falls_and_reports_only_walking_runs(tmp_path):
+    """Falls count, and report no error; figures are mean ± half range over the walkers."""
+    from exotools.studies import Study, write_results_table
+
+    def record(seed, fell, error):
+        summary = {
+            "fell": fell,
+            "fell_at_s": 12.0 if fell else None,
+            "steady_state_error": error,
+            "regulator_on_at_s": 20.0,
+            "velocity_rms_error_after_regulator_on": abs(error),
+        }
+        case = {"name": f"x, seed {seed}", "group": "x", "velocity": 0.15}
+        t = np.arange(21.0, 40.0)
+        return {"case": case, "ok": True, "summary": summary, "t_step": t, "v_step": 0.15 + 0 * t}
+
+    results = [record(0, False, 0.002), record(1, True, 0.5), record(2, False, 0.004)]
+    study = Study("s", "t", "velocity", (), tuple(r["case"] for r in results), tmp_path / "s")
+    write_results_table(study, results, tmp_path)
+    row = [x for x in (tmp_path / "results.md").read_text().splitlines() if x.startswith("| x |")]
+    assert row == ["| x | 3 | 1 | +0.0030 ± 0.0010 | 0.0030 ± 0.0010 | 1.0 ± 0.0000 (2/2) |"]
+    fell_row = next(x for x in (tmp_path / "results.md").read_text().splitlines() if "seed 1" in x)
+    assert "0.5" not in fell_row  # a fall shows no steady-state error
