@@ -140,6 +140,7 @@ class FootPlacementConfig:
     kp_y: float
     kd_y: float
     mid_step_window: float
+    average_steps: Literal[1, 2]
     stance_offset: Literal["hold", "release"]
     max_offset: float
     forward_on_at_s: float
@@ -215,7 +216,10 @@ def _convert(kind, value, where: str):
         return _build(kind, value, where)
     if typing.get_origin(kind) is Literal:
         allowed = typing.get_args(kind)
-        _require(value in allowed, f"{where} must be one of {list(allowed)}, not {value!r}")
+        _require(
+            not isinstance(value, bool) and value in allowed,
+            f"{where} must be one of {list(allowed)}, not {value!r}",
+        )
         return value
     if kind is bool:
         _require(isinstance(value, bool), f"{where} must be true or false, not {value!r}")

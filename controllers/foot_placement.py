@@ -49,6 +49,10 @@ StepMemory = namedview(
         "ref_y",
         "ref_x_prev",
         "ref_y_prev",
+        "last_vx",  # the previous single support's own window means (for stride averages)
+        "last_vy",
+        "last_ref_x",
+        "last_ref_y",
         "vx",  # v[k] and v[k−1]
         "vy",
         "vx_prev",
@@ -168,10 +172,14 @@ class FootPlacementRegulator(LeafSystem):
         if memory.samples > 0:  # v[k] of the single support that just ended
             memory.vx_prev, memory.vy_prev = memory.vx, memory.vy
             memory.ref_x_prev, memory.ref_y_prev = memory.ref_x, memory.ref_y
-            memory.vx = memory.sum_vx / memory.samples
-            memory.vy = memory.sum_vy / memory.samples
-            memory.ref_x = memory.sum_ref_x / memory.samples
-            memory.ref_y = memory.sum_ref_y / memory.samples
+            means = np.array([memory.sum_vx, memory.sum_vy, memory.sum_ref_x, memory.sum_ref_y])
+            means /= memory.samples
+            last = np.array([memory.last_vx, memory.last_vy, memory.last_ref_x, memory.last_ref_y])
+            measured = means
+            if self._gains.average_steps == 2 and memory.step >= 1:  # over the last stride
+                measured = 0.5 * (means + last)
+            memory.vx, memory.vy, memory.ref_x, memory.ref_y = measured
+            memory.last_vx, memory.last_vy, memory.last_ref_x, memory.last_ref_y = means
             memory.step += 1.0
         memory.sum_vx = memory.sum_vy = memory.sum_ref_x = memory.sum_ref_y = 0.0
         memory.samples = 0.0

@@ -376,3 +376,17 @@ def test_a_robot_on_its_gait_reads_no_error(library):
     info = RegulatorInfo(regulator.regulator_port.Eval(context))
     assert info.step == 2 and info.v_x < 0.12  # it did measure the slow mid-step speed
     np.testing.assert_allclose(regulator.offsets_port.Eval(context), 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize(("average_steps", "offset_expected"), [(1, True), (2, False)])
+def test_a_stride_average_cancels_a_left_right_alternation(library, average_steps, offset_expected):
+    """Steps alternately 0.01 m/s fast and slow around a 0.15 m/s gait: one step's average
+    reads an error, a stride's reads none."""
+    regulator, _ = make_regulator(library, average_steps=average_steps, kd_x=0.0, kd_y=0.0)
+    simulator, context = walk_steps(
+        regulator, 3, lambda tau, swing: 0.15 + 0.01 * swing, reference=0.15
+    )
+    regulator.phase_port.FixValue(context, [0.0, 0.0, 3, -1.0])  # the fourth lift-off
+    simulator.AdvanceTo(context.get_time() + DT)
+    info = RegulatorInfo(regulator.regulator_port.Eval(context))
+    assert (abs(info.dq_x) > 1e-6) == offset_expected
