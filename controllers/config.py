@@ -141,7 +141,7 @@ class FootPlacementConfig:
     kd_y: float
     mid_step_window: float
     average_steps: Literal[1, 2]
-    stance_offset: Literal["hold", "release"]
+    stance_offset: Literal["hold", "release", "both"]
     max_offset: float
     forward_on_at_s: float
     lateral_on_at_s: float

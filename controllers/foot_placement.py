@@ -15,7 +15,8 @@ reference (the gait's lateral mid-step velocity alternates with the stance side)
 During each single support the swing hip's offsets move from the values they held to the new
 ones along a smooth step, and in double support they are held, so the desired trajectories
 never jump. The stance hip either keeps its offset (`stance_offset = "hold"`) or returns to its
-nominal trajectory over that single support (`"release"`). The forward part switches on at
+nominal trajectory over that single support (`"release"`); with `"both"` the new sagittal
+offset goes on both hips, so that left and right never differ. The forward part switches on at
 `forward_on_at_s`, the lateral part at `lateral_on_at_s`.
 """
 
@@ -203,6 +204,8 @@ class FootPlacementRegulator(LeafSystem):
             goal.left_x, goal.left_y = delta
         else:
             goal.right_x, goal.right_y = delta
+        if self._gains.stance_offset == "both":  # the sagittal offsets stay left/right symmetric
+            goal.left_x = goal.right_x = delta[0]
         discrete_state.get_mutable_vector(self._blend_from).SetFromVector(held)
         discrete_state.get_mutable_vector(self._blend_to).SetFromVector(new)
         memory.swing = swing

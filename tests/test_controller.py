@@ -390,3 +390,12 @@ def test_a_stride_average_cancels_a_left_right_alternation(library, average_step
     simulator.AdvanceTo(context.get_time() + DT)
     info = RegulatorInfo(regulator.regulator_port.Eval(context))
     assert (abs(info.dq_x) > 1e-6) == offset_expected
+
+
+def test_both_hips_get_the_same_sagittal_offset_when_asked(library):
+    regulator, gains = make_regulator(library, stance_offset="both", kd_x=0.0, kd_y=0.0)
+    simulator, context = walk_steps(regulator, 1, lambda tau, swing: 0.12)
+    regulator.phase_port.FixValue(context, [2.0, 1.0, 1, 1.0])
+    simulator.AdvanceTo(context.get_time() + DT)  # the lift-off of the left leg
+    hips = regulator.hip_offsets(context)
+    assert hips.left_x == hips.right_x == pytest.approx(gains.foot_placement.kp_x * 0.03)
