@@ -40,6 +40,7 @@ StepMemory = namedview(
         "last_domain",  # domain at the previous tick (−1 before the first)
         "last_tau",
         "swing",  # swing side of the single support in progress (+1 left, −1 right, 0 none)
+        "last_swing",  # swing side of the last single support that ended
         "step",  # steps measured so far
         "sum_vx",  # sums over the current single support's mid-step window
         "sum_vy",
@@ -77,8 +78,13 @@ def smoothstep(s: float) -> float:
 class FootPlacementRegulator(LeafSystem):
     """Offsets δq on the swing hip's sagittal and frontal joints from mid-step velocities.
 
+    With `heading_gain` (not in the paper; 0 turns it off), each lift-off also sets the swing
+    hip's transverse offset δq_z = −heading_gain · ψ (ψ the pelvis yaw, signed by the joint's
+    axis), so the foot lands turned back toward the world x axis; the offset returns to zero
+    over that leg's stance, which turns the pelvis with it.
+
     Input ports: `phase` (the controller's `Phase`), `velocity` (pelvis velocity in the world
-    frame; ground truth or the estimator, behind the same port), `torso` (roll, pitch),
+    frame; ground truth or the estimator, behind the same port), `torso` (roll, pitch), `yaw`,
     `reference_velocity` (the gait's pelvis velocity, world frame, from the controller). Output
     ports: `joint_offsets` (δq, `joint_names` order) and `regulator` (a `RegulatorInfo`).
     """
@@ -101,17 +107,20 @@ class FootPlacementRegulator(LeafSystem):
         self._window = (0.5 - half, 0.5 + half)
         self._sagittal = [names.index(f"{s}_hip_sagittal") for s in ("left", "right")]
         self._frontal = [names.index(f"{s}_hip_frontal") for s in ("left", "right")]
+        self._transverse = [names.index(f"{s}_hip_transverse") for s in ("left", "right")]
         self._n = len(names)
 
         self.phase_port = self.DeclareVectorInputPort("phase", len(Phase.get_fields()))
         self.velocity_port = self.DeclareVectorInputPort("velocity", 3)
         self.torso_port = self.DeclareVectorInputPort("torso", 2)
         self.reference_port = self.DeclareVectorInputPort("reference_velocity", 3)
+        self.yaw_port = self.DeclareVectorInputPort("yaw", 1)
 
         size = len(SideOffsets.get_fields())
         self._held = self.DeclareDiscreteState(size)
         self._blend_from = self.DeclareDiscreteState(size)
         self._blend_to = self.DeclareDiscreteState(size)
+        self._turn = self.DeclareDiscreteState(2)  # transverse offsets of the left, right hip
         memory = np.zeros(len(StepMemory.get_fields()))
         StepMemory(memory).last_domain = -1.0
         self._memory = self.DeclareDiscreteState(memory)
@@ -119,7 +128,7 @@ class FootPlacementRegulator(LeafSystem):
 
         own_state = {
             self.discrete_state_ticket(i)
-            for i in (self._held, self._blend_from, self._blend_to, self._memory)
+            for i in (self._held, self._blend_from, self._blend_to, self._turn, self._memory)
         }
         self.offsets_port = self.DeclareVectorOutputPort(
             "joint_offsets",
@@ -162,6 +171,7 @@ class FootPlacementRegulator(LeafSystem):
         if phase.domain != memory.last_domain:
             if memory.swing != 0.0:  # a single support just ended: hold where the blend got to
                 held[:] = self._blend(context, memory.last_tau)
+                memory.last_swing = memory.swing
                 memory.swing = 0.0
             if phase.swing != 0.0 and memory.last_domain >= 0:  # lift-off: a new step
                 self._new_step(context, discrete_state, memory, held, phase.swing)
@@ -206,6 +216,14 @@ class FootPlacementRegulator(LeafSystem):
             goal.right_x, goal.right_y = delta
         if self._gains.stance_offset == "both":  # the sagittal offsets stay left/right symmetric
             goal.left_x = goal.right_x = delta[0]
+        if self._gains.heading_gain and context.get_time() >= self._on[1]:
+            yaw = float(self.yaw_port.Eval(context)[0])
+            axis = 1.0 if swing > 0 else -1.0  # the hips' transverse axes are +z left, -z right
+            limit = self._gains.max_heading_offset
+            turn = discrete_state.get_mutable_vector(self._turn).get_mutable_value()
+            turn[0 if swing > 0 else 1] = np.clip(
+                -self._gains.heading_gain * yaw / axis, -limit, limit
+            )
         discrete_state.get_mutable_vector(self._blend_from).SetFromVector(held)
         discrete_state.get_mutable_vector(self._blend_to).SetFromVector(new)
         memory.swing = swing
@@ -224,6 +242,21 @@ class FootPlacementRegulator(LeafSystem):
             return SideOffsets(self._blend(context, Phase(self.phase_port.Eval(context)).tau))
         return SideOffsets(self._vector(context, self._held).copy())
 
+    def turn_offsets(self, context) -> np.ndarray:
+        """Transverse offsets of the left and right hip now: in over the leg's swing, held
+        through the double support after it, out over its stance."""
+        phase = Phase(self.phase_port.Eval(context))
+        memory = StepMemory(self._vector(context, self._memory))
+        turn = self._vector(context, self._turn)
+        ramp = smoothstep(phase.tau)
+        out = np.zeros(2)
+        for i, side in enumerate((1.0, -1.0)):
+            if phase.swing == side:
+                out[i] = turn[i] * ramp
+            elif memory.last_swing == side:
+                out[i] = turn[i] * (1.0 - ramp) if phase.swing == -side else turn[i]
+        return out
+
     def _calc_offsets(self, context, output: BasicVector) -> None:
         hips = self.hip_offsets(context)
         out = output.get_mutable_value()
@@ -231,6 +264,7 @@ class FootPlacementRegulator(LeafSystem):
         out[self._sagittal] = hips.left_x, hips.right_x
         # +y moves the swing sole to the left: abduct the left hip, adduct the right one
         out[self._frontal] = hips.left_y, -hips.right_y
+        out[self._transverse] = self.turn_offsets(context)
 
     def _calc_info(self, context, output: BasicVector) -> None:
         memory = StepMemory(self._vector(context, self._memory))

@@ -128,6 +128,9 @@ class InvariantEKF(LeafSystem):
         self.torso_port = self.DeclareVectorOutputPort(
             "torso", 2, self._calc_torso, prerequisites_of_calc=only_state
         )
+        self.yaw_port = self.DeclareVectorOutputPort(
+            "yaw", 1, self._calc_yaw, prerequisites_of_calc=only_state
+        )
         self.covariance_port = self.DeclareVectorOutputPort(
             "covariance", NE, self._calc_cov, prerequisites_of_calc=only_state
         )
@@ -271,6 +274,9 @@ class InvariantEKF(LeafSystem):
 
     def _calc_torso(self, context, output: BasicVector) -> None:
         output.SetFromVector(pin.rpy.matrixToRpy(self._matrix(context)[:3, :3])[:2])
+
+    def _calc_yaw(self, context, output: BasicVector) -> None:
+        output.SetFromVector(pin.rpy.matrixToRpy(self._matrix(context)[:3, :3])[2:])
 
     def _calc_cov(self, context, output: BasicVector) -> None:
         P = context.get_discrete_state(self._state).get_value()[P_SL].reshape(NE, NE)

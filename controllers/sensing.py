@@ -30,7 +30,8 @@ class JointEncoders(LeafSystem):
 
 
 class PelvisTruth(LeafSystem):
-    """Ground-truth pelvis state: output `pelvis` = [p (world), rpy, v (world), ω (world)]."""
+    """Ground-truth pelvis state: output `pelvis` = [p (world), rpy, v (world), ω (world)], and
+    behind the estimator's port names `velocity`, `torso` (roll, pitch) and `yaw`."""
 
     def __init__(self, converter: StateConverter):
         """One input, `plant_state`."""
@@ -42,6 +43,7 @@ class PelvisTruth(LeafSystem):
         self.pelvis_port = self.DeclareVectorOutputPort("pelvis", 12, self._calc)
         self.velocity_port = self.DeclareVectorOutputPort("velocity", 3, self._calc_velocity)
         self.torso_port = self.DeclareVectorOutputPort("torso", 2, self._calc_torso)
+        self.yaw_port = self.DeclareVectorOutputPort("yaw", 1, self._calc_yaw)
 
     def _calc(self, context, output: BasicVector) -> None:
         q, v = self._conv.x_from_drake(self.plant_state_port.Eval(context))
@@ -51,6 +53,10 @@ class PelvisTruth(LeafSystem):
     def _calc_torso(self, context, output: BasicVector) -> None:
         quat = self._conv.base_quaternion_xyzw(self.plant_state_port.Eval(context))
         output.SetFromVector(pin.rpy.matrixToRpy(pin.Quaternion(quat).toRotationMatrix())[:2])
+
+    def _calc_yaw(self, context, output: BasicVector) -> None:
+        quat = self._conv.base_quaternion_xyzw(self.plant_state_port.Eval(context))
+        output.SetFromVector(pin.rpy.matrixToRpy(pin.Quaternion(quat).toRotationMatrix())[2:])
 
     def _calc_velocity(self, context, output: BasicVector) -> None:
         output.SetFromVector(self._conv.base_world_velocity(self.plant_state_port.Eval(context)))

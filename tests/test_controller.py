@@ -199,6 +199,7 @@ def walk_steps(regulator, steps, velocity_at, reference=0.15):
     simulator = Simulator(regulator)
     context = simulator.get_mutable_context()
     regulator.torso_port.FixValue(context, [0.0, 0.0])
+    regulator.yaw_port.FixValue(context, [0.0])
     regulator.reference_port.FixValue(context, [reference, 0.0, 0.0])
     t = 0.0
     for k in range(steps):
@@ -250,6 +251,7 @@ def test_lateral_offset_goes_on_the_swing_hip_frontal_joint(library):
     simulator = Simulator(regulator)
     context = simulator.get_mutable_context()
     regulator.torso_port.FixValue(context, [0.0, 0.0])
+    regulator.yaw_port.FixValue(context, [0.0])
     regulator.reference_port.FixValue(context, [0.15, 0.0, 0.0])
     regulator.velocity_port.FixValue(context, [0.15, -0.02, 0.0])
     t = 0.0
@@ -364,6 +366,7 @@ def test_a_robot_on_its_gait_reads_no_error(library):
     simulator = Simulator(regulator)
     context = simulator.get_mutable_context()
     regulator.torso_port.FixValue(context, [0.0, 0.0])
+    regulator.yaw_port.FixValue(context, [0.0])
     t = 0.0
     for domain, swing in ((0, -1.0), (1, 0.0), (2, 1.0), (3, 0.0), (0, -1.0)):
         for tau in np.linspace(0.0, 1.0, 51):
@@ -399,3 +402,29 @@ def test_both_hips_get_the_same_sagittal_offset_when_asked(library):
     simulator.AdvanceTo(context.get_time() + DT)  # the lift-off of the left leg
     hips = regulator.hip_offsets(context)
     assert hips.left_x == hips.right_x == pytest.approx(gains.foot_placement.kp_x * 0.03)
+
+
+def test_heading_term_turns_the_landing_foot_back_and_returns_over_its_stance(library):
+    """Yawed +0.1 rad at the lift-off of the left leg: its hip turns the foot by −K·0.1 over
+    the swing, holds through the double support, and returns to zero over its stance."""
+    regulator, gains = make_regulator(library, heading_gain=0.5)
+    simulator, context = walk_steps(regulator, 1, lambda tau, swing: 0.15)
+    regulator.yaw_port.FixValue(context, [0.1])
+    left = library.joint_names.index("left_hip_transverse")
+    right = library.joint_names.index("right_hip_transverse")
+    t = context.get_time()
+    for phase in ([2.0, 0.0, 1, 1.0], [2.0, 1.0, 1, 1.0], [3.0, 0.5, 2, 0.0]):
+        regulator.phase_port.FixValue(context, phase)
+        t += DT
+        simulator.AdvanceTo(t)
+    turn = -0.5 * 0.1  # the left hip's axis is +z
+    assert regulator.offsets_port.Eval(context)[left] == pytest.approx(turn)  # held in DS
+    regulator.phase_port.FixValue(context, [0.0, 0.5, 2, -1.0])  # the right leg swings
+    t += DT
+    simulator.AdvanceTo(t)
+    assert regulator.offsets_port.Eval(context)[left] == pytest.approx(turn * 0.5)  # returning
+    regulator.phase_port.FixValue(context, [0.0, 1.0, 2, -1.0])
+    offsets = regulator.offsets_port.Eval(context)
+    assert offsets[left] == pytest.approx(0.0, abs=1e-12)
+    # the right hip turned too at its own lift-off, with its axis' sign (−z): +K·0.1
+    assert offsets[right] == pytest.approx(0.5 * 0.1)

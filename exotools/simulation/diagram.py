@@ -136,11 +136,13 @@ def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) 
     # what the controller and the regulator believe about the pelvis
     estimator = imu = None
     velocity_source, torso_source = sensors.truth.velocity_port, sensors.truth.torso_port
+    yaw_source = sensors.truth.yaw_port
     if config.estimator == "inekf":
         estimator, imu = _add_estimator(builder, plant, model, library.joint_names, config)
         builder.Connect(sensors.encoders.joint_state_port, estimator.joint_state_port)
         builder.Connect(sensors.contact.contact_port, estimator.contact_port)
         velocity_source, torso_source = estimator.velocity_port, estimator.torso_port
+        yaw_source = estimator.yaw_port
     builder.Connect(torso_source, controller.pelvis_orientation_port)
 
     regulator = _add_regulator(builder, library.joint_names, gains, config)
@@ -154,6 +156,7 @@ def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) 
         builder.Connect(velocity_source, regulator.velocity_port)
         builder.Connect(torso_source, regulator.torso_port)
         builder.Connect(controller.reference_velocity_port, regulator.reference_port)
+        builder.Connect(yaw_source, regulator.yaw_port)
         builder.Connect(regulator.offsets_port, controller.offsets_port)
 
     push = builder.AddNamedSystem("push", PelvisPush(plant, config.pushes))
