@@ -123,12 +123,15 @@ def test_summary_of_a_known_motion():
     times = np.arange(0.0, 20.0, 0.01)
     pelvis = np.zeros((len(times), 12))
     pelvis[:, 0] = 0.12 * times
+    pelvis[:, 1] = -0.01 * times  # drifting right
+    pelvis[:, 5] = 0.2  # yawed
     phase = np.zeros((len(times), 4))
     phase[(times % 1.0) < 0.6, 3] = 1.0  # a lift-off every second
     s = summarize(times, pelvis, phase, 0.15, None, 20.0, 4.0)
     assert s["mean_velocity_last_10_steps"] == pytest.approx(0.12)
     assert s["steady_state_error"] == pytest.approx(0.03)
     assert s["velocity_rms_error"] == pytest.approx(0.03)
+    assert s["final_yaw_rad"] == 0.2 and s["lateral_drift_m"] == pytest.approx(-0.01 * times[-1])
     assert (
         s["steps"] == 18
         and not s["fell"]

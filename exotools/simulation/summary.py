@@ -54,6 +54,9 @@ def summarize(
         "steps": len(v_step),
         "wall_time_s": wall_time,
         "real_time_factor": (float(times[-1]) / wall_time) if wall_time > 0 and len(times) else 0.0,
+        # where the walk went besides forward: pelvis yaw and sideways drift at the end
+        "final_yaw_rad": float(pelvis[-1, 5]) if len(times) else 0.0,
+        "lateral_drift_m": float(pelvis[-1, 1] - pelvis[0, 1]) if len(times) else 0.0,
     }
     if regulator_on_at is not None:
         summary["regulator_on_at_s"] = regulator_on_at
