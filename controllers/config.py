@@ -193,7 +193,9 @@ class ControllerGains:
         """A copy with some keys of one section changed (checked like a file)."""
         table = dataclasses.asdict(getattr(self, section))
         table.update(values)
-        sections = {f.name: dataclasses.asdict(getattr(self, f.name)) for f in _fields(self)}
+        sections = {
+            f.name: dataclasses.asdict(getattr(self, f.name)) for f in dataclasses.fields(self)
+        }
         sections[section] = table
         return _build(ControllerGains, sections, "")
 
@@ -205,10 +207,6 @@ def _key(where: str, name: str) -> str:
 def _require(condition: bool, message: str) -> None:
     if not condition:
         raise ExotoolsError(message)
-
-
-def _fields(cls) -> tuple[dataclasses.Field, ...]:
-    return dataclasses.fields(cls)
 
 
 def _convert(kind, value, where: str):
@@ -247,7 +245,7 @@ def _build(cls, table, where: str):
     """Instantiate the dataclass `cls` from a TOML table, checking every key."""
     _require(isinstance(table, dict), f"[{where}] must be a table")
     hints = typing.get_type_hints(cls)
-    names = [f.name for f in _fields(cls)]
+    names = [f.name for f in dataclasses.fields(cls)]
     unknown = sorted(set(table) - set(names))
     if unknown:
         raise ExotoolsError(f"unknown key {_key(where, unknown[0])!r} (known: {', '.join(names)})")

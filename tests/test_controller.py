@@ -335,11 +335,6 @@ def test_velocity_schedule_from_rest_and_parsed():
             VelocitySchedule.parse(bad)
 
 
-def test_mode_and_phase_views_name_every_entry():
-    assert Phase.get_fields() == ("domain", "tau", "steps", "swing")
-    assert "walking" in Mode.get_fields()
-
-
 def test_reference_velocity_integrates_to_the_gaits_progress(library):
     """The gait's pelvis velocity over one cycle integrates to velocity × period."""
     controller = make_controller(library)

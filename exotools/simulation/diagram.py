@@ -124,7 +124,10 @@ def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) 
     converter = StateConverter(plant, model)
     if library.joint_names != converter.joint_names:
         raise ValueError("the simulated model's joints differ from the library's")
-    sensors = _add_sensors(builder, plant, converter, library, gains, config.time_step)
+    nominal = model if urdf == library.model["urdf"] else load_pinocchio(library.model["urdf"])
+    sensors = _add_sensors(
+        builder, plant, converter, pin.computeTotalMass(nominal), gains, config.time_step
+    )
     command = builder.AddNamedSystem("velocity_command", schedule.source())
     controller = _add_controller(
         builder, plant, instance, model, converter, library, gains, config, schedule.at(0.0)
@@ -227,9 +230,10 @@ class _Sensors:
     contact: SoleContactSensor
 
 
-def _add_sensors(builder, plant, converter, library: GaitLibrary, gains, dt: float) -> _Sensors:
-    """Encoders, the ground-truth pelvis, and sole contact with the nominal model's weight."""
-    nominal_weight = pin.computeTotalMass(load_pinocchio(library.model["urdf"])) * 9.81
+def _add_sensors(builder, plant, converter, nominal_mass: float, gains, dt: float) -> _Sensors:
+    """Encoders, the ground-truth pelvis, and sole contact with the nominal model's weight (the
+    library's model: the controller does not know the true plant's mass)."""
+    nominal_weight = nominal_mass * 9.81
     encoders = builder.AddNamedSystem("encoders", JointEncoders(converter))
     truth = builder.AddNamedSystem("pelvis_truth", PelvisTruth(converter))
     contact = builder.AddNamedSystem(
