@@ -147,12 +147,15 @@ class FootPlacementConfig:
     lateral_on_at_s: float
     heading_gain: float
     max_heading_offset: float
+    speed_gain: float
+    max_speed_offset: float
 
     def check(self, where: str) -> None:
         """The window is a phase interval; the clips are positive."""
         _require(0.0 < self.mid_step_window <= 1.0, f"{where}.mid_step_window must be in (0, 1]")
         _require(self.max_offset > 0.0, f"{where}.max_offset must be > 0")
         _require(self.max_heading_offset > 0.0, f"{where}.max_heading_offset must be > 0")
+        _require(self.max_speed_offset > 0.0, f"{where}.max_speed_offset must be > 0")
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,12 @@ never jump. The stance hip either keeps its offset (`stance_offset = "hold"`) or
 nominal trajectory over that single support (`"release"`); with `"both"` the new sagittal
 offset goes on both hips, so that left and right never differ. The forward part switches on at
 `forward_on_at_s`, the lateral part at `lateral_on_at_s`.
+
+With `speed_gain` (not in the paper; 0 turns it off) the regulator also moves the gait the
+controller walks: its `command_offset` output c[k] = c[k−1] + speed_gain (v_cmd[k] − v̄[k]),
+with v̄[k] the pelvis velocity averaged over the whole step that just ended and v_cmd[k] the
+command over it, is added to the commanded velocity. The hip terms then compare v[k] with the
+walked gait's reference rescaled to the commanded speed, so that both act toward v_cmd.
 """
 
 from __future__ import annotations
@@ -61,11 +67,15 @@ StepMemory = namedview(
         "vy_prev",
         "psi_x",  # the adaptive term of the current step (0 for the heuristic)
         "psi_y",
+        "sum_step_vx",  # sums over the whole step in progress (lift-off to lift-off)
+        "sum_step_command",
+        "step_samples",
     ],
 )
 #: The `regulator` output: the swing hip's new offsets, v[k], Ψ, step count, |Ŵ|.
 RegulatorInfo = namedview(
-    "RegulatorInfo", ["dq_x", "dq_y", "v_x", "v_y", "psi_x", "psi_y", "step", "w_x", "w_y"]
+    "RegulatorInfo",
+    ["dq_x", "dq_y", "v_x", "v_y", "psi_x", "psi_y", "step", "w_x", "w_y", "speed_offset"],
 )
 
 
@@ -85,8 +95,10 @@ class FootPlacementRegulator(LeafSystem):
 
     Input ports: `phase` (the controller's `Phase`), `velocity` (pelvis velocity in the world
     frame; ground truth or the estimator, behind the same port), `torso` (roll, pitch), `yaw`,
-    `reference_velocity` (the gait's pelvis velocity, world frame, from the controller). Output
-    ports: `joint_offsets` (δq, `joint_names` order) and `regulator` (a `RegulatorInfo`).
+    `reference_velocity` (the gait's pelvis velocity, world frame, from the controller),
+    `commanded_velocity` (the target speed, before `command_offset`). Output ports:
+    `joint_offsets` (δq, `joint_names` order), `command_offset` (m/s, added to the command the
+    controller receives) and `regulator` (a `RegulatorInfo`).
     """
 
     def __init__(
@@ -115,12 +127,14 @@ class FootPlacementRegulator(LeafSystem):
         self.torso_port = self.DeclareVectorInputPort("torso", 2)
         self.reference_port = self.DeclareVectorInputPort("reference_velocity", 3)
         self.yaw_port = self.DeclareVectorInputPort("yaw", 1)
+        self.command_port = self.DeclareVectorInputPort("commanded_velocity", 1)
 
         size = len(SideOffsets.get_fields())
         self._held = self.DeclareDiscreteState(size)
         self._blend_from = self.DeclareDiscreteState(size)
         self._blend_to = self.DeclareDiscreteState(size)
         self._turn = self.DeclareDiscreteState(2)  # transverse offsets of the left, right hip
+        self._speed = self.DeclareDiscreteState(1)  # c[k], the gait-speed offset
         memory = np.zeros(len(StepMemory.get_fields()))
         StepMemory(memory).last_domain = -1.0
         self._memory = self.DeclareDiscreteState(memory)
@@ -135,6 +149,12 @@ class FootPlacementRegulator(LeafSystem):
             self._n,
             self._calc_offsets,
             prerequisites_of_calc=own_state | {self.phase_port.ticket()},
+        )
+        self.command_offset_port = self.DeclareVectorOutputPort(
+            "command_offset",
+            1,
+            self._calc_command_offset,
+            prerequisites_of_calc={self.discrete_state_ticket(self._speed)},
         )
         self.regulator_port = self.DeclareVectorOutputPort(
             "regulator",
@@ -160,9 +180,18 @@ class FootPlacementRegulator(LeafSystem):
         phase = Phase(self.phase_port.Eval(context))
         memory = StepMemory(discrete_state.get_mutable_vector(self._memory).get_mutable_value())
         held = discrete_state.get_mutable_vector(self._held).get_mutable_value()
+        speed = self._gains.speed_gain != 0.0
+        if speed:
+            memory.sum_step_vx += self.velocity_port.Eval(context)[0]
+            memory.sum_step_command += self.command_port.Eval(context)[0]
+            memory.step_samples += 1.0
         if phase.swing != 0.0 and self._window[0] <= phase.tau <= self._window[1]:
             v = self.velocity_port.Eval(context)
             ref = self.reference_port.Eval(context)
+            if speed:  # the walked gait's reference, rescaled to the commanded speed
+                command = self.command_port.Eval(context)[0]
+                offset = self._vector(context, self._speed)[0]
+                ref = ref * command / max(command + offset, 1e-3)
             memory.sum_vx += v[0]
             memory.sum_vy += v[1]
             memory.sum_ref_x += ref[0]
@@ -194,6 +223,7 @@ class FootPlacementRegulator(LeafSystem):
             memory.step += 1.0
         memory.sum_vx = memory.sum_vy = memory.sum_ref_x = memory.sum_ref_y = 0.0
         memory.samples = 0.0
+        self._update_speed(context, discrete_state, memory)
         v = np.array([memory.vx, memory.vy])
         error = np.array([memory.ref_x, memory.ref_y]) - v
         # the change of v[k] relative to the gait's own change (the gait's lateral mid-step
@@ -227,6 +257,15 @@ class FootPlacementRegulator(LeafSystem):
         discrete_state.get_mutable_vector(self._blend_from).SetFromVector(held)
         discrete_state.get_mutable_vector(self._blend_to).SetFromVector(new)
         memory.swing = swing
+
+    def _update_speed(self, context, discrete_state, memory: StepMemory) -> None:
+        """c[k] from the step that just ended, once the forward regulator is on."""
+        if memory.step_samples > 0 and context.get_time() >= self._on[0] and memory.step >= 2:
+            error = (memory.sum_step_command - memory.sum_step_vx) / memory.step_samples
+            offset = discrete_state.get_mutable_vector(self._speed).get_mutable_value()
+            limit = self._gains.max_speed_offset
+            offset[0] = np.clip(offset[0] + self._gains.speed_gain * error, -limit, limit)
+        memory.sum_step_vx = memory.sum_step_command = memory.step_samples = 0.0
 
     def _blend(self, context, tau: float) -> np.ndarray:
         """The hip offsets at phase τ of the single support in progress."""
@@ -266,6 +305,9 @@ class FootPlacementRegulator(LeafSystem):
         out[self._frontal] = hips.left_y, -hips.right_y
         out[self._transverse] = self.turn_offsets(context)
 
+    def _calc_command_offset(self, context, output: BasicVector) -> None:
+        output.SetFromVector(self._vector(context, self._speed))
+
     def _calc_info(self, context, output: BasicVector) -> None:
         memory = StepMemory(self._vector(context, self._memory))
         goal = SideOffsets(self._vector(context, self._blend_to))
@@ -277,3 +319,4 @@ class FootPlacementRegulator(LeafSystem):
         info.psi_x, info.psi_y = memory.psi_x, memory.psi_y
         info.step = memory.step
         info.w_x, info.w_y = self.weight_norms(context)
+        info.speed_offset = self._vector(context, self._speed)[0]

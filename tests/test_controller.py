@@ -201,6 +201,7 @@ def walk_steps(regulator, steps, velocity_at, reference=0.15):
     regulator.torso_port.FixValue(context, [0.0, 0.0])
     regulator.yaw_port.FixValue(context, [0.0])
     regulator.reference_port.FixValue(context, [reference, 0.0, 0.0])
+    regulator.command_port.FixValue(context, [reference])
     t = 0.0
     for k in range(steps):
         swing = -1.0 if k % 2 == 0 else 1.0
@@ -423,3 +424,22 @@ def test_heading_term_turns_the_landing_foot_back_and_returns_over_its_stance(li
     assert offsets[left] == pytest.approx(0.0, abs=1e-12)
     # the right hip turned too at its own lift-off, with its axis' sign (−z): +K·0.1
     assert offsets[right] == pytest.approx(0.5 * 0.1)
+
+
+def test_gait_speed_offset_integrates_the_step_averaged_error(library):
+    """Walking a steady 0.14 m/s for a 0.15 command: each lift-off after the second step adds
+    speed_gain · 0.01 to the command offset, clipped at max_speed_offset; off by default."""
+    regulator, gains = make_regulator(library, kp_x=0.0, kd_x=0.0, speed_gain=0.5)
+    _, context = walk_steps(regulator, 6, lambda tau, swing: 0.14, reference=0.15)
+    # lift-offs after steps 2..5 of the 6 walked update c (step >= 2 at the update)
+    offset = regulator.command_offset_port.Eval(context)[0]
+    assert offset == pytest.approx(4 * 0.5 * 0.01, rel=1e-6)
+    assert RegulatorInfo(regulator.regulator_port.Eval(context)).speed_offset == offset
+
+    clipped, _ = make_regulator(library, kp_x=0.0, speed_gain=50.0, max_speed_offset=0.02)
+    _, context = walk_steps(clipped, 6, lambda tau, swing: 0.14, reference=0.15)
+    assert clipped.command_offset_port.Eval(context)[0] == pytest.approx(0.02)
+
+    default, _ = make_regulator(library)
+    _, context = walk_steps(default, 6, lambda tau, swing: 0.14, reference=0.15)
+    assert default.command_offset_port.Eval(context)[0] == 0.0

@@ -16,7 +16,12 @@ from pydrake.multibody.plant import (
 )
 from pydrake.multibody.tree import PdControllerGains
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, VectorLogSink
+from pydrake.systems.primitives import (
+    Adder,
+    ConstantVectorSource,
+    LogVectorOutput,
+    VectorLogSink,
+)
 
 from controllers.config import ControllerGains, ServoConfig, load_gains
 from controllers.foot_placement import FootPlacementRegulator
@@ -134,7 +139,6 @@ def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) 
     )
     builder.Connect(sensors.encoders.joint_state_port, controller.joint_state_port)
     builder.Connect(sensors.contact.contact_port, controller.contact_port)
-    builder.Connect(command.get_output_port(), controller.command_port)
 
     # what the controller and the regulator believe about the pelvis
     estimator = imu = None
@@ -154,7 +158,14 @@ def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) 
             "no_regulator", ConstantVectorSource(_fixed_offsets(library.joint_names, config))
         )
         builder.Connect(fixed.get_output_port(), controller.offsets_port)
+        builder.Connect(command.get_output_port(), controller.command_port)
     else:
+        # the controller walks the commanded speed plus the regulator's gait-speed offset
+        walked = builder.AddNamedSystem("walked_command", Adder(2, 1))
+        builder.Connect(command.get_output_port(), walked.get_input_port(0))
+        builder.Connect(regulator.command_offset_port, walked.get_input_port(1))
+        builder.Connect(walked.get_output_port(), controller.command_port)
+        builder.Connect(command.get_output_port(), regulator.command_port)
         builder.Connect(controller.phase_port, regulator.phase_port)
         builder.Connect(velocity_source, regulator.velocity_port)
         builder.Connect(torso_source, regulator.torso_port)
