@@ -6,7 +6,10 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 OUT ?= out
 
-.PHONY: demo talos test lint format install clean
+# the paper's section IV studies (studies/claims.toml judges their claims)
+PAPER_STUDIES := speeds pelvis_mass com_offset other_model_gait pushes
+
+.PHONY: demo talos reproduce test lint format install clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -c 'import sys; sys.exit("exotools needs Python 3.11 or newer" if sys.version_info < (3, 11) else 0)'
@@ -34,6 +37,19 @@ talos: install
 	$(BIN)/exotools gait check $(OUT)/talos_library.json
 	$(BIN)/exotools simulate --robot models/talos.toml --library $(OUT)/talos_library.json \
 		--velocity 0.15 --duration 30 --regulator adaptive --html --out $(OUT)/talos_walk
+
+# the nominal library every study walks (docs/gait_optimization.md)
+$(OUT)/library.json: | install
+	mkdir -p $(OUT)
+	$(BIN)/exotools gait build --velocities 0.05:0.25:0.025 --jobs 2 -o $@
+
+# every paper study (resumable: finished cases are kept), then results/ and docs/reproduction.md
+reproduce: install $(OUT)/library.json
+	for s in $(PAPER_STUDIES); do \
+		$(BIN)/exotools study run studies/$$s.toml --jobs 2 --out $(OUT)/reproduce/$$s || exit 1; \
+	done
+	$(BIN)/exotools study publish $(addprefix $(OUT)/reproduce/,$(PAPER_STUDIES)) --results results
+	$(BIN)/exotools study page studies/claims.toml --results results --page docs/reproduction.md
 
 test: install
 	$(BIN)/python -m pytest -q

@@ -17,6 +17,7 @@ import json
 import math
 import tomllib
 import traceback
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -65,6 +66,8 @@ STUDY_KEYS = {
     "start",
     "gains",
 }
+#: the figures a study can draw: step-averaged forward velocity, or its running RMS error
+FIGURES = {"velocity", "rms"}
 # a [random] table (exotools.envelope) adds seeded Monte-Carlo scenarios, each run with every
 # regulator, and makes the study an envelope study
 
@@ -75,7 +78,7 @@ class Study:
 
     name: str
     title: str
-    figure: str
+    figures: tuple[str, ...]
     recordings: tuple[str, ...]
     cases: tuple[dict, ...]
     source: Path
@@ -172,11 +175,21 @@ def load_study(path: str | Path) -> Study:
     names = [c["name"] for c in out]
     if len(set(names)) != len(names):
         raise ExotoolsError(f"{path.name}: two cases have the same name")
+    figure = study.get("figure", "velocity")
+    figures = tuple(figure) if isinstance(figure, list) else (figure,)
+    if not figures or any(f not in FIGURES for f in figures):
+        raise ExotoolsError(f"{path.name}: figure must be one of, or a list of, {sorted(FIGURES)}")
+    recordings = study.get("recordings", [])
+    if not isinstance(recordings, list) or not all(isinstance(r, str) for r in recordings):
+        raise ExotoolsError(f"{path.name}: recordings must be a list of case names")
+    for name in recordings:
+        if name not in names:
+            raise ExotoolsError(f"{path.name}: recordings: no case is named {name!r}")
     return Study(
         name=str(study.get("name", path.stem)),
         title=str(study.get("title", path.stem)),
-        figure=str(study.get("figure", "velocity")),
-        recordings=tuple(study.get("recordings", [])),
+        figures=figures,
+        recordings=recordings,
         cases=tuple(out),
         source=path,
         envelope="random" in raw,
@@ -339,50 +352,83 @@ def run_study(
     return results
 
 
+def _groups(results: list[dict]) -> dict[str, list[dict]]:
+    """Runs by case over seeds (the case's own name when it has no seeds)."""
+    groups: dict[str, list[dict]] = {}
+    for r in results:
+        groups.setdefault(r["case"].get("group", r["case"]["name"]), []).append(r)
+    return groups
+
+
+def _running_rms(target: float, v: np.ndarray) -> np.ndarray:
+    errors = target - v
+    return np.sqrt(np.cumsum(errors**2) / np.arange(1, len(errors) + 1))
+
+
 def write_figures(study: Study, results: list[dict], out_dir: Path) -> None:
-    """The study's figure, PNG and SVG, with the paper's axes."""
+    """The study's figures, PNG and SVG, with the paper's axes: per case, the mean over its
+    seeds (a line) and their range (a band), each fall marked where it happened."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(10, 5.5), constrained_layout=True)
-    marked_on = set()
-    for r in results:
-        if not r["ok"]:
-            continue
-        t, v = np.asarray(r["t_step"]), np.asarray(r["v_step"])
-        target = r["case"]["velocity"]
-        label = r["case"]["name"]
-        if r["summary"]["fell"]:
-            label += f" (fell at {r['summary']['fell_at_s']:.1f} s)"
-        if study.figure == "rms":
-            errors = target - v
-            y = np.sqrt(np.cumsum(errors**2) / np.arange(1, len(errors) + 1))
-            ax.plot(t, y, "-", label=label)
-        else:
-            (line,) = ax.plot(t, v, "-", marker=".", ms=3, label=label)
-            ax.axhline(target, color=line.get_color(), ls="--", lw=0.8)
-        on = r["summary"].get("regulator_on_at_s")
-        if on is not None and on not in marked_on:
-            ax.axvline(on, color="tab:green", lw=1)
-            marked_on.add(on)
-        for push in r["summary"].get("pushes", []):
-            ax.axvspan(
-                push["start_s"], push["start_s"] + push["duration_s"], color="tab:red", alpha=0.15
+    for kind in study.figures:
+        fig, ax = plt.subplots(figsize=(10, 5.5), constrained_layout=True)
+        marked_on, marked_push = set(), set()
+        for group, runs in _groups([r for r in results if r["ok"]]).items():
+            target = runs[0]["case"]["velocity"]
+            series = []
+            for r in runs:
+                t, v = np.asarray(r["t_step"]), np.asarray(r["v_step"])
+                series.append((t, _running_rms(target, v) if kind == "rms" else v))
+            falls = [r["summary"]["fell_at_s"] for r in runs if r["summary"]["fell"]]
+            label = group + (f" ({len(runs)} seeds)" if len(runs) > 1 else "")
+            if falls:
+                label += f", fell {len(falls)}×"
+            end = max((t[-1] for t, _ in series if len(t)), default=0.0)
+            grid = np.arange(0.0, end, 0.25)
+            stacked = np.array(
+                [np.interp(grid, t, y, left=np.nan, right=np.nan) for t, y in series if len(t)]
             )
-    if marked_on:
-        ax.plot([], [], color="tab:green", lw=1, label="forward regulator on")
-    ylabel = (
-        "running RMS forward-velocity error [m/s]"
-        if study.figure == "rms"
-        else "forward velocity, step average [m/s]"
-    )
-    ax.set(xlabel="t [s]", ylabel=ylabel, title=study.title)
-    ax.legend(fontsize=8)
-    for ext in ("png", "svg"):
-        fig.savefig(out_dir / f"{study.name}.{ext}", dpi=120)
-    plt.close(fig)
+            if stacked.size:
+                with warnings.catch_warnings():  # columns where every seed had fallen
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                    mean = np.nanmean(stacked, axis=0)
+                    low, high = np.nanmin(stacked, axis=0), np.nanmax(stacked, axis=0)
+                (line,) = ax.plot(grid, mean, "-", lw=1.5, label=label)
+                if len(series) > 1:
+                    ax.fill_between(grid, low, high, color=line.get_color(), alpha=0.2, lw=0)
+                if kind != "rms":
+                    ax.axhline(target, color=line.get_color(), ls="--", lw=0.8)
+                for at in falls:
+                    y = np.interp(at, grid, mean) if np.isfinite(mean).any() else target
+                    ax.plot([at], [y], "x", color=line.get_color(), ms=9, mew=2)
+            for r in runs:
+                on = r["summary"].get("regulator_on_at_s")
+                if on is not None and on not in marked_on:
+                    ax.axvline(on, color="tab:green", lw=1)
+                    marked_on.add(on)
+                for push in r["summary"].get("pushes", []):
+                    span = (push["start_s"], push["start_s"] + push["duration_s"])
+                    if span not in marked_push:
+                        ax.axvspan(*span, color="tab:red", alpha=0.15)
+                        marked_push.add(span)
+        if marked_on:
+            ax.plot([], [], color="tab:green", lw=1, label="forward regulator on")
+        if any(r["ok"] and r["summary"]["fell"] for r in results):
+            ax.plot([], [], "kx", ms=9, mew=2, label="a fall")
+        ylabel = (
+            "running RMS forward-velocity error [m/s]"
+            if kind == "rms"
+            else "forward velocity, step average [m/s]"
+        )
+        ax.set(xlabel="t [s]", ylabel=ylabel, title=study.title)
+        ax.legend(fontsize=8)
+        stem = study.name if kind == study.figures[0] else f"{study.name}_{kind}"
+        for ext in ("png", "svg"):
+            fig.savefig(out_dir / f"{stem}.{ext}", dpi=120)
+        plt.close(fig)
 
 
 def _case_figures(r: dict) -> dict:

@@ -210,7 +210,7 @@ def test_seeds_table_counts_falls_and_reports_only_walking_runs(tmp_path):
         return {"case": case, "ok": True, "summary": summary, "t_step": t, "v_step": 0.15 + 0 * t}
 
     results = [record(0, False, 0.002), record(1, True, 0.5), record(2, False, 0.004)]
-    study = Study("s", "t", "velocity", (), tuple(r["case"] for r in results), tmp_path / "s")
+    study = Study("s", "t", ("velocity",), (), tuple(r["case"] for r in results), tmp_path / "s")
     write_results_table(study, results, tmp_path)
     row = [x for x in (tmp_path / "results.md").read_text().splitlines() if x.startswith("| x |")]
     assert row == ["| x | 3 | 1 | +0.0030 ± 0.0010 | 0.0030 ± 0.0010 | 1.0 ± 0.0000 (2/2) |"]

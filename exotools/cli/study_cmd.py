@@ -34,6 +34,19 @@ def register(subparsers) -> None:
     )
     compare.add_argument("folders", nargs=2, metavar="DIR")
     compare.set_defaults(run=run_compare)
+    publish = sub.add_parser(
+        "publish", help="copy study folders' results, tables and figures (no logs) into results/"
+    )
+    publish.add_argument("folders", nargs="+", metavar="DIR")
+    publish.add_argument("--results", default="results", metavar="DIR")
+    publish.set_defaults(run=run_publish)
+    page = sub.add_parser(
+        "page", help="rewrite a page's verdict table and study sections from results/"
+    )
+    page.add_argument("claims", metavar="CLAIMS.toml")
+    page.add_argument("--results", default="results", metavar="DIR")
+    page.add_argument("--page", default="docs/reproduction.md", metavar="PAGE.md")
+    page.set_defaults(run=run_page)
     report = sub.add_parser("report", help="gather study folders into one self-contained HTML")
     report.add_argument("folders", nargs="+", metavar="DIR")
     report.add_argument("-o", "--output", required=True, metavar="REPORT.html")
@@ -154,4 +167,23 @@ def run_compare(args: argparse.Namespace) -> int:
         print(f"{len(differences)} differences over {count} common cases")
         return 1
     print(f"{count} cases: identical results and logs (wall-clock timing aside)")
+    return 0
+
+
+def run_publish(args: argparse.Namespace) -> int:
+    """Copy each study folder's small files into the results folder."""
+    from exotools.reproduction import publish
+
+    for folder in map(Path, args.folders):
+        print(f"{folder} -> {publish(folder, Path(args.results))}")
+    return 0
+
+
+def run_page(args: argparse.Namespace) -> int:
+    """Judge every claim on the committed results and rewrite the page's generated blocks."""
+    from exotools.reproduction import load_claims, write_page
+
+    studies, claims = load_claims(args.claims)
+    write_page(claims, studies, Path(args.results), Path(args.page))
+    print(f"wrote {args.page}: {len(claims)} claims over {len(studies)} studies")
     return 0
