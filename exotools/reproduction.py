@@ -29,6 +29,7 @@ import numpy as np
 
 from exotools.atomic import atomic_write_text
 from exotools.errors import ExotoolsError
+from exotools.provenance import strict_json
 
 EXPECTATIONS = ("converges", "misses", "fails", "walks", "rms_drops")
 FILE_KEYS = {"studies", "claim"}
@@ -254,7 +255,7 @@ def publish(folder: Path, results_dir: Path) -> Path:
                 clean = [
                     {k: v for k, v in r.items() if k not in ("trace", "resumed")} for r in records
                 ]
-                atomic_write_text(target / path.name, json.dumps(clean, indent=1) + "\n")
+                atomic_write_text(target / path.name, strict_json(clean))
             else:
                 shutil.copyfile(path, target / path.name)
     return target

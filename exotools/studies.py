@@ -23,8 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
+from exotools.atomic import atomic_write_text
 from exotools.envelope import random_cases, write_envelope
 from exotools.errors import ExotoolsError
+from exotools.provenance import code_sha256, file_sha256, finite_or_none, strict_json
 
 CASE_KEYS = {
     "name",
@@ -276,6 +278,7 @@ def run_case(case: dict, out_dir: str, record: bool) -> dict:
         result = run_simulation(library, urdf, config)
         summary = dict(result.summary)
         summary.update(case=case["name"], regulator=case["regulator"], pushes=push_records(pushes))
+        summary["ran_with"] = run_identity(case)
         write_run(folder, result, config.velocity, pushes, summary)
         times, pelvis = result.logs["pelvis"]
         v_step, t_step = step_velocities(times, pelvis, result.logs["phase"][1])
@@ -305,15 +308,30 @@ def settle_time(
     return float(t_step[mask][first] - after)
 
 
+def run_identity(case: dict) -> dict:
+    """What decides a case's result: its parameters, its library's and the code's hashes."""
+    return {
+        "parameters": finite_or_none(case),
+        "library_sha256": file_sha256(case["library"]),
+        "code_sha256": code_sha256(),
+    }
+
+
 def finished_case(case: dict, out_dir: Path) -> dict | None:
-    """The result record of a case whose folder is complete (a resumed sweep skips it)."""
+    """The result record of a case whose folder is complete and was run with the same
+    parameters, library and code (a resumed sweep skips it); None when it must run."""
     from exotools.simulation.summary import step_velocities
 
     folder = Path(out_dir) / case_folder(case["name"])
     summary_file, log_file = folder / "summary.json", folder / "log.npz"
     if not (summary_file.exists() and log_file.exists()):
         return None
-    summary = json.loads(summary_file.read_text())
+    try:
+        summary = json.loads(summary_file.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return None  # unreadable: run it again
+    if not isinstance(summary, dict) or summary.get("ran_with") != run_identity(case):
+        return None
     with np.load(log_file, allow_pickle=False) as log:
         v_step, t_step = step_velocities(log["pelvis_t"], log["pelvis"], log["phase"])
     return _record(case, summary, t_step, v_step, resumed=True)
@@ -343,7 +361,7 @@ def run_study(
             on_result(r)
     order = {c["name"]: i for i, c in enumerate(study.cases)}
     results.sort(key=lambda r: order[r["case"]["name"]])
-    (out_dir / "results.json").write_text(json.dumps(results, indent=1) + "\n")
+    atomic_write_text(out_dir / "results.json", strict_json(results))
     if study.envelope:
         write_envelope(results, out_dir, study.title)
     else:

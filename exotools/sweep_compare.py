@@ -28,7 +28,12 @@ def _load(folder: Path) -> dict[str, dict]:
 
 
 def _summary(record: dict) -> dict:
-    return {k: v for k, v in record.get("summary", {}).items() if k not in TIMING_KEYS}
+    """The simulated figures and what they ran with, less timing and the code's hash (an edit
+    that changes no number must not make two runs differ)."""
+    summary = {k: v for k, v in record.get("summary", {}).items() if k not in TIMING_KEYS}
+    if isinstance(summary.get("ran_with"), dict):
+        summary["ran_with"] = {k: v for k, v in summary["ran_with"].items() if k != "code_sha256"}
+    return summary
 
 
 def compare_sweeps(folder_a: str | Path, folder_b: str | Path) -> tuple[int, list[str]]:

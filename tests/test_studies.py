@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -106,6 +107,17 @@ regulator = ["none", "foot-placement"]
     again = run_study(study, tmp_path / "local", executor=ExecutorChoice(jobs=2))
     assert all(r.get("resumed") for r in again)
     assert {p: p.stat().st_mtime_ns for p in (tmp_path / "local").rglob("log.npz")} == stamp
+    # a case whose parameters changed is run again, not reused; the other one is kept
+    changed = dataclasses.replace(
+        study,
+        cases=(study.cases[0], {**study.cases[1], "gains": {"foot_placement": {"kp_x": 0.1}}}),
+    )
+    third = run_study(changed, tmp_path / "local", executor=ExecutorChoice(jobs=2))
+    assert [bool(r.get("resumed")) for r in third] == [True, False]
+    summary = json.loads(
+        (tmp_path / "local" / "0.15_m_s__foot-placement" / "summary.json").read_text()
+    )
+    assert summary["ran_with"]["parameters"]["gains"] == {"foot_placement": {"kp_x": 0.1}}
 
 
 def test_killing_a_dask_worker_mid_sweep_loses_no_finished_case(library_file, tmp_path):

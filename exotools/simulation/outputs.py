@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import shutil
 import tempfile
 from pathlib import Path
@@ -10,8 +9,12 @@ from pathlib import Path
 import numpy as np
 
 from controllers.push import Push
+from exotools.provenance import strict_json
 from exotools.simulation.plots import plot_velocity
 from exotools.simulation.run import RunResult
+
+#: every file a run folder can hold
+RUN_FILES = {"log.npz", "summary.json", "velocity.png", "adaptive_weights.npz", "recording.html"}
 
 
 def write_run(
@@ -27,7 +30,7 @@ def write_run(
             arrays[f"{name}_t"] = times
             arrays[name] = data
         np.savez_compressed(staging / "log.npz", **arrays)
-        (staging / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+        (staging / "summary.json").write_text(strict_json(summary))
         plot_velocity(
             result.logs, target, pushes, summary.get("regulator_on_at_s"), staging / "velocity.png"
         )
@@ -38,6 +41,8 @@ def write_run(
         if result.recording_html is not None:
             (staging / "recording.html").write_text(result.recording_html)
         out.mkdir(exist_ok=True)
+        for name in RUN_FILES - {f.name for f in staging.iterdir()}:  # a stale file of an older run
+            (out / name).unlink(missing_ok=True)
         # summary.json last: a folder with a summary is complete (a resumed sweep skips it)
         for f in sorted(staging.iterdir(), key=lambda f: f.name == "summary.json"):
             f.replace(out / f.name)

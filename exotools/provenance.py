@@ -1,0 +1,56 @@
+"""What a run ran with: strict JSON for every file written, and the hashes that identify a run.
+
+A study case is finished only if its folder's summary records the same parameters, library and
+code as the case about to run; anything else is rerun (exotools.studies.finished_case).
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import math
+from pathlib import Path
+
+#: the packages whose sources decide what a simulation does
+CODE_PACKAGES = ("controllers", "exotools", "gait_opt")
+
+
+def finite_or_none(value):
+    """`value` with every NaN or infinite float replaced by None, through lists and dicts."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: finite_or_none(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [finite_or_none(v) for v in value]
+    return value
+
+
+def strict_json(value, indent: int | None = 1) -> str:
+    """JSON that strict parsers accept: NaN and infinities become null."""
+    return json.dumps(finite_or_none(value), indent=indent, allow_nan=False) + "\n"
+
+
+def file_sha256(path: str | Path) -> str:
+    """SHA-256 of a file's bytes."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+@functools.cache
+def code_sha256() -> str:
+    """SHA-256 over the Python and TOML sources of the simulation's packages."""
+    import importlib
+
+    digest = hashlib.sha256()
+    for name in CODE_PACKAGES:
+        root = Path(importlib.import_module(name).__file__).parent
+        for path in sorted(root.rglob("*")):
+            if path.suffix in (".py", ".toml") and "__pycache__" not in path.parts:
+                digest.update(str(path.relative_to(root.parent)).encode())
+                digest.update(path.read_bytes())
+    return digest.hexdigest()
