@@ -68,6 +68,10 @@ STUDY_KEYS = {
     "start",
     "gains",
 }
+#: the tables a study file can hold
+FILE_KEYS = {"study", "case", "grid", "random"}
+#: the longest run a study case may ask for (s)
+MAX_DURATION_S = 3600.0
 #: the figures a study can draw: step-averaged forward velocity, or its running RMS error
 FIGURES = {"velocity", "rms"}
 # a [random] table (exotools.envelope) adds seeded Monte-Carlo scenarios, each run with every
@@ -109,11 +113,18 @@ def load_study(path: str | Path) -> Study:
     """Read and validate a study file; errors name the file and the key."""
     path = Path(path)
     try:
-        raw = tomllib.loads(path.read_text())
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
     except OSError as e:
         raise ExotoolsError(f"cannot read study {str(path)!r}: {e.strerror}") from None
+    except UnicodeDecodeError:
+        raise ExotoolsError(f"study {path.name} is not UTF-8 text") from None
     except tomllib.TOMLDecodeError as e:
         raise ExotoolsError(f"study {path.name} is not valid TOML: {e}") from None
+    unknown = set(raw) - FILE_KEYS
+    if unknown:
+        raise ExotoolsError(
+            f"{path.name}: unknown table {sorted(unknown)[0]!r} (a study has {sorted(FILE_KEYS)})"
+        )
     study = raw.get("study")
     if not isinstance(study, dict):
         raise ExotoolsError(f"{path.name}: missing [study] table")
@@ -123,13 +134,20 @@ def load_study(path: str | Path) -> Study:
     defaults = {
         "library": study.get("library", "out/library.json"),
         "robot": study.get("robot"),
-        "duration_s": float(study.get("duration_s", 60.0)),
+        "duration_s": study.get("duration_s", 60.0),
         "estimator": study.get("estimator", "inekf"),
-        "seed": int(study.get("seed", 0)),
+        "seed": study.get("seed", 0),
         "start": study.get("start", "rest"),
     }
-    cases = [dict(c) for c in raw.get("case", [])]
+    listed = raw.get("case", [])
+    if not isinstance(listed, list) or not all(isinstance(c, dict) for c in listed):
+        raise ExotoolsError(f"{path.name}: cases must be [[case]] tables")
+    if not isinstance(study.get("gains", {}), dict):
+        raise ExotoolsError(f"{path.name}: [study] gains must be a table")
+    cases = [dict(c) for c in listed]
     grid = raw.get("grid", {})
+    if not isinstance(grid, dict) or not all(isinstance(v, list) and v for v in grid.values()):
+        raise ExotoolsError(f"{path.name}: every [grid] key needs a non-empty list of values")
     if grid:
         keys = list(grid)
         for values in itertools.product(*(grid[k] for k in keys)):
@@ -158,6 +176,7 @@ def load_study(path: str | Path) -> Study:
             if key not in case:
                 raise ExotoolsError(f"{path.name}: case {i + 1}: missing key {key!r}")
         full = {**defaults, "seed": defaults["seed"], **case}
+        _check_case(full, f"{path.name}: case {i + 1}")
         if full.get("robot") and any(case.get(k) is not None for k in PATIENT_KEYS):
             raise ExotoolsError(
                 f"{path.name}: case {i + 1}: patient and variant keys apply to the exoskeleton "
@@ -196,6 +215,59 @@ def load_study(path: str | Path) -> Study:
         source=path,
         envelope="random" in raw,
     )
+
+
+def _number(value, where: str, low: float | None = None, high: float | None = None) -> float:
+    """A finite number within [low, high]; anything else is an error naming `where`."""
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ExotoolsError(f"{where} must be a finite number, got {value!r}")
+    if (low is not None and value < low) or (high is not None and value > high):
+        raise ExotoolsError(f"{where} must be in [{low}, {high}], got {value!r}")
+    return float(value)
+
+
+def _check_case(case: dict, where: str) -> None:
+    """Every key of a case has the right type and range, before anything runs."""
+    from controllers.push import Push
+    from exotools.simulation.diagram import ESTIMATORS, REGULATORS
+
+    _number(case["velocity"], f"{where}: velocity", 1e-3, 5.0)
+    duration = _number(case["duration_s"], f"{where}: duration_s", 1e-3, MAX_DURATION_S)
+    if duration <= 0.0:
+        raise ExotoolsError(f"{where}: duration_s must be > 0")
+    for key, choices in (("regulator", REGULATORS), ("estimator", ESTIMATORS)):
+        if case[key] not in choices:
+            raise ExotoolsError(
+                f"{where}: {key} must be one of {', '.join(choices)}, got {case[key]!r}"
+            )
+    seed = case["seed"]
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**32:
+        raise ExotoolsError(f"{where}: seed must be an integer in [0, 2^32), got {seed!r}")
+    for key in ("name", "group", "library", "robot"):
+        if case.get(key) is not None and not isinstance(case[key], str):
+            raise ExotoolsError(f"{where}: {key} must be a string, got {case[key]!r}")
+    for key in PATIENT_KEYS:
+        if case.get(key) is not None:
+            _number(case[key], f"{where}: {key}")
+    pushes = case.get("pushes", [])
+    if not isinstance(pushes, list) or not all(isinstance(p, str) for p in pushes):
+        raise ExotoolsError(f"{where}: pushes must be a list of 'T:DURATION:FX[,FY]' strings")
+    for text in pushes:
+        try:
+            push = Push.parse(text)
+        except ExotoolsError as e:
+            raise ExotoolsError(f"{where}: {e}") from None
+        if push.start >= duration:
+            raise ExotoolsError(
+                f"{where}: push {text!r} starts at or after the run's end ({duration:g} s)"
+            )
+    offsets = case.get("joint_offsets", {})
+    if not isinstance(offsets, dict):
+        raise ExotoolsError(f"{where}: joint_offsets must be a table of joint = rad")
+    for joint, value in offsets.items():
+        _number(value, f"{where}: joint_offsets.{joint}", -1.0, 1.0)
+    if not isinstance(case.get("gains", {}), dict):
+        raise ExotoolsError(f"{where}: gains must be a table in the gains file's layout")
 
 
 def _overlay(base: dict, top: dict) -> dict:

@@ -37,6 +37,42 @@ def test_bad_study_files_name_the_problem(tmp_path):
         load_study(bad)
 
 
+CASE = "[[case]]\nvelocity = 0.15\nregulator = 'none'\n"
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("[study]\nduration_s = -2\n" + CASE, "duration_s must be in"),
+        ("[study]\nduration_s = nan\n" + CASE, "duration_s must be a finite number"),
+        ("[study]\nduration_s = 'long'\n" + CASE, "duration_s must be a finite number"),
+        ("[study]\n[gird]\nvelocity = [0.1]\n" + CASE, "unknown table 'gird'"),
+        ("[study]\nrecordings = ['nope']\n" + CASE, "no case is named 'nope'"),
+        ("[study]\n[[case]]\nvelocity = 0.15\nregulator = 'adaptve'\n", "regulator must be one of"),
+        ("[study]\nestimator = 'kalman'\n" + CASE, "estimator must be one of"),
+        ("[study]\n[[case]]\nvelocity = 'fast'\nregulator = 'none'\n", "velocity must be a finite"),
+        ("[study]\nseed = -1\n" + CASE, "seed must be an integer"),
+        ("[study]\nseed = 99999999999\n" + CASE, "seed must be an integer"),
+        ("[study]\nduration_s = 20\n" + CASE + "pushes = ['30:0.1:400']\n", "after the run's end"),
+        ("[study]\n" + CASE + "pushes = '30:0.1:400'\n", "pushes must be a list"),
+        ("[study]\n[grid]\nvelocity = 0.15\nregulator = ['none']\n", "non-empty list"),
+        ("[study]\n" + CASE + "joint_offsets = { left_knee = inf }\n", "joint_offsets.left_knee"),
+    ],
+)
+def test_every_bad_study_value_is_one_error_before_anything_runs(tmp_path, text, message):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ExotoolsError, match=message):
+        load_study(path)
+
+
+def test_a_binary_study_file_is_one_error(tmp_path):
+    path = tmp_path / "bin.toml"
+    path.write_bytes(b"\xff\xfe\x00[study]")
+    with pytest.raises(ExotoolsError, match="not UTF-8"):
+        load_study(path)
+
+
 def test_study_runs_cases_in_parallel_and_reports(library_file, tmp_path):
     study_file = tmp_path / "mini.toml"
     study_file.write_text(
@@ -228,3 +264,14 @@ def test_seeds_table_counts_falls_and_reports_only_walking_runs(tmp_path):
     assert row == ["| x | 3 | 1 | +0.0030 ± 0.0010 | 0.0030 ± 0.0010 | 1.0 ± 0.0000 (2/2) |"]
     fell_row = next(x for x in (tmp_path / "results.md").read_text().splitlines() if "seed 1" in x)
     assert "0.5" not in fell_row  # a fall shows no steady-state error
+
+
+def test_every_committed_study_file_loads():
+    """A study file that no longer parses is found here, not when a user runs it."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "studies"
+    files = [f for f in sorted(root.rglob("*.toml")) if f.name != "claims.toml"]
+    assert len(files) >= 10
+    for f in files:
+        assert load_study(f).cases, f
