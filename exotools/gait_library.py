@@ -8,6 +8,7 @@ virtual constraints (Bezier coefficients) and durations linearly in velocity.
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 from dataclasses import dataclass, field
@@ -212,7 +213,9 @@ class GaitLibrary:
         """Read and validate a library file; any problem is a GaitLibraryError naming it."""
         path = Path(path)
         try:
-            text = path.read_text()
+            text = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError:
+            raise GaitLibraryError(f"{path.name} is not a gait library (not UTF-8 text)") from None
         except FileNotFoundError:
             raise GaitLibraryError(f"gait library {str(path)!r} does not exist") from None
         except OSError as e:
@@ -245,16 +248,20 @@ class GaitLibrary:
         _field(model, "urdf", str, "model")
         joint_names = _field(raw, "joint_names", list)
         contact = _field(raw, "contact", dict)
+        if not all(isinstance(n, str) for n in joint_names) or len(set(joint_names)) != len(
+            joint_names
+        ):
+            raise GaitLibraryError("joint_names must be distinct strings")
         for key in ("friction", "sole_half_length", "sole_half_width"):
-            _field(contact, key, (int, float), "contact")
+            _positive(contact, key, "contact")
         frames = _field(contact, "frames", dict, "contact")
         for side in ("left", "right"):
             _field(frames, side, str, "contact.frames")
         nj = len(joint_names)
         gaits = [gait_from_json(g, i, nj) for i, g in enumerate(_field(raw, "gaits", list))]
         vs = [g.velocity for g in gaits]
-        if vs != sorted(vs):
-            raise GaitLibraryError("gaits must be sorted by velocity")
+        if any(b <= a for a, b in itertools.pairwise(vs)):
+            raise GaitLibraryError("gaits must be sorted by velocity, each velocity once")
         return cls(
             model=model,
             joint_names=list(joint_names),
@@ -290,6 +297,15 @@ def _pelvis_velocity(domain: Domain) -> np.ndarray:
     )
 
 
+def _positive(table: dict, key: str, where: str = "") -> float:
+    """A field that must be a finite number > 0 (JSON's NaN and Infinity included)."""
+    value = float(_field(table, key, (int, float), where))
+    if not (math.isfinite(value) and value > 0):
+        name = f"{where}.{key}" if where else key
+        raise GaitLibraryError(f"field {name!r} must be a finite number > 0, got {value!r}")
+    return value
+
+
 def _field(table: dict, key: str, kind, where: str = ""):
     name = f"{where}.{key}" if where else key
     if key not in table:
@@ -319,7 +335,7 @@ def gait_from_json(raw: Any, index: int, nj: int) -> Gait:
     where = f"gaits[{index}]"
     if not isinstance(raw, dict):
         raise GaitLibraryError(f"{where} is not an object")
-    velocity = float(_field(raw, "velocity", (int, float), where))
+    velocity = _positive(raw, "velocity", where)
     domains_raw = _field(raw, "domains", list, where)
     if [d.get("name") if isinstance(d, dict) else None for d in domains_raw] != list(DOMAIN_NAMES):
         raise GaitLibraryError(f"{where}: domains must be {list(DOMAIN_NAMES)}")
@@ -360,8 +376,8 @@ def gait_from_json(raw: Any, index: int, nj: int) -> Gait:
         domains.append(Domain(DOMAIN_NAMES[j], stance, duration, bezier, knots))
     return Gait(
         velocity=velocity,
-        period=float(_field(raw, "period", (int, float), where)),
-        step_length=float(_field(raw, "step_length", (int, float), where)),
+        period=_positive(raw, "period", where),
+        step_length=_positive(raw, "step_length", where),
         solver=raw.get("solver", {}),
         domains=domains,
     )

@@ -213,3 +213,37 @@ def test_cli_bad_input(tmp_path, args, message):
         out.returncode == 2 and message in out.stderr and len(out.stderr.strip().splitlines()) == 1
     )
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    ("where", "key", "value", "message"),
+    [
+        ("gait", "velocity", float("nan"), r"gaits\[0\].velocity' must be a finite number > 0"),
+        ("gait", "period", float("inf"), r"gaits\[0\].period' must be a finite number > 0"),
+        ("gait", "step_length", -0.1, r"gaits\[0\].step_length' must be a finite number > 0"),
+        ("contact", "friction", float("nan"), r"contact.friction' must be a finite number > 0"),
+        ("contact", "sole_half_width", 0.0, r"contact.sole_half_width' must be a finite"),
+    ],
+)
+def test_nan_or_non_positive_scalars_do_not_load(library, tmp_path, where, key, value, message):
+    """Python's json reads NaN and Infinity: the loader must refuse them, from a file too."""
+    raw = json.loads(json.dumps(library.to_json()))  # a copy: to_json shares the contact table
+    (raw["gaits"][0] if where == "gait" else raw["contact"])[key] = value
+    path = tmp_path / "lib.json"
+    path.write_text(json.dumps(raw))
+    with pytest.raises(GaitLibraryError, match=message):
+        GaitLibrary.load(path)
+
+
+def test_two_gaits_at_one_velocity_do_not_load(library):
+    raw = library.to_json()
+    raw["gaits"][1]["velocity"] = raw["gaits"][0]["velocity"]
+    with pytest.raises(GaitLibraryError, match="each velocity once"):
+        GaitLibrary.from_json(raw)
+
+
+def test_a_binary_library_is_one_error(tmp_path):
+    path = tmp_path / "lib.json"
+    path.write_bytes(b"\x89PNG\r\n\x1a\n\xff\xfe")
+    with pytest.raises(GaitLibraryError, match="not UTF-8"):
+        GaitLibrary.load(path)
