@@ -42,3 +42,24 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
 def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
     """Text version of :func:`atomic_write_bytes` (UTF-8)."""
     return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def check_writable_folder(folder: str | os.PathLike) -> Path:
+    """Fail before any work if files cannot be created in `folder` (or, when it does not exist
+    yet, in its parent): tried with a real temporary file, since permission bits do not tell
+    about read-only mounts or /proc."""
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise ExotoolsError(f"{str(folder)!r} exists and is not a folder")
+    probe_in = folder if folder.is_dir() else (folder.parent if str(folder.parent) else Path("."))
+    if not probe_in.is_dir():
+        raise ExotoolsError(
+            f"cannot write {str(folder)!r}: folder {str(probe_in)!r} does not exist"
+        )
+    try:
+        fd, tmp = tempfile.mkstemp(dir=probe_in, prefix=".exotools_probe_")
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as e:
+        raise ExotoolsError(f"cannot write in {str(probe_in)!r}: {e.strerror}") from None
+    return folder

@@ -247,3 +247,36 @@ def test_a_binary_library_is_one_error(tmp_path):
     path.write_bytes(b"\x89PNG\r\n\x1a\n\xff\xfe")
     with pytest.raises(GaitLibraryError, match="not UTF-8"):
         GaitLibrary.load(path)
+
+
+@pytest.mark.parametrize(
+    ("cycles", "message"),
+    [("0", "--cycles must be in"), ("-3", "--cycles"), ("100000000", "--cycles")],
+)
+def test_gait_show_bounds_its_cycles(library, tmp_path, cycles, message):
+    path = tmp_path / "lib.json"
+    library.save(path)
+    out = _exotools(
+        "gait",
+        "show",
+        str(path),
+        "--velocity",
+        "0.1",
+        "--cycles",
+        cycles,
+        "-o",
+        "g.html",
+        cwd=tmp_path,
+    )
+    assert out.returncode == 2 and message in out.stderr and "Traceback" not in out.stderr
+    assert not (tmp_path / "g.html").exists()
+
+
+@pytest.mark.parametrize("command", ["plot", "show"])
+def test_gait_plot_and_show_on_an_empty_library_say_so(library, tmp_path, command):
+    raw = library.to_json()
+    raw["gaits"] = []
+    path = tmp_path / "empty.json"
+    path.write_text(json.dumps(raw))
+    out = _exotools("gait", command, str(path), "--velocity", "0.1", "-o", "g.png", cwd=tmp_path)
+    assert out.returncode == 2 and "holds no gaits" in out.stderr

@@ -195,12 +195,45 @@ def test_cli_writes_logs_summary_figure_and_recording(library_file, tmp_path):
         (["--library", "{lib}", "--regulator", "magic"], "invalid choice: 'magic'"),
         (["--library", "{lib}", "--push", "30:0.1"], "malformed push"),
         (["--library", "{lib}", "--push", "30:-1:400"], "malformed push"),
+        (["--library", "{lib}", "--seed", "-1"], "--seed must be in"),
+        (["--library", "{lib}", "--seed", "99999999999"], "--seed must be in"),
+        (["--library", "{binary}"], "not UTF-8"),
+        (["--library", "{badurdf}"], "URDF is not valid"),
+        (["--library", "{lib}", "--gains", "{nangains}"], "kp"),
+        (["--library", "{lib}", "--gains", "{binary}"], "not valid TOML"),
+        (["--library", "{lib}", "--regulator", "adaptive", "--adaptive-weights", "{nanw}"], "NaN"),
+        (
+            ["--library", "{lib}", "--regulator", "adaptive", "--adaptive-weights", "{shapew}"],
+            "(2, 1000)",
+        ),
+        (
+            ["--library", "{lib}", "--regulator", "adaptive", "--adaptive-weights", "{emptyw}"],
+            "not an adaptive-weights file",
+        ),
+        (
+            ["--library", "{lib}", "--regulator", "adaptive", "--adaptive-weights", "{binary}"],
+            "not a readable .npz",
+        ),
     ],
 )
 def test_cli_bad_input_is_one_line_and_writes_nothing(library_file, tmp_path, args, message):
     bad = tmp_path / "bad.json"
     bad.write_text(library_file.read_text()[:1000])
-    args = [a.replace("{lib}", str(library_file)).replace("{bad}", str(bad)) for a in args]
+    files = {"bad": bad, "binary": tmp_path / "binary.bin", "badurdf": tmp_path / "badurdf.json"}
+    files["binary"].write_bytes(b"\x89PNG\r\n\x1a\n\xff\xfe\x00")
+    raw = json.loads(library_file.read_text())
+    raw["model"]["urdf"] = "<robot name='x'><link name='a'></robot>"
+    files["badurdf"].write_text(json.dumps(raw))
+    files["nangains"] = tmp_path / "gains.toml"
+    files["nangains"].write_text("[pd]\nkp = nan\n")
+    for name, weights in (("nanw", np.full((2, 1000), np.nan)), ("shapew", np.zeros((3, 7)))):
+        files[name] = tmp_path / f"{name}.npz"
+        np.savez(files[name], weights=weights, format_version=1)
+    files["emptyw"] = tmp_path / "empty.npz"
+    np.savez(files["emptyw"])
+    args = [a.replace("{lib}", str(library_file)) for a in args]
+    for name, path in files.items():
+        args = [a.replace("{" + name + "}", str(path)) for a in args]
     if "--velocity" not in args:
         args += ["--velocity", "0.15"]
     out = tmp_path / "run"
@@ -212,6 +245,26 @@ def test_cli_bad_input_is_one_line_and_writes_nothing(library_file, tmp_path, ar
         and "Traceback" not in r.stderr
     )
     assert not out.exists()
+
+
+def test_cli_refuses_an_output_it_cannot_write_before_simulating(library_file, tmp_path):
+    r = _exotools(
+        "simulate", "--library", str(library_file), "--velocity", "0.15", "--duration", "1",
+        "--out", "/proc/exotools_run", cwd=tmp_path,
+    )  # fmt: skip
+    assert r.returncode == 2 and "cannot write" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_cli_warns_of_a_push_after_the_end(library_file, tmp_path):
+    r = _exotools(
+        "simulate", "--library", str(library_file), "--velocity", "0.15", "--duration", "0.2",
+        "--start", "orbit", "--push", "5:0.1:100", "--estimator", "ground-truth",
+        "--out", str(tmp_path / "run"), cwd=tmp_path,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert "warning: --push 5:0.1:100 starts at or after the run's end" in r.stderr
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())  # strict JSON
+    assert summary["pushes"][0]["start_s"] == 5.0
 
 
 def test_adaptive_regulator_learns_acts_and_reloads(library, tmp_path):

@@ -143,7 +143,13 @@ def _solver_record(record: dict) -> str:
     )
 
 
+#: `gait show --cycles` bounds: a recording of more cycles than this is not worth its size
+MAX_CYCLES = 100
+
+
 def _stored_gait(library, velocity: float):
+    if not library.gaits:
+        raise ExotoolsError("the library holds no gaits (build some with `exotools gait build`)")
     try:
         return library.gait(velocity)
     except ExotoolsError:
@@ -159,11 +165,13 @@ def run_show(args: argparse.Namespace) -> int:
     from exotools.meshcat_html import animation_html
     from exotools.model.loaders import load_pinocchio
 
+    if not 1 <= args.cycles <= MAX_CYCLES:
+        raise ExotoolsError(f"--cycles must be in [1, {MAX_CYCLES}], got {args.cycles}")
     check_writable(args.output)
     library = GaitLibrary.load(args.library)
     gait = _stored_gait(library, args.velocity)
     urdf = library.model["urdf"]
-    times, configs = sample_gait(load_pinocchio(urdf), gait, cycles=max(1, args.cycles))
+    times, configs = sample_gait(load_pinocchio(urdf), gait, cycles=args.cycles)
     atomic_write_text(args.output, animation_html(urdf, times, configs))
     print(f"wrote {args.output}")
     return 0

@@ -36,6 +36,9 @@ def main(argv: list[str] | None = None) -> int:
         return fail(str(e))
     except KeyboardInterrupt:
         return fail("interrupted")
+    except OSError as e:  # an output that cannot be written (full disk, read-only, /proc)
+        where = f"{e.filename}: " if e.filename else ""
+        return fail(f"{where}{e.strerror or e}")
 
 
 if __name__ == "__main__":

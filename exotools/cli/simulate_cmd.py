@@ -99,14 +99,34 @@ def _simulated_urdf(args, library) -> tuple[str, dict]:
     }
 
 
-def _load_weights(path: str) -> np.ndarray:
+def _load_weights(path: str, neurons: int) -> np.ndarray:
+    """Weights saved by an earlier run (adaptive_weights.npz), checked against the gains."""
+    import zipfile
+
+    what = f"--adaptive-weights {path}"
     try:
         with np.load(path, allow_pickle=False) as data:
-            if int(data["format_version"]) != 1:
-                raise ExotoolsError(f"{path}: unsupported adaptive-weights version")
-            return np.asarray(data["weights"], dtype=float)
-    except (OSError, KeyError, ValueError) as e:
-        raise ExotoolsError(f"cannot read adaptive weights {path!r}: {e}") from None
+            if not hasattr(data, "files") or not {"format_version", "weights"} <= set(data.files):
+                raise ExotoolsError(
+                    f"{what}: not an adaptive-weights file (need the arrays 'weights' and "
+                    "'format_version' that exotools simulate writes)"
+                )
+            version = data["format_version"]
+            if version.shape != () or int(version) != 1:
+                raise ExotoolsError(f"{what}: unsupported adaptive-weights version")
+            weights = np.asarray(data["weights"])
+    except FileNotFoundError:
+        raise ExotoolsError(f"{what}: no such file") from None
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile):
+        raise ExotoolsError(f"{what}: not a readable .npz file (corrupt or truncated?)") from None
+    if weights.dtype.kind not in "fiu" or weights.shape != (2, neurons):
+        raise ExotoolsError(
+            f"{what}: weights must be a ({2}, {neurons}) array of numbers, got "
+            f"{weights.shape} {weights.dtype}"
+        )
+    if not np.all(np.isfinite(weights)):
+        raise ExotoolsError(f"{what}: weights contain NaN or infinity")
+    return weights.astype(float)
 
 
 def _schedule(args, library):
@@ -127,28 +147,41 @@ def run(args: argparse.Namespace) -> int:
     """Validate everything, simulate, then move the finished outputs into DIR."""
     from tqdm import tqdm
 
+    from controllers.config import load_gains
     from controllers.push import Push
+    from exotools.atomic import check_writable_folder
     from exotools.gait_library import GaitLibrary
+    from exotools.model.loaders import load_pinocchio
     from exotools.model.selection import run_gains
     from exotools.simulation.diagram import SimulationConfig
     from exotools.simulation.outputs import push_records, write_run
     from exotools.simulation.run import run_simulation
 
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise ExotoolsError(f"--out {out} exists and is not a folder")
-    parent = out.parent if str(out.parent) else Path(".")
-    if not parent.is_dir():
-        raise ExotoolsError(f"--out {out}: folder {parent} does not exist")
+    try:
+        check_writable_folder(out)
+    except ExotoolsError as e:
+        raise ExotoolsError(f"--out: {e}") from None
     if not args.duration > 0 or not math.isfinite(args.duration):
         raise ExotoolsError("--duration must be a positive number of seconds")
+    if not 0 <= args.seed < 2**32:
+        raise ExotoolsError(f"--seed must be in [0, 2^32), got {args.seed}")
     pushes = [Push.parse(p) for p in args.push]
+    for push, text in zip(pushes, args.push, strict=True):
+        if push.start >= args.duration:
+            print(
+                f"warning: --push {text} starts at or after the run's end ({args.duration:g} s) "
+                "and will not act",
+                file=sys.stderr,
+            )
     library = GaitLibrary.load(args.library)
     schedule = _schedule(args, library)
     refuse_patient_options_with_robot(args)
     gains_file = run_gains(library, args.robot, args.gains)
     urdf, model_info = _simulated_urdf(args, library)
-    weights = _load_weights(args.adaptive_weights) if args.adaptive_weights else None
+    load_pinocchio(urdf)  # an invalid model is one error before the run starts
+    neurons = load_gains(gains_file).adaptive.neurons
+    weights = _load_weights(args.adaptive_weights, neurons) if args.adaptive_weights else None
     config = SimulationConfig(
         velocity=schedule.final,
         velocity_schedule=schedule if args.velocity_schedule else None,

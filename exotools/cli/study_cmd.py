@@ -57,12 +57,14 @@ def run_study_cmd(args: argparse.Namespace) -> int:
     """Run a study with a progress bar and a line per finished case."""
     from tqdm import tqdm
 
+    from exotools.atomic import check_writable_folder
     from exotools.gait_library import GaitLibrary
     from exotools.model.selection import run_gains
     from exotools.studies import load_study, run_study
 
     choice = executor_choice_from(args)
     study = load_study(args.study)
+    check_writable_folder(args.out)
     overrides = {k: getattr(args, k) for k in ("library", "robot") if getattr(args, k)}
     if overrides:
         study = dataclasses.replace(study, cases=tuple({**c, **overrides} for c in study.cases))

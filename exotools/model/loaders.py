@@ -36,7 +36,13 @@ def add_to_plant(plant: MultibodyPlant, urdf: str):
     cache = paths.cache_dir() / "meshes"
     cache.mkdir(parents=True, exist_ok=True)
     package_map.Add(MESH_CACHE_PACKAGE, str(cache))
-    (instance,) = parser.AddModelsFromString(drake_urdf(urdf), "urdf")
+    from exotools.errors import ExotoolsError
+
+    try:
+        (instance,) = parser.AddModelsFromString(drake_urdf(urdf), "urdf")
+    except RuntimeError as e:
+        lines = str(e).strip().splitlines()
+        raise ExotoolsError(f"the model's URDF is not valid: {lines[0] if lines else e}") from None
     return instance
 
 
@@ -49,5 +55,22 @@ def make_plant(urdf: str, time_step: float = 0.0) -> MultibodyPlant:
 
 
 def load_pinocchio(urdf: str) -> pin.Model:
-    """The Pinocchio model with a free-flyer root joint (the pelvis)."""
-    return pin.buildModelFromXML(urdf, pin.JointModelFreeFlyer())
+    """The Pinocchio model with a free-flyer root joint (the pelvis); an invalid URDF is an
+    ExotoolsError."""
+    import xml.etree.ElementTree as ET
+
+    from exotools.errors import ExotoolsError
+
+    try:  # well-formed XML first: urdfdom prints its own parse errors to stderr
+        root = ET.fromstring(urdf)
+    except ET.ParseError as e:
+        raise ExotoolsError(f"the model's URDF is not valid XML: {e}") from None
+    if root.tag != "robot":
+        raise ExotoolsError(
+            f"the model's URDF is not valid: root element <{root.tag}>, not <robot>"
+        )
+    try:
+        return pin.buildModelFromXML(urdf, pin.JointModelFreeFlyer())
+    except (ValueError, RuntimeError) as e:
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise ExotoolsError(f"the model's URDF is not valid: {first}") from None
