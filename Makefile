@@ -9,7 +9,7 @@ OUT ?= out
 # the paper's section IV studies (studies/claims.toml judges their claims)
 PAPER_STUDIES := speeds pelvis_mass com_offset other_model_gait pushes
 
-.PHONY: demo talos reproduce test lint format install clean
+.PHONY: demo talos reproduce browser test lint format install clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -c 'import sys; sys.exit("exotools needs Python 3.11 or newer" if sys.version_info < (3, 11) else 0)'
@@ -51,7 +51,15 @@ reproduce: install $(OUT)/library.json
 	$(BIN)/exotools study publish $(addprefix $(OUT)/reproduce/,$(PAPER_STUDIES)) --results results
 	$(BIN)/exotools study page studies/claims.toml --results results --page docs/reproduction.md
 
-test: install
+# the browser tests open every HTML export in headless Chromium: as root (CI), install Debian's
+# package when it is missing; otherwise they skip, unless CI=true (then they fail)
+browser:
+	@if ! command -v chromium >/dev/null 2>&1 && [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+		echo "installing Debian's chromium for the browser tests"; \
+		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; \
+	fi
+
+test: install browser
 	$(BIN)/python -m pytest -q
 
 lint: install

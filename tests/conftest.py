@@ -93,12 +93,18 @@ def run_exotools(*args: str, cwd=None, timeout: float = 900) -> subprocess.Compl
 
 def skin_fraction_in_screenshot(html: Path, workdir: Path, budget_ms: int = 3000) -> float:
     """Render an HTML file in headless Chromium and return the share of mannequin-coloured
-    pixels (skipping the test when Chromium is not installed)."""
+    pixels. Without Chromium the test is skipped, except under CI (CI=true), where it fails:
+    CI installs it (`make test`) so that every HTML export is opened in a real browser."""
+    import os
+
     import matplotlib.image
 
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
     if chromium is None:
-        pytest.skip("headless Chromium is not installed (apt install chromium)")
+        message = "headless Chromium is not installed (apt install chromium)"
+        if os.environ.get("CI", "").lower() == "true":
+            pytest.fail(message + "; CI=true requires it")
+        pytest.skip(message)
     shot = workdir / "shot.png"
     subprocess.run(
         [
