@@ -45,17 +45,17 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
 
 
 def check_writable_folder(folder: str | os.PathLike) -> Path:
-    """Fail before any work if files cannot be created in `folder` (or, when it does not exist
-    yet, in its parent): tried with a real temporary file, since permission bits do not tell
-    about read-only mounts or /proc."""
+    """Fail before any work if `folder` cannot be created or written: a real temporary file is
+    tried in it, or in its nearest existing ancestor (permission bits do not tell about
+    read-only mounts or /proc)."""
     folder = Path(folder)
     if folder.exists() and not folder.is_dir():
         raise ExotoolsError(f"{str(folder)!r} exists and is not a folder")
-    probe_in = folder if folder.is_dir() else (folder.parent if str(folder.parent) else Path("."))
+    probe_in = folder.absolute()
+    while not probe_in.exists():
+        probe_in = probe_in.parent
     if not probe_in.is_dir():
-        raise ExotoolsError(
-            f"cannot write {str(folder)!r}: folder {str(probe_in)!r} does not exist"
-        )
+        raise ExotoolsError(f"cannot write {str(folder)!r}: {str(probe_in)!r} is not a folder")
     try:
         fd, tmp = tempfile.mkstemp(dir=probe_in, prefix=".exotools_probe_")
         os.close(fd)

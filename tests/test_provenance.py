@@ -26,3 +26,18 @@ def test_hashes_change_with_the_bytes(tmp_path):
     path.write_bytes(b"two")
     assert file_sha256(path) != first
     assert len(code_sha256()) == 64 and code_sha256() == code_sha256()
+
+
+def test_an_output_folder_is_probed_before_any_work(tmp_path):
+    import pytest
+
+    from exotools.atomic import check_writable_folder
+    from exotools.errors import ExotoolsError
+
+    assert check_writable_folder(tmp_path / "a" / "b" / "c") == tmp_path / "a" / "b" / "c"
+    assert not (tmp_path / "a").exists()  # probing creates nothing
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(ExotoolsError, match="not a folder"):
+        check_writable_folder(tmp_path / "file")
+    with pytest.raises(ExotoolsError, match="cannot write in '/proc'"):
+        check_writable_folder("/proc/exotools/run")

@@ -23,6 +23,7 @@ def write_run(
     """Stage every file beside `out`, then move them in: a failure leaves nothing half-written."""
     out = Path(out)
     parent = out.parent if str(out.parent) else Path(".")
+    parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=".exotools_run_", dir=parent))
     try:
         arrays = {}
