@@ -7,7 +7,21 @@ import sysconfig
 from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-MODELS_DIR = Path(os.environ.get("EXOTOOLS_MODELS_DIR", REPO_ROOT / "models"))
+
+
+def _models_dir() -> Path:
+    """models/ of a checkout, else the copy an installed wheel ships (`exotools_models`);
+    EXOTOOLS_MODELS_DIR overrides both."""
+    if "EXOTOOLS_MODELS_DIR" in os.environ:
+        return Path(os.environ["EXOTOOLS_MODELS_DIR"])
+    if (REPO_ROOT / "models").is_dir():
+        return REPO_ROOT / "models"
+    from importlib.resources import files
+
+    return Path(str(files("exotools_models")))
+
+
+MODELS_DIR = _models_dir()
 DEVICE_FILE = MODELS_DIR / "atalante.toml"
 PATIENT_FILE = MODELS_DIR / "patient.toml"
 

@@ -1,0 +1,45 @@
+"""The built wheel carries every data file the code reads, and works outside a checkout."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA_FILES = {
+    "controllers/gains.toml",
+    "controllers/estimator.toml",
+    "gait_opt/defaults.toml",
+    "exotools_models/atalante.toml",
+    "exotools_models/patient.toml",
+    "exotools_models/talos.toml",
+    "exotools_models/talos_gains.toml",
+}
+
+
+def test_the_wheel_ships_its_data_files_and_loads_them_outside_a_checkout(tmp_path):
+    subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
+         "-w", str(tmp_path / "dist"), str(ROOT)],
+        check=True, capture_output=True, timeout=600,
+    )  # fmt: skip
+    (wheel,) = (tmp_path / "dist").glob("exotools-*.whl")
+    site = tmp_path / "site"
+    with zipfile.ZipFile(wheel) as z:
+        assert set(z.namelist()) >= DATA_FILES
+        z.extractall(site)
+    code = (
+        "from controllers.config import load_gains; from exotools import paths; "
+        "from gait_opt.options import load_options; from exotools.model.params import nominal_spec; "
+        "g = load_gains(); load_options(); nominal_spec(); "
+        "print(paths.DEVICE_FILE, g.pd.kp)"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300,
+        env={"PYTHONPATH": str(site), "PATH": "/usr/bin:/bin", "HOME": str(tmp_path)},
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    device_file = Path(out.stdout.split()[0])
+    assert device_file.is_relative_to(site) and device_file.exists()
