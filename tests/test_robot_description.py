@@ -77,7 +77,7 @@ def test_axes_follow_design_signs(talos):
         q[model.joints[model.getJointId(f"{side}_knee")].idx_q] = 0.5
         pin.framesForwardKinematics(model, data, q)
         assert data.oMf[model.getFrameId(f"{side}_sole")].translation[0] < -0.1  # shin swings back
-    # the source's right hip yaw limits [-1.57, 0.35] become [-0.35, 1.57] in DESIGN's sign
+    # the source's right hip yaw limits [-1.57, 0.35] become [-0.35, 1.57] in the standard sign
     j = model.joints[model.getJointId("right_hip_transverse")]
     assert model.lowerPositionLimit[j.idx_q] == pytest.approx(-0.349065850399)
     assert model.upperPositionLimit[j.idx_q] == pytest.approx(1.57079632679)

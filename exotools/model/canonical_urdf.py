@@ -1,6 +1,6 @@
 """Rewrite a robot description's source URDF into the URDF the rest of exotools expects.
 
-- The 12 leg joints are renamed ``{side}_{role}`` and their axes turned to DESIGN's signs (left
+- The 12 leg joints are renamed ``{side}_{role}`` and their axes turned to the standard signs (docs/model.md) (left
   leg x, z, y, y, y, x; the right leg's frontal and transverse axes mirrored), limits following,
   so that an offset on a joint means the same motion on every robot.
 - Every other movable joint is welded at its locked angle; Pinocchio and Drake lump it.
@@ -22,15 +22,15 @@ from exotools.model.params import JOINT_ROLES, SIDES
 from exotools.model.robot_description import RobotDescription, RobotDescriptionError
 from exotools.model.urdf import SOLE_SPHERE_RADIUS, add_transmissions, sole_corner_collisions
 
-# DESIGN's joint axes in the pelvis frame at the zero configuration
-DESIGN_AXES = {
+# the standard joint axes (docs/model.md, "Structure") in the pelvis frame at the zero configuration
+STANDARD_AXES = {
     "left": {"hip_frontal": "x", "hip_transverse": "z", "hip_sagittal": "y", "knee": "y",
              "ankle_sagittal": "y", "ankle_frontal": "x"},
     "right": {"hip_frontal": "-x", "hip_transverse": "-z", "hip_sagittal": "y", "knee": "y",
               "ankle_sagittal": "y", "ankle_frontal": "-x"},
 }  # fmt: skip
 _UNIT = {"x": np.array([1.0, 0, 0]), "y": np.array([0, 1.0, 0]), "z": np.array([0, 0, 1.0])}
-MAX_AXIS_TILT_DEG = 45.0  # an axis may lean this far from DESIGN's (an inclined ankle, say)
+MAX_AXIS_TILT_DEG = 45.0  # an axis may lean this far from the standard (an inclined ankle, say)
 MAX_SOLE_TILT_DEG = 5.0
 MOVABLE = {"revolute", "continuous", "prismatic"}
 _JOINT_MOTION_TAGS = ("axis", "limit", "dynamics", "mimic", "safety_controller", "calibration")
@@ -205,21 +205,21 @@ def _to_text(robot: ET.Element) -> str:
 
 
 def _align_axes(robot: ET.Element, leg_joints: dict[str, ET.Element], where: str) -> None:
-    """Flip each leg joint whose axis points against DESIGN's, so signs mean the same motion."""
+    """Flip each leg joint whose axis points against the standard one, so signs mean the same motion."""
     model = pin.buildModelFromXML(_to_text(robot), pin.JointModelFreeFlyer())
     data = model.createData()
     pin.forwardKinematics(model, data, pin.neutral(model))
     cos_tilt = np.cos(np.radians(MAX_AXIS_TILT_DEG))
     for name, joint in leg_joints.items():
         side, role = name.split("_", 1)
-        expected = DESIGN_AXES[side][role]
+        expected = STANDARD_AXES[side][role]
         target = _UNIT[expected[-1]] * (-1.0 if expected.startswith("-") else 1.0)
         world_axis = data.oMi[model.getJointId(name)].rotation @ _axis(joint)
         alignment = float(world_axis @ target)
         if abs(alignment) < cos_tilt:
             raise RobotDescriptionError(
                 f"{where}: legs.{side}.{role}: the joint's axis {np.round(world_axis, 3)} is more "
-                f"than {MAX_AXIS_TILT_DEG:g} degrees from DESIGN's {expected} axis"
+                f"than {MAX_AXIS_TILT_DEG:g} degrees from the standard {expected} axis"
             )
         if alignment < 0:
             axis_el = joint.find("axis")
@@ -234,7 +234,7 @@ def _align_axes(robot: ET.Element, leg_joints: dict[str, ET.Element], where: str
 
 
 def _apply_limits(leg_joints: dict[str, ET.Element], desc: RobotDescription) -> None:
-    """Overrides from the description (in DESIGN's signs), then a check that all are usable."""
+    """Overrides from the description (in the standard signs (docs/model.md)), then a check that all are usable."""
     attribute = {
         "lower_rad": "lower",
         "upper_rad": "upper",

@@ -27,7 +27,7 @@ LINK_ROLES = ("pelvis", "hip_frontal", "hip_transverse", "thigh", "shin", "ankle
 
 
 def joint_names() -> list[str]:
-    """The 12 actuated joints in DESIGN's order: left leg then right leg, hip to ankle."""
+    """The 12 actuated joints in the standard joint order (docs/model.md, "Structure"): left leg then right leg, hip to ankle."""
     return [f"{side}_{role}" for side in SIDES for role in JOINT_ROLES]
 
 

@@ -1,7 +1,7 @@
 """Any biped as an exotools model: reading and checking a robot description file (TOML).
 
 A description names a URDF (a path, or ``example-robot-data:`` and a path inside that package),
-the source joint that plays each of DESIGN's six roles on each leg, the sole, the joints to lock
+the source joint that plays each of the six standard roles on each leg, the sole, the joints to lock
 and their angles, limit overrides, the controller gains and gait-option overrides.
 :func:`exotools.model.canonical_urdf.canonical_urdf` turns it into the URDF the rest of
 exotools expects. Every error names the file and the key.

@@ -1,6 +1,6 @@
 """Build the lumped human + exoskeleton model as one standard URDF.
 
-Tree: a floating `pelvis`, then per leg six revolute joints in DESIGN's order, each followed by
+Tree: a floating `pelvis`, then per leg six revolute joints in the standard joint order (docs/model.md, "Structure"), each followed by
 its link, and a massless `{side}_sole` link welded at the centre of the sole's bottom face.
 """
 
