@@ -3,7 +3,7 @@
 The robot is rebuilt with Pinocchio from the library's embedded URDF, and every knot is checked
 against the rigid-body dynamics, the stance constraints, the contact wrench cone, the limits,
 the swing clearance, the impact map, periodicity, the target velocity and the Bezier fit, with
-the tolerances of docs/gait_optimization.md ("Checking"). They are those of an independent
+the tolerances of `TOLERANCES` below. They are those of an independent
 checker the project was built against, so a library passes here exactly when it passes there.
 """
 
