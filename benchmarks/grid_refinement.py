@@ -14,10 +14,10 @@ import argparse
 
 import numpy as np
 
+from exotools.gait.bezier import evaluate
 from exotools.model.loaders import load_pinocchio
 from exotools.model.params import nominal_spec
 from exotools.model.selection import exoskeleton
-from gait_opt.bezier import evaluate
 from gait_opt.build import GaitOutcome, solve_gait
 from gait_opt.library_build import new_library
 from gait_opt.options import load_options

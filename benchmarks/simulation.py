@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from exotools.gait_library import GaitLibrary
+from exotools.gait.library import GaitLibrary
 from exotools.simulation.diagram import SimulationConfig, build_simulation
 from exotools.simulation.run import initial_state, run_simulation
 

@@ -11,8 +11,8 @@ from pydrake.common.containers import namedview
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from controllers.config import BalanceConfig, SchedulingConfig, ServoConfig
-from exotools.gait_library import GaitLibrary, GaitReference
-from gait_opt.bezier import BezierEvaluator, interpolate_rows
+from exotools.gait.bezier import BezierEvaluator, interpolate_rows
+from exotools.gait.library import GaitLibrary, GaitReference
 
 #: The `phase` output: domain index, τ in [0, 1], single supports completed, swing side
 #: (+1 left, −1 right, 0 none).

@@ -9,8 +9,8 @@ import numpy as np
 import pinocchio as pin
 
 from exotools.errors import ExotoolsError
-from exotools.gait_check import LibraryChecker, bezier_between
-from exotools.gait_library import Domain, Gait, GaitLibrary
+from exotools.gait.check import LibraryChecker, bezier_between
+from exotools.gait.library import Domain, Gait, GaitLibrary
 from gait_opt.initial_guess import StepOutOfReachError, initial_guess
 from gait_opt.solver import SolveReport, solve
 from gait_opt.trajectory import DomainTrajectory, GaitTrajectory

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from exotools.gait_library import DOMAIN_NAMES, DOMAIN_STANCE
+from exotools.gait.library import DOMAIN_NAMES, DOMAIN_STANCE
 
 SIDES = ("left", "right")
 

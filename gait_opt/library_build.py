@@ -13,7 +13,7 @@ from dataclasses import replace
 import numpy as np
 import pinocchio as pin
 
-from exotools.gait_library import GaitLibrary, GaitLibraryError, gait_from_json
+from exotools.gait.library import GaitLibrary, GaitLibraryError, gait_from_json
 from exotools.model.loaders import load_pinocchio
 from exotools.model.selection import ModelSelection
 from gait_opt.build import GaitOutcome, solve_gait, trajectory_of

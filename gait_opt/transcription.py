@@ -27,9 +27,9 @@ import pinocchio as pin
 from pydrake.solvers import MathematicalProgram
 
 from exotools.errors import ExotoolsError
-from gait_opt import bezier
+from exotools.gait import bezier
+from exotools.gait.cone import wrench_cone_matrix
 from gait_opt import constraints as cf
-from gait_opt.cone import wrench_cone_matrix
 from gait_opt.drake_glue import block_evaluator, scalar_cost_evaluator
 from gait_opt.hybrid import CYCLE, transition
 from gait_opt.knot_functions import KnotFunctions, SoleGeometry

@@ -11,7 +11,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from exotools.gait_library import GaitLibrary
+from exotools.gait.library import GaitLibrary
 from exotools.model.loaders import load_pinocchio, make_plant
 from exotools.model.params import nominal_spec
 from exotools.model.selection import exoskeleton

@@ -120,7 +120,7 @@ def test_desired_state_carries_the_offset_on_its_joint_only(library):
     np.testing.assert_array_equal(qd_out, qd_d)
     # q_d is the gait's Bezier curve at τ = 0.3 s / T
     gait = library.at(0.15).domains[0]
-    from gait_opt.bezier import evaluate
+    from exotools.gait.bezier import evaluate
 
     np.testing.assert_allclose(q_d, evaluate(gait.bezier, 0.3 / gait.duration)[0], atol=1e-12)
     np.testing.assert_array_equal(controller.torque_port.Eval(context), np.zeros(n))

@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from exotools.gait_check import check_library
-from exotools.gait_library import Domain, Gait, GaitLibrary, GaitLibraryError
+from exotools.gait.check import check_library
+from exotools.gait.library import Domain, Gait, GaitLibrary, GaitLibraryError
 from exotools.model.selection import exoskeleton
 from gait_opt.library_build import new_library, parse_velocities
 from gait_opt.options import load_options
@@ -82,7 +82,7 @@ def test_round_trip_and_atomic_write(library, tmp_path):
         (lambda t: "{" + t[40:], "not valid JSON"),
         (lambda t: t.replace('"version":1', '"version":2'), "unsupported gait library version 2"),
         (
-            lambda t: t.replace('"format":"exotools.gait_library"', '"format":"x"'),
+            lambda t: t.replace('"format":"exotools.gait.library"', '"format":"x"'),
             "not a gait library",
         ),
         (lambda t: t.replace('"joint_names"', '"joints"'), "missing field 'joint_names'"),

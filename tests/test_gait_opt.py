@@ -8,8 +8,8 @@ import pytest
 from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 from pydrake.solvers import LinearConstraint
 
-from gait_opt.bezier import evaluate, fit
-from gait_opt.cone import cone_violation, wrench_cone_matrix
+from exotools.gait.bezier import evaluate, fit
+from exotools.gait.cone import cone_violation, wrench_cone_matrix
 from gait_opt.initial_guess import StepOutOfReachError, initial_guess
 from gait_opt.knot_functions import KnotFunctions, SoleGeometry
 from gait_opt.options import load_options
@@ -241,7 +241,7 @@ def test_impulse_cone_rejects_a_pulling_impact(
 ):
     """Both the program's impulse-cone rows and the library checker reject a trailing sole
     that the ground would have to pull; a pushing one passes both."""
-    from exotools.gait_check import GaitCheck, LibraryChecker
+    from exotools.gait.check import GaitCheck, LibraryChecker
     from exotools.model.selection import exoskeleton
     from gait_opt.library_build import new_library
 
@@ -265,7 +265,7 @@ def test_bezier_that_leaves_the_knots_between_them_fails_the_check(library):
     the between-knot check."""
     import copy
 
-    from exotools.gait_check import LibraryChecker
+    from exotools.gait.check import LibraryChecker
 
     gait = copy.deepcopy(library.gaits[0])  # the library fixture is shared
     checker = LibraryChecker(library)

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from exotools.errors import ExotoolsError
-from exotools.reproduction import Claim, judge, load_claims, publish, replace_block
-from exotools.studies import load_study
+from exotools.studies.reproduction import Claim, judge, load_claims, publish, replace_block
+from exotools.studies.study import load_study
 
 ROOT = Path(__file__).resolve().parents[1]
 

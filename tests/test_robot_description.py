@@ -12,8 +12,8 @@ import pinocchio as pin
 import pytest
 
 from exotools.errors import ExotoolsError
-from exotools.gait_check import check_library
-from exotools.gait_library import GaitLibrary
+from exotools.gait.check import check_library
+from exotools.gait.library import GaitLibrary
 from exotools.model.canonical_urdf import canonical_urdf
 from exotools.model.loaders import load_pinocchio
 from exotools.model.params import joint_names

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from exotools.errors import ExotoolsError
-from exotools.studies import load_study, run_study, settle_time
+from exotools.studies.study import load_study, run_study, settle_time
 
 
 def test_settle_time():
@@ -111,7 +111,7 @@ regulator = ["foot-placement"]
 
 def test_local_pool_and_dask_give_identical_results_and_a_rerun_resumes(library_file, tmp_path):
     from exotools.executor import ExecutorChoice
-    from exotools.sweep_compare import compare_sweeps
+    from exotools.studies.compare import compare_sweeps
 
     study_file = tmp_path / "pair.toml"
     study_file.write_text(
@@ -165,7 +165,7 @@ def test_killing_a_dask_worker_mid_sweep_loses_no_finished_case(library_file, tm
     import psutil
 
     from exotools.executor import ExecutorChoice
-    from exotools.sweep_compare import compare_sweeps
+    from exotools.studies.compare import compare_sweeps
 
     study_file = tmp_path / "kill.toml"
     study_file.write_text(
@@ -206,7 +206,7 @@ regulator = ["none", "foot-placement"]
 
 
 def test_envelope_cases_are_seeded_and_aggregated(tmp_path):
-    from exotools.envelope import aggregate, random_cases, write_envelope
+    from exotools.studies.envelope import aggregate, random_cases, write_envelope
 
     table = {
         "cases": 6,
@@ -243,7 +243,7 @@ def test_envelope_cases_are_seeded_and_aggregated(tmp_path):
 
 def test_seeds_table_counts_falls_and_reports_only_walking_runs(tmp_path):
     """Falls count, and report no error; figures are mean ± half range over the walkers."""
-    from exotools.studies import Study, write_results_table
+    from exotools.studies.study import Study, write_results_table
 
     def record(seed, fell, error):
         summary = {

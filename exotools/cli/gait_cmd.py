@@ -60,7 +60,7 @@ def run_build(args: argparse.Namespace) -> int:
     """Build (or resume) a library; one status line per gait and a progress bar."""
     from tqdm import tqdm
 
-    from exotools.gait_library import GaitLibrary
+    from exotools.gait.library import GaitLibrary
     from gait_opt.library_build import build_library, compatible, new_library, parse_velocities
     from gait_opt.options import load_options
 
@@ -108,8 +108,8 @@ def run_build(args: argparse.Namespace) -> int:
 
 def run_check(args: argparse.Namespace) -> int:
     """Check a library; exit 0 when every gait passes, 1 otherwise."""
-    from exotools.gait_check import check_library
-    from exotools.gait_library import GaitLibrary
+    from exotools.gait.check import check_library
+    from exotools.gait.library import GaitLibrary
 
     library = GaitLibrary.load(args.library)
     if not library.gaits:
@@ -160,8 +160,8 @@ def _stored_gait(library, velocity: float):
 def run_show(args: argparse.Namespace) -> int:
     """Export a Meshcat animation of one stored gait."""
     from exotools.atomic import atomic_write_text
-    from exotools.gait_library import GaitLibrary
-    from exotools.gait_playback import sample_gait
+    from exotools.gait.library import GaitLibrary
+    from exotools.gait.playback import sample_gait
     from exotools.meshcat_html import animation_html
     from exotools.model.loaders import load_pinocchio
 
@@ -179,8 +179,8 @@ def run_show(args: argparse.Namespace) -> int:
 
 def run_plot(args: argparse.Namespace) -> int:
     """Plot one stored gait into a PNG (or any format matplotlib knows by the extension)."""
-    from exotools.gait_library import GaitLibrary
-    from exotools.gait_plot import plot_gait
+    from exotools.gait.library import GaitLibrary
+    from exotools.gait.plot import plot_gait
 
     check_writable(args.output)
     library = GaitLibrary.load(args.library)

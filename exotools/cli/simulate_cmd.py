@@ -150,7 +150,7 @@ def run(args: argparse.Namespace) -> int:
     from controllers.config import load_gains
     from controllers.push import Push
     from exotools.atomic import check_writable_folder
-    from exotools.gait_library import GaitLibrary
+    from exotools.gait.library import GaitLibrary
     from exotools.model.loaders import load_pinocchio
     from exotools.model.selection import run_gains
     from exotools.simulation.diagram import SimulationConfig

@@ -58,9 +58,9 @@ def run_study_cmd(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from exotools.atomic import check_writable_folder
-    from exotools.gait_library import GaitLibrary
+    from exotools.gait.library import GaitLibrary
     from exotools.model.selection import run_gains
-    from exotools.studies import load_study, run_study
+    from exotools.studies.study import load_study, run_study
 
     choice = executor_choice_from(args)
     study = load_study(args.study)
@@ -160,7 +160,7 @@ def run_report(args: argparse.Namespace) -> int:
 
 def run_compare(args: argparse.Namespace) -> int:
     """Exit 0 when both folders hold the same cases with identical results and logs."""
-    from exotools.sweep_compare import compare_sweeps
+    from exotools.studies.compare import compare_sweeps
 
     count, differences = compare_sweeps(*args.folders)
     for line in differences:
@@ -174,7 +174,7 @@ def run_compare(args: argparse.Namespace) -> int:
 
 def run_publish(args: argparse.Namespace) -> int:
     """Copy each study folder's small files into the results folder."""
-    from exotools.reproduction import publish
+    from exotools.studies.reproduction import publish
 
     for folder in map(Path, args.folders):
         print(f"{folder} -> {publish(folder, Path(args.results))}")
@@ -183,7 +183,7 @@ def run_publish(args: argparse.Namespace) -> int:
 
 def run_page(args: argparse.Namespace) -> int:
     """Judge every claim on the committed results and rewrite the page's generated blocks."""
-    from exotools.reproduction import load_claims, write_page
+    from exotools.studies.reproduction import load_claims, write_page
 
     studies, claims = load_claims(args.claims)
     write_page(claims, studies, Path(args.results), Path(args.page))

@@ -30,7 +30,7 @@ from controllers.sensing import JointEncoders, PelvisTruth, SoleContactSensor
 from controllers.velocity_command import VelocitySchedule
 from controllers.virtual_constraint import VirtualConstraintController
 from exotools.conventions import StateConverter
-from exotools.gait_library import GaitLibrary
+from exotools.gait.library import GaitLibrary
 from exotools.model.loaders import add_to_plant, load_pinocchio
 
 REGULATORS = ("none", "lateral", "foot-placement", "adaptive")

@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from controllers.push import Push
-from exotools.gait_plot import save_figure
+from exotools.gait.plot import save_figure
 from exotools.simulation.summary import step_velocities
 
 

@@ -12,10 +12,10 @@ from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import EventStatus
 
-from exotools.gait_library import GaitLibrary
+from exotools.gait.bezier import derivative_coefficients, evaluate
+from exotools.gait.library import GaitLibrary
 from exotools.simulation.diagram import SimulationConfig, build_simulation
 from exotools.simulation.summary import estimator_summary, summarize
-from gait_opt.bezier import derivative_coefficients, evaluate
 
 FALL_HEIGHT_FRACTION = 0.6  # of the starting pelvis height
 FALL_TILT_RAD = 0.8

@@ -38,7 +38,7 @@ def _summary(record: dict) -> dict:
 
 def compare_sweeps(folder_a: str | Path, folder_b: str | Path) -> tuple[int, list[str]]:
     """(number of cases compared, one line per difference) between two study output folders."""
-    from exotools.studies import case_folder
+    from exotools.studies.study import case_folder
 
     a, b = _load(folder_a), _load(folder_b)
     differences = [f"only in {folder_a}: {n}" for n in sorted(set(a) - set(b))]

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from exotools.gait_library import Gait
-from gait_opt.bezier import evaluate
+from exotools.gait.bezier import evaluate
+from exotools.gait.library import Gait
 
 
 def sample_gait(model: pin.Model, gait: Gait, cycles: int = 3, rate_hz: float = 30.0):

@@ -124,7 +124,7 @@ def _runs_of(records: list[dict], case: str) -> list[dict]:
 
 def _run_meets(run: dict, claim: Claim) -> bool:
     """Does one run do what the claim says?"""
-    from exotools.studies import settle_time
+    from exotools.studies.study import settle_time
 
     if not run["ok"]:
         return False

@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from exotools.gait_library import Gait, GaitLibrary
-from gait_opt.bezier import evaluate as bezier_evaluate
-from gait_opt.cone import cone_violation
+from exotools.gait.bezier import evaluate as bezier_evaluate
+from exotools.gait.cone import cone_violation
+from exotools.gait.library import Gait, GaitLibrary
 
 TOLERANCES = {
     "dynamics": 2e-3,  # residual / weight

@@ -24,9 +24,9 @@ from pathlib import Path
 import numpy as np
 
 from exotools.atomic import atomic_write_text
-from exotools.envelope import random_cases, write_envelope
 from exotools.errors import ExotoolsError
 from exotools.provenance import code_sha256, file_sha256, finite_or_none, strict_json
+from exotools.studies.envelope import random_cases, write_envelope
 
 CASE_KEYS = {
     "name",
@@ -74,7 +74,7 @@ FILE_KEYS = {"study", "case", "grid", "random"}
 MAX_DURATION_S = 3600.0
 #: the figures a study can draw: step-averaged forward velocity, or its running RMS error
 FIGURES = {"velocity", "rms"}
-# a [random] table (exotools.envelope) adds seeded Monte-Carlo scenarios, each run with every
+# a [random] table (exotools.studies.envelope) adds seeded Monte-Carlo scenarios, each run with every
 # regulator, and makes the study an envelope study
 
 
@@ -316,7 +316,7 @@ def run_case(case: dict, out_dir: str, record: bool) -> dict:
     """
     from controllers.config import load_gains
     from controllers.push import Push
-    from exotools.gait_library import GaitLibrary
+    from exotools.gait.library import GaitLibrary
     from exotools.model.params import nominal_spec
     from exotools.model.selection import run_gains
     from exotools.model.urdf import build_urdf

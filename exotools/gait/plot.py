@@ -14,8 +14,8 @@ import numpy as np
 import pinocchio as pin
 
 from exotools.atomic import atomic_write_bytes
-from exotools.gait_library import Gait, GaitLibrary
-from gait_opt.bezier import evaluate
+from exotools.gait.bezier import evaluate
+from exotools.gait.library import Gait, GaitLibrary
 
 ROLES = ("hip_frontal", "hip_transverse", "hip_sagittal", "knee", "ankle_sagittal", "ankle_frontal")
 
