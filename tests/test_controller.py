@@ -179,7 +179,9 @@ def test_the_controller_needs_the_libraries_joint_names(library):
 # ---------------------------------------------------------------------- the regulators
 def make_regulator(library, kind=FootPlacementRegulator, **foot):
     gains = load_gains()
-    foot = {"forward_on_at_s": 0.0, "lateral_on_at_s": 0.0, **foot}
+    # the paper's regulator unless a test asks for an option (the tuned defaults may change)
+    paper = {"stance_offset": "hold", "heading_gain": 0.0, "speed_gain": 0.0}
+    foot = {"forward_on_at_s": 0.0, "lateral_on_at_s": 0.0, **paper, **foot}
     gains = gains.replace("foot_placement", **foot)
     if kind is AdaptiveRegulator:
         return kind(
@@ -428,7 +430,7 @@ def test_heading_term_turns_the_landing_foot_back_and_returns_over_its_stance(li
 
 def test_gait_speed_offset_integrates_the_step_averaged_error(library):
     """Walking a steady 0.14 m/s for a 0.15 command: each lift-off after the second step adds
-    speed_gain · 0.01 to the command offset, clipped at max_speed_offset; off by default."""
+    speed_gain · 0.01 to the command offset, clipped at max_speed_offset; 0 turns it off."""
     regulator, gains = make_regulator(library, kp_x=0.0, kd_x=0.0, speed_gain=0.5)
     _, context = walk_steps(regulator, 6, lambda tau, swing: 0.14, reference=0.15)
     # lift-offs after steps 2..5 of the 6 walked update c (step >= 2 at the update)
@@ -440,6 +442,6 @@ def test_gait_speed_offset_integrates_the_step_averaged_error(library):
     _, context = walk_steps(clipped, 6, lambda tau, swing: 0.14, reference=0.15)
     assert clipped.command_offset_port.Eval(context)[0] == pytest.approx(0.02)
 
-    default, _ = make_regulator(library)
-    _, context = walk_steps(default, 6, lambda tau, swing: 0.14, reference=0.15)
-    assert default.command_offset_port.Eval(context)[0] == 0.0
+    off, _ = make_regulator(library, speed_gain=0.0)
+    _, context = walk_steps(off, 6, lambda tau, swing: 0.14, reference=0.15)
+    assert off.command_offset_port.Eval(context)[0] == 0.0
