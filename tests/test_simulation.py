@@ -265,6 +265,9 @@ def test_cli_warns_of_a_push_after_the_end(library_file, tmp_path):
     assert "warning: --push 5:0.1:100 starts at or after the run's end" in r.stderr
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())  # strict JSON
     assert summary["pushes"][0]["start_s"] == 5.0
+    # and it records what it ran with
+    assert summary["ran_with"]["options"]["push"] == ["5:0.1:100"]
+    assert len(summary["ran_with"]["library_sha256"]) == 64
 
 
 def test_adaptive_regulator_learns_acts_and_reloads(library, tmp_path):

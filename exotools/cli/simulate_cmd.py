@@ -143,6 +143,23 @@ def _schedule(args, library):
     return schedule
 
 
+def ran_with(args: argparse.Namespace) -> dict:
+    """What this run ran with: its options and the hashes of its library, gains and code."""
+    from exotools.provenance import code_sha256, file_sha256
+
+    options = {k: v for k, v in vars(args).items() if k != "run" and not callable(v)}
+    files = {
+        "library": args.library,
+        "gains": args.gains,
+        "adaptive_weights": args.adaptive_weights,
+    }
+    return {
+        "options": options,
+        **{f"{name}_sha256": file_sha256(path) for name, path in files.items() if path},
+        "code_sha256": code_sha256(),
+    }
+
+
 def run(args: argparse.Namespace) -> int:
     """Validate everything, simulate, then move the finished outputs into DIR."""
     from tqdm import tqdm
@@ -217,6 +234,7 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         model=model_info,
         pushes=push_records(pushes),
+        ran_with=ran_with(args),
     )
     write_run(out, result, schedule.final, pushes, summary)
     fell = f"fell at {summary['fell_at_s']:.2f} s" if summary["fell"] else "did not fall"
