@@ -82,7 +82,7 @@ def test_round_trip_and_atomic_write(library, tmp_path):
         (lambda t: "{" + t[40:], "not valid JSON"),
         (lambda t: t.replace('"version":1', '"version":2'), "unsupported gait library version 2"),
         (
-            lambda t: t.replace('"format":"exotools.gait.library"', '"format":"x"'),
+            lambda t: t.replace('"format":"exotools.gait_library"', '"format":"x"'),
             "not a gait library",
         ),
         (lambda t: t.replace('"joint_names"', '"joints"'), "missing field 'joint_names'"),

@@ -21,7 +21,7 @@ from exotools import __version__
 from exotools.atomic import atomic_write_text
 from exotools.errors import ExotoolsError
 
-FORMAT = "exotools.gait.library"
+FORMAT = "exotools.gait_library"  # the file format's name, not a module path
 VERSION = 1
 DOMAIN_NAMES = ("left_single_support", "double_support", "right_single_support", "double_support")
 DOMAIN_STANCE = (("left",), ("left", "right"), ("right",), ("left", "right"))
