@@ -280,3 +280,10 @@ def test_gait_plot_and_show_on_an_empty_library_say_so(library, tmp_path, comman
     path.write_text(json.dumps(raw))
     out = _exotools("gait", command, str(path), "--velocity", "0.1", "-o", "g.png", cwd=tmp_path)
     assert out.returncode == 2 and "holds no gaits" in out.stderr
+
+
+def test_the_file_format_name_and_version_stay_what_files_on_disk_carry():
+    """Renaming the format (e.g. along with a module move) would orphan every saved library."""
+    from exotools.gait.library import FORMAT, VERSION
+
+    assert (FORMAT, VERSION) == ("exotools.gait_library", 1)
