@@ -91,6 +91,11 @@ class SoleContactSensor(LeafSystem):
             prerequisites_of_calc={self.discrete_state_ticket(self._flags)},
         )
 
+    @property
+    def thresholds(self) -> tuple[float, float]:
+        """(on, off) normal-force thresholds of the contact flags (N)."""
+        return self._on, self._off
+
     def normal_forces(self, context) -> np.ndarray:
         """Vertical ground force on each foot (N)."""
         results = self.contact_results_port.Eval(context)

@@ -337,3 +337,27 @@ def test_fixed_joint_offsets_reach_the_controller_and_need_no_regulator(library)
                 joint_offsets={"knee": 0.1},
             ),
         )
+
+
+def test_contact_thresholds_come_from_the_nominal_weight_not_the_plants(library):
+    """The controller knows the library's model, not the true plant: a pelvis 30 kg heavier
+    must not shift the contact detector's force thresholds."""
+    import pinocchio as pin
+
+    from exotools.model.loaders import load_pinocchio
+    from exotools.model.params import nominal_spec
+
+    config = SimulationConfig(
+        velocity=0.15, regulator="none", duration=0.1, start="orbit", estimator="ground-truth"
+    )
+    heavy_urdf = build_urdf(nominal_spec().with_options(pelvis_mass_delta_kg=30.0))
+    thresholds = []
+    for urdf in (library.model["urdf"], heavy_urdf):
+        sim = build_simulation(library, urdf, config)
+        thresholds.append(sim.diagram.GetSubsystemByName("contact_sensor").thresholds)
+    gains = load_gains()
+    weight = pin.computeTotalMass(load_pinocchio(library.model["urdf"])) * 9.81
+    assert thresholds[0] == thresholds[1]
+    assert thresholds[0] == pytest.approx(
+        (gains.contact.on_fraction * weight, gains.contact.off_fraction * weight)
+    )
