@@ -31,7 +31,7 @@ def load_options(
         try:
             with open(path, "rb") as f:
                 user = tomllib.load(f)
-        except (OSError, tomllib.TOMLDecodeError) as e:
+        except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
             raise ExotoolsError(f"cannot read gait options {str(path)!r}: {e}") from None
         for section, table in user.items():
             _merge(options, section, table)

@@ -82,3 +82,23 @@ def test_model_show_html_renders_the_robot(tmp_path):
     assert "http://" not in html.split("<script", 1)[0]  # no remote stylesheet in the head
     skin = skin_fraction_in_screenshot(target, tmp_path, budget_ms=8000)
     assert skin > 0.005, f"only {skin:.4f} of the picture shows the mannequin"
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["model", "build", "--patient-file", "{bin}", "-o", "m.urdf"],
+        ["model", "build", "--device-file", "{bin}", "-o", "m.urdf"],
+        ["model", "build", "--robot", "{bin}", "-o", "m.urdf"],
+        ["gait", "build", "--velocities", "0.1", "--options", "{bin}", "-o", "l.json"],
+        ["gait", "check", "{bin}"],
+        ["study", "run", "{bin}", "--out", "s"],
+    ],
+)
+def test_a_binary_input_file_is_one_line_exit_2(tmp_path, args):
+    binary = tmp_path / "input.toml"
+    binary.write_bytes(b"\xff\xfe\x00\x89PNG\r\n")
+    out = run(*[a.replace("{bin}", str(binary)) for a in args], cwd=tmp_path)
+    assert out.returncode == 2, out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1 and "Traceback" not in out.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["input.toml"]

@@ -209,7 +209,7 @@ def _load_toml(path: Path) -> dict:
             return tomllib.load(f)
     except OSError as e:
         raise ModelError(f"cannot read parameter file {str(path)!r}: {e.strerror}") from None
-    except tomllib.TOMLDecodeError as e:
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise ModelError(f"parameter file {str(path)!r} is not valid TOML: {e}") from None
 
 

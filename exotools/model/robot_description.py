@@ -114,7 +114,7 @@ def load_robot_description(path: str | Path) -> RobotDescription:
         raise RobotDescriptionError(
             f"cannot read robot description {str(path)!r}: {e.strerror}"
         ) from None
-    except tomllib.TOMLDecodeError as e:
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise RobotDescriptionError(f"{path}: not valid TOML: {e}") from None
     _no_unknown(raw, _TOP_KEYS, "", path)
     base = path.parent
