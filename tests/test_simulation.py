@@ -256,6 +256,14 @@ def test_cli_refuses_an_output_it_cannot_write_before_simulating(library_file, t
 
 
 def test_cli_warns_of_a_push_after_the_end(library_file, tmp_path):
+    """...and a rerun into the same folder leaves none of the old run's files (the adaptive
+    run's weights) beside the new summary."""
+    first = _exotools(
+        "simulate", "--library", str(library_file), "--velocity", "0.15", "--duration", "0.2",
+        "--start", "orbit", "--regulator", "adaptive", "--estimator", "ground-truth",
+        "--out", str(tmp_path / "run"), cwd=tmp_path,
+    )  # fmt: skip
+    assert first.returncode == 0 and (tmp_path / "run" / "adaptive_weights.npz").exists()
     r = _exotools(
         "simulate", "--library", str(library_file), "--velocity", "0.15", "--duration", "0.2",
         "--start", "orbit", "--push", "5:0.1:100", "--estimator", "ground-truth",
@@ -265,6 +273,7 @@ def test_cli_warns_of_a_push_after_the_end(library_file, tmp_path):
     assert "warning: --push 5:0.1:100 starts at or after the run's end" in r.stderr
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())  # strict JSON
     assert summary["pushes"][0]["start_s"] == 5.0
+    assert not (tmp_path / "run" / "adaptive_weights.npz").exists()
     # and it records what it ran with
     assert summary["ran_with"]["options"]["push"] == ["5:0.1:100"]
     assert len(summary["ran_with"]["library_sha256"]) == 64
