@@ -163,6 +163,11 @@ class FootPlacementRegulator(LeafSystem):
             prerequisites_of_calc={self.xd_ticket()},
         )
 
+    @property
+    def gains(self) -> FootPlacementConfig:
+        """The gains this regulator runs with."""
+        return self._gains
+
     # -------------------------------------------------------------- hooks for the adaptive one
     def correction(self, context, discrete_state, memory: StepMemory, error: np.ndarray):
         """Extra offset (Ψ_x, Ψ_y) added at each step; the heuristic regulator adds none."""

@@ -370,3 +370,14 @@ def test_contact_thresholds_come_from_the_nominal_weight_not_the_plants(library)
     assert thresholds[0] == pytest.approx(
         (gains.contact.on_fraction * weight, gains.contact.off_fraction * weight)
     )
+
+
+def test_the_lateral_regulator_has_no_forward_part(library):
+    """`lateral` is the studies' no-forward-regulator baseline: neither hip-sagittal offsets nor
+    the gait-speed term may act (the speed term once did, from 20 s on)."""
+    config = SimulationConfig(
+        velocity=0.15, regulator="lateral", duration=0.1, start="orbit", estimator="ground-truth"
+    )
+    gains = build_simulation(library, library.model["urdf"], config).regulator.gains
+    assert (gains.kp_x, gains.kd_x, gains.speed_gain) == (0.0, 0.0, 0.0)
+    assert gains.kp_y == load_gains().foot_placement.kp_y != 0.0

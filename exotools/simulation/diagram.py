@@ -308,7 +308,8 @@ def _add_regulator(builder, joint_names, gains: ControllerGains, config: Simulat
         return None
     foot = gains.foot_placement
     if config.regulator == "lateral":
-        foot = gains.replace("foot_placement", kp_x=0.0, kd_x=0.0).foot_placement
+        # no forward part at all: neither the hip-sagittal offsets nor the gait-speed term
+        foot = gains.replace("foot_placement", kp_x=0.0, kd_x=0.0, speed_gain=0.0).foot_placement
     if config.regulator == "adaptive":
         from controllers.adaptive import AdaptiveRegulator
 
