@@ -130,3 +130,13 @@ def test_page_blocks_are_replaced_and_a_missing_block_is_an_error():
     )
     with pytest.raises(ExotoolsError, match="studies"):
         replace_block(page, "studies", "x")
+
+
+def test_rms_below_baseline_pairs_runs_by_seed():
+    regulated = [run(s, 0.149) for s in range(3)]
+    baseline = [run(s, 0.14, group="b") for s in range(3)]
+    c = Claim(text="t", study="s", cases=("c",), expect="rms_below_baseline",
+              baseline_study="b", baseline_cases=("b",))  # fmt: skip
+    figures, verdict = judge(c, regulated, baseline)
+    assert verdict == "reproduced" and "0.0010 against 0.0100" in figures
+    assert judge(c, [run(0, 0.13)], baseline)[1] == "not reproduced"

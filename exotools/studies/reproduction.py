@@ -8,7 +8,9 @@ and cases (rows of the studies' seeds tables) that test it and what the paper sa
 - `misses`: every run walks and ends more than `band` from the target;
 - `fails`: every run falls or ends more than `band` from the target;
 - `walks`: every run walks;
-- `rms_drops`: every run walks and its running RMS error ends below its value at switch-on.
+- `rms_drops`: every run walks and its running RMS error ends below its value at switch-on;
+- `rms_below_baseline`: every run walks with a smaller RMS error after the switch-on time than
+  the same seed of its baseline case (`baseline_study`, `baseline_cases`, one per case).
 
 A claim is *reproduced* when every run of every case does what the paper says, *partly* when
 some do, *not reproduced* when none do. `publish` copies a study's small result files into
@@ -31,9 +33,21 @@ from exotools.atomic import atomic_write_text
 from exotools.errors import ExotoolsError
 from exotools.provenance import strict_json
 
-EXPECTATIONS = ("converges", "misses", "fails", "walks", "rms_drops")
+EXPECTATIONS = ("converges", "misses", "fails", "walks", "rms_drops", "rms_below_baseline")
 FILE_KEYS = {"studies", "claim"}
-CLAIM_KEYS = {"text", "study", "cases", "expect", "band", "settle_within_s", "reason"}
+CLAIM_KEYS = {
+    "text",
+    "study",
+    "cases",
+    "expect",
+    "band",
+    "settle_within_s",
+    "reason",
+    "baseline_study",
+    "baseline_cases",
+}
+#: the forward regulator's switch-on time, for baselines that have none (the paper's 20 s)
+SWITCH_ON_S = 20.0
 #: the files of a study folder that `publish` commits: results, table, figures
 PUBLISHED = ("results.json", "results.md", "*.png", "*.svg")
 
@@ -49,6 +63,8 @@ class Claim:
     band: float = 0.01
     settle_within_s: float = 20.0
     reason: str = ""
+    baseline_study: str = ""
+    baseline_cases: tuple[str, ...] = ()
 
 
 def load_claims(path: str | Path) -> tuple[list[str], list[Claim]]:
@@ -73,6 +89,13 @@ def load_claims(path: str | Path) -> tuple[list[str], list[Claim]]:
                 raise ExotoolsError(f"{where}: missing key {key!r}")
         if table["expect"] not in EXPECTATIONS:
             raise ExotoolsError(f"{where}: expect must be one of {', '.join(EXPECTATIONS)}")
+        if table["expect"] == "rms_below_baseline" and (
+            not isinstance(table.get("baseline_study"), str)
+            or len(table.get("baseline_cases", [])) != len(table["cases"])
+        ):
+            raise ExotoolsError(
+                f"{where}: rms_below_baseline needs baseline_study and one baseline case per case"
+            )
         cases = table["cases"]
         if not (isinstance(cases, list) and cases and all(isinstance(c, str) for c in cases)):
             raise ExotoolsError(f"{where}: cases must be a non-empty list of case names")
@@ -89,6 +112,8 @@ def load_claims(path: str | Path) -> tuple[list[str], list[Claim]]:
                 band=float(table.get("band", 0.01)),
                 settle_within_s=float(table.get("settle_within_s", 20.0)),
                 reason=str(table.get("reason", "")),
+                baseline_study=str(table.get("baseline_study", "")),
+                baseline_cases=tuple(table.get("baseline_cases", ())),
             )
         )
     if not claims:
@@ -97,6 +122,10 @@ def load_claims(path: str | Path) -> tuple[list[str], list[Claim]]:
     if not (isinstance(studies, list) and all(isinstance(s, str) for s in studies)):
         raise ExotoolsError(f"{path.name}: studies must be a list of study names")
     for claim in claims:
+        if claim.baseline_study and claim.baseline_study not in studies:
+            raise ExotoolsError(
+                f"{path.name}: claim {claim.text!r}: study {claim.baseline_study!r} is not listed in studies"
+            )
         if claim.study not in studies:
             raise ExotoolsError(
                 f"{path.name}: claim {claim.text!r}: study {claim.study!r} is not listed in studies"
@@ -154,6 +183,25 @@ def _run_meets(run: dict, claim: Claim) -> bool:
     return settle is not None and settle <= claim.settle_within_s
 
 
+def rms_after(run: dict, after: float = SWITCH_ON_S) -> float | None:
+    """RMS of the step velocities' error after `after` (None when the run fell or has none)."""
+    if not run["ok"] or run["summary"]["fell"]:
+        return None
+    t, v = np.asarray(run["t_step"]), np.asarray(run["v_step"])
+    errors = run["case"]["velocity"] - v[t >= after]
+    return float(np.sqrt(np.mean(errors**2))) if len(errors) else None
+
+
+def _below_baseline(runs: list[dict], baseline: list[dict]) -> list[bool]:
+    """Per run: walked, and a smaller RMS after switch-on than the baseline's run of its seed."""
+    by_seed = {r["case"].get("seed"): rms_after(r) for r in baseline}
+    meets = []
+    for r in runs:
+        own, other = rms_after(r), by_seed.get(r["case"].get("seed"))
+        meets.append(own is not None and (other is None or own < other))
+    return meets
+
+
 def _case_figures(runs: list[dict]) -> str:
     """`n/N walk; error mean ± half-range` for one case over its seeds."""
     walked = [r for r in runs if r["ok"] and not r["summary"]["fell"]]
@@ -169,13 +217,28 @@ def _case_figures(runs: list[dict]) -> str:
     return text
 
 
-def judge(claim: Claim, records: list[dict]) -> tuple[str, str]:
-    """(our figures, verdict) of one claim on its study's records."""
+def judge(claim: Claim, records: list[dict], baseline: list[dict] | None = None) -> tuple[str, str]:
+    """(our figures, verdict) of one claim on its study's records (and its baseline's)."""
     parts, met, total = [], 0, 0
-    for case in claim.cases:
+    for i, case in enumerate(claim.cases):
         runs = _runs_of(records, case)
         if not runs:
             raise ExotoolsError(f"claim {claim.text!r}: no runs of case {case!r} in {claim.study}")
+        if claim.expect == "rms_below_baseline":
+            base = _runs_of(baseline or [], claim.baseline_cases[i])
+            if not base:
+                raise ExotoolsError(
+                    f"claim {claim.text!r}: no baseline runs of {claim.baseline_cases[i]!r}"
+                )
+            meets = _below_baseline(runs, base)
+            ours = [x for x in map(rms_after, runs) if x is not None]
+            theirs = [x for x in map(rms_after, base) if x is not None]
+            parts.append(
+                f"{case}: RMS after 20 s {np.mean(ours):.4f} against {np.mean(theirs):.4f} "
+                f"without a forward regulator (means over the seeds that walked)"
+            )
+            met, total = met + sum(meets), total + len(meets)
+            continue
         meets = [_run_meets(r, claim) for r in runs]
         met, total = met + sum(meets), total + len(meets)
         parts.append(f"{case}: {_case_figures(runs)}")
@@ -191,9 +254,11 @@ def verdict_table(claims: list[Claim], results_dir: Path) -> str:
         "|---|---|---|---|",
     ]
     for claim in claims:
-        if claim.study not in cache:
-            cache[claim.study] = load_results(results_dir / claim.study)
-        figures, verdict = judge(claim, cache[claim.study])
+        for study in filter(None, (claim.study, claim.baseline_study)):
+            if study not in cache:
+                cache[study] = load_results(results_dir / study)
+        baseline = cache.get(claim.baseline_study) if claim.baseline_study else None
+        figures, verdict = judge(claim, cache[claim.study], baseline)
         reason = claim.reason if verdict != "reproduced" else ""
         lines.append(f"| {claim.text} | {figures} | **{verdict}** | {reason} |")
     return "\n".join(lines)
