@@ -61,11 +61,6 @@ def test_converging_late_is_not_converging():
     assert judge(claim("converges", settle_within_s=30.0), [late])[1] == "reproduced"
 
 
-def test_rms_drops_after_switch_on():
-    assert judge(claim("rms_drops"), [run(0, 0.15, before=0.14)])[1] == "reproduced"
-    assert judge(claim("rms_drops"), [run(0, 0.12, before=0.14)])[1] == "not reproduced"
-
-
 def test_a_claim_on_a_missing_case_is_an_error():
     with pytest.raises(ExotoolsError, match="no runs of case"):
         judge(claim("walks"), [run(0, 0.15, group="other")])

@@ -8,7 +8,6 @@ and cases (rows of the studies' seeds tables) that test it and what the paper sa
 - `misses`: every run walks and ends more than `band` from the target;
 - `fails`: every run falls or ends more than `band` from the target;
 - `walks`: every run walks;
-- `rms_drops`: every run walks and its running RMS error ends below its value at switch-on;
 - `rms_below_baseline`: every run walks with a smaller RMS error after the switch-on time than
   the same seed of its baseline case (`baseline_study`, `baseline_cases`, one per case).
 
@@ -33,7 +32,7 @@ from exotools.atomic import atomic_write_text
 from exotools.errors import ExotoolsError
 from exotools.provenance import strict_json
 
-EXPECTATIONS = ("converges", "misses", "fails", "walks", "rms_drops", "rms_below_baseline")
+EXPECTATIONS = ("converges", "misses", "fails", "walks", "rms_below_baseline")
 FILE_KEYS = {"studies", "claim"}
 CLAIM_KEYS = {
     "text",
@@ -170,13 +169,6 @@ def _run_meets(run: dict, claim: Claim) -> bool:
     if claim.expect == "misses":
         return abs(error) > claim.band
     on = s.get("regulator_on_at_s")
-    if claim.expect == "rms_drops":
-        t, v = np.asarray(run["t_step"]), np.asarray(run["v_step"])
-        if on is None or not np.any(t < on) or t[-1] <= on:
-            return False
-        errors = run["case"]["velocity"] - v
-        rms = np.sqrt(np.cumsum(errors**2) / np.arange(1, len(errors) + 1))
-        return bool(rms[-1] < rms[t < on][-1])
     if on is None or abs(error) > claim.band:
         return False
     settle = settle_time(run["t_step"], run["v_step"], run["case"]["velocity"], on, claim.band)
