@@ -135,3 +135,10 @@ def test_rms_below_baseline_pairs_runs_by_seed():
     figures, verdict = judge(c, regulated, baseline)
     assert verdict == "reproduced" and "0.0010 against 0.0100" in figures
     assert judge(c, [run(0, 0.13)], baseline)[1] == "not reproduced"
+
+
+def test_a_claim_whose_study_is_not_published_says_so(tmp_path):
+    from exotools.studies.reproduction import verdict_table
+
+    table = verdict_table([claim("walks")], tmp_path)
+    assert "**not run yet**" in table and "results/s/" in table

@@ -246,7 +246,14 @@ def verdict_table(claims: list[Claim], results_dir: Path) -> str:
         "|---|---|---|---|",
     ]
     for claim in claims:
-        for study in filter(None, (claim.study, claim.baseline_study)):
+        needed = [s for s in (claim.study, claim.baseline_study) if s]
+        missing = [s for s in needed if not (results_dir / s / "results.json").exists()]
+        if missing:  # a study not run (or not published) yet: said, not guessed
+            lines.append(
+                f"| {claim.text} | – | **not run yet** | `results/{missing[0]}/` is missing |"
+            )
+            continue
+        for study in needed:
             if study not in cache:
                 cache[study] = load_results(results_dir / study)
         baseline = cache.get(claim.baseline_study) if claim.baseline_study else None
@@ -269,6 +276,11 @@ def studies_section(studies: list[str], results_dir: Path, page: Path) -> str:
     blocks = []
     for name in studies:
         folder = results_dir / name
+        if not (folder / "results.md").exists():
+            blocks.append(
+                f"### `studies/{name}.toml`\n\nNot run yet (`results/{name}/` is missing)."
+            )
+            continue
         try:
             text = (folder / "results.md").read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError) as e:
