@@ -142,3 +142,8 @@ def test_a_claim_whose_study_is_not_published_says_so(tmp_path):
 
     table = verdict_table([claim("walks")], tmp_path)
     assert "**not run yet**" in table and "results/s/" in table
+
+
+def test_an_empty_block_is_filled():
+    page = "<!-- begin studies -->\n<!-- end studies -->\n"
+    assert replace_block(page, "studies", "x") == "<!-- begin studies -->\nx\n<!-- end studies -->\n"

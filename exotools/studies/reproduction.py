@@ -205,7 +205,12 @@ def _case_figures(runs: list[dict]) -> str:
         text += f", error {np.mean(errors):+.4f} ± {half:.4f}"
     falls = [r["summary"]["fell_at_s"] for r in runs if r["ok"] and r["summary"]["fell"]]
     if falls:
-        text += f", fell at {min(falls):.1f}–{max(falls):.1f} s"
+        span = (
+            f"{min(falls):.1f}"
+            if min(falls) == max(falls)
+            else f"{min(falls):.1f}–{max(falls):.1f}"
+        )
+        text += f", fell at {span} s"
     return text
 
 
@@ -301,12 +306,12 @@ def studies_section(studies: list[str], results_dir: Path, page: Path) -> str:
 
 def replace_block(text: str, name: str, content: str) -> str:
     """`text` with the block between `<!-- begin NAME -->` and `<!-- end NAME -->` replaced."""
-    pattern = re.compile(rf"(<!-- begin {name} -->\n).*?(\n<!-- end {name} -->)", re.S)
+    pattern = re.compile(rf"(<!-- begin {name} -->).*?(<!-- end {name} -->)", re.S)
     if not pattern.search(text):
         raise ExotoolsError(
             f"the page has no '<!-- begin {name} -->' ... '<!-- end {name} -->' block"
         )
-    return pattern.sub(lambda m: m.group(1) + content + m.group(2), text)
+    return pattern.sub(lambda m: f"{m.group(1)}\n{content}\n{m.group(2)}", text)
 
 
 def publish(folder: Path, results_dir: Path) -> Path:
