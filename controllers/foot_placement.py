@@ -243,7 +243,8 @@ class FootPlacementRegulator(LeafSystem):
         delta = self._kp * error + self._kd * derivative + psi
         delta = np.where(active, np.clip(delta, -self._gains.max_offset, self._gains.max_offset), 0)
         memory.psi_x, memory.psi_y = np.where(active, psi, 0.0)
-        new = held.copy() if self._gains.stance_offset == "hold" else np.zeros_like(held)
+        # "release" returns the stance hip to nominal; "hold" and "both" keep its offsets
+        new = np.zeros_like(held) if self._gains.stance_offset == "release" else held.copy()
         goal = SideOffsets(new)
         if swing > 0:
             goal.left_x, goal.left_y = delta

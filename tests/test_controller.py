@@ -195,7 +195,7 @@ def make_regulator(library, kind=FootPlacementRegulator, **foot):
     ), gains
 
 
-def walk_steps(regulator, steps, velocity_at, reference=0.15):
+def walk_steps(regulator, steps, velocity_at, reference=0.15, lateral=0.0):
     """Feed the regulator a phase sequence of `steps` single supports (swing right, left, ...)
     with double supports between, the velocity given by velocity_at(tau, swing)."""
     simulator = Simulator(regulator)
@@ -210,7 +210,7 @@ def walk_steps(regulator, steps, velocity_at, reference=0.15):
         domain = 0.0 if swing < 0 else 2.0
         for tau in np.linspace(0.0, 1.0, 101):
             regulator.phase_port.FixValue(context, [domain, tau, k, swing])
-            regulator.velocity_port.FixValue(context, [velocity_at(tau, swing), 0.0, 0.0])
+            regulator.velocity_port.FixValue(context, [velocity_at(tau, swing), lateral, 0.0])
             t += DT
             simulator.AdvanceTo(t)
         for _ in range(20):  # double support
@@ -400,6 +400,19 @@ def test_both_hips_get_the_same_sagittal_offset_when_asked(library):
     simulator.AdvanceTo(context.get_time() + DT)  # the lift-off of the left leg
     hips = regulator.hip_offsets(context)
     assert hips.left_x == hips.right_x == pytest.approx(gains.foot_placement.kp_x * 0.03)
+
+
+def test_both_keeps_the_stance_hips_frontal_offset_as_hold_does(library):
+    """ "both" changes only the sagittal offsets: the lateral ones are held through stance
+    exactly as with "hold" (a version that released them fell on the COM +0.10 m case)."""
+    frontal = {}
+    for option in ("hold", "both"):
+        regulator, _ = make_regulator(library, stance_offset=option, kd_x=0.0, kd_y=0.0)
+        _, context = walk_steps(regulator, 3, lambda tau, swing: 0.15, lateral=0.02)
+        hips = regulator.hip_offsets(context)
+        frontal[option] = (hips.left_y, hips.right_y)
+    assert frontal["both"] == pytest.approx(frontal["hold"])
+    assert all(abs(y) > 1e-4 for y in frontal["hold"])  # both hips do hold an offset
 
 
 def test_heading_term_turns_the_landing_foot_back_and_returns_over_its_stance(library):

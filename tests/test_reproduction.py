@@ -146,4 +146,6 @@ def test_a_claim_whose_study_is_not_published_says_so(tmp_path):
 
 def test_an_empty_block_is_filled():
     page = "<!-- begin studies -->\n<!-- end studies -->\n"
-    assert replace_block(page, "studies", "x") == "<!-- begin studies -->\nx\n<!-- end studies -->\n"
+    assert (
+        replace_block(page, "studies", "x") == "<!-- begin studies -->\nx\n<!-- end studies -->\n"
+    )
