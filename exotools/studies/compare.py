@@ -7,24 +7,18 @@ bit-identical logs. Wall-clock figures are the only thing allowed to differ.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
-
-from exotools.errors import ExotoolsError
 
 TIMING_KEYS = {"wall_time_s", "real_time_factor"}
 RECORD_KEYS = ("case", "ok", "t_step", "v_step")
 
 
 def _load(folder: Path) -> dict[str, dict]:
-    path = Path(folder) / "results.json"
-    try:
-        records = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as e:
-        raise ExotoolsError(f"cannot read {path}: {e}") from None
-    return {r["case"]["name"]: r for r in records}
+    from exotools.studies.study import load_results
+
+    return {r["case"]["name"]: r for r in load_results(folder)}
 
 
 def _summary(record: dict) -> dict:

@@ -18,7 +18,6 @@ some do, *not reproduced* when none do. `publish` copies a study's small result 
 
 from __future__ import annotations
 
-import json
 import math
 import re
 import shutil
@@ -31,6 +30,7 @@ import numpy as np
 from exotools.atomic import atomic_write_text
 from exotools.errors import ExotoolsError
 from exotools.provenance import strict_json
+from exotools.studies.study import load_results, settle_time
 
 EXPECTATIONS = ("converges", "misses", "fails", "walks", "rms_below_baseline")
 FILE_KEYS = {"studies", "claim"}
@@ -132,28 +132,12 @@ def load_claims(path: str | Path) -> tuple[list[str], list[Claim]]:
     return studies, claims
 
 
-def load_results(folder: Path) -> list[dict]:
-    """A study's results.json, checked to be a list of run records."""
-    path = folder / "results.json"
-    try:
-        records = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise ExotoolsError(f"cannot read {path}: {e}") from None
-    if not isinstance(records, list) or not all(
-        isinstance(r, dict) and "case" in r for r in records
-    ):
-        raise ExotoolsError(f"{path}: not a study's results (a list of run records)")
-    return records
-
-
 def _runs_of(records: list[dict], case: str) -> list[dict]:
     return [r for r in records if r["case"].get("group", r["case"]["name"]) == case]
 
 
 def _run_meets(run: dict, claim: Claim) -> bool:
     """Does one run do what the claim says?"""
-    from exotools.studies.study import settle_time
-
     if not run["ok"]:
         return False
     s = run["summary"]

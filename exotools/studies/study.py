@@ -364,6 +364,21 @@ def run_case(case: dict, out_dir: str, record: bool) -> dict:
         }
 
 
+def load_results(folder: str | Path) -> list[dict]:
+    """A study folder's results.json, checked to be a list of run records."""
+    path = Path(folder) / "results.json"
+    try:
+        records = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise ExotoolsError(f"cannot read {path}: {e}") from None
+    if not isinstance(records, list) or not all(
+        isinstance(r, dict) and isinstance(r.get("case"), dict) and "name" in r["case"]
+        for r in records
+    ):
+        raise ExotoolsError(f"{path}: not a study's results (a list of run records)")
+    return records
+
+
 def settle_time(
     t_step: np.ndarray, v_step: np.ndarray, target: float, after: float, band: float = 0.01
 ) -> float | None:
