@@ -186,15 +186,17 @@ class FootPlacementRegulator(LeafSystem):
         memory = StepMemory(discrete_state.get_mutable_vector(self._memory).get_mutable_value())
         held = discrete_state.get_mutable_vector(self._held).get_mutable_value()
         speed = self._gains.speed_gain != 0.0
-        if speed:
-            memory.sum_step_vx += self.velocity_port.Eval(context)[0]
-            memory.sum_step_command += self.command_port.Eval(context)[0]
-            memory.step_samples += 1.0
-        if phase.swing != 0.0 and self._window[0] <= phase.tau <= self._window[1]:
+        in_window = phase.swing != 0.0 and self._window[0] <= phase.tau <= self._window[1]
+        if speed or in_window:
             v = self.velocity_port.Eval(context)
+        if speed:
+            command = self.command_port.Eval(context)[0]
+            memory.sum_step_vx += v[0]
+            memory.sum_step_command += command
+            memory.step_samples += 1.0
+        if in_window:
             ref = self.reference_port.Eval(context)
             if speed:  # the walked gait's reference, rescaled to the commanded speed
-                command = self.command_port.Eval(context)[0]
                 offset = self._vector(context, self._speed)[0]
                 ref = ref * command / max(command + offset, 1e-3)
             memory.sum_vx += v[0]
