@@ -1,51 +1,105 @@
-"""Closed-loop simulation performance.
+"""Closed-loop simulation performance, measured in one run on this machine.
 
     .venv/bin/python benchmarks/simulation.py [--library out/library.json] [--duration 20]
 
-Prints, measured in this run: the real-time factor of a closed-loop run (plant at 1 kHz,
-controller, foot-placement regulator) without and with Meshcat recording, and the mean time of
-one controller tick (PD torque + regulator update), evaluated on the diagram's own context.
-Target (docs/simulation.md, "Performance"): real-time factor >= 3 without recording; one tick <= 150 us.
+Prints the real-time factor of a walk from rest at 0.15 m/s (`--duration` s, plant at 1 kHz):
+
+1. the plant and its servo alone: Drake's PD-controlled actuators replaying, from a Drake
+   TrajectorySource, the desired states the controller sent in run 2 (the same trajectory,
+   state for state: the ceiling any controller in the loop can reach);
+2. ground truth + the heuristic foot-placement regulator;
+3. the invariant EKF + the adaptive regulator (the paper's setup);
+
+then the time per tick of each Python system in run 3's diagram: its periodic update called on
+a context taken from the middle of that run (so the filter has contacts, the regulator a
+phase). Targets (issue 14; docs/simulation.md, "Performance"): real-time factor >= 5 with the
+InEKF and the adaptive regulator, >= 8 on ground truth; the EKF update <= 60 us, the controller
+<= 30 us.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
+
+from exotools.conventions import StateConverter
 from exotools.gait.library import GaitLibrary
-from exotools.simulation.diagram import SimulationConfig, build_simulation
+from exotools.model.loaders import load_pinocchio
+from exotools.simulation.diagram import SimulationConfig, _add_plant, build_simulation
 from exotools.simulation.run import initial_state, run_simulation
 
+VELOCITY = 0.15
 
-def controller_tick(library: GaitLibrary, repeat: int = 2000) -> dict[str, float]:
-    """Mean seconds of one tick of each controller system, on the diagram's own context."""
-    q, v = initial_state(library, 0.15)
-    sim = build_simulation(
-        library, library.model["urdf"], SimulationConfig(velocity=0.15, initial_state=(q, v))
+
+def plant_alone(library: GaitLibrary, times: np.ndarray, desired: np.ndarray, duration: float):
+    """Real-time factor of the plant and servo replaying `desired` (a zero-order hold), and the
+    final Drake state it reaches."""
+    urdf = library.model["urdf"]
+    builder = DiagramBuilder()
+    run = SimulationConfig(velocity=VELOCITY)
+    plant, _, instance = _add_plant(builder, urdf, library, run.controller_gains(), run.time_step)
+    converter = StateConverter(plant, load_pinocchio(urdf))
+    breaks = np.append(times, times[-1] + run.time_step)
+    hold = PiecewisePolynomial.ZeroOrderHold(breaks, np.vstack([desired, desired[-1]]).T)
+    source = builder.AddSystem(TrajectorySource(hold))
+    builder.Connect(source.get_output_port(), plant.get_desired_state_input_port(instance))
+    zero = builder.AddSystem(ConstantVectorSource(np.zeros(plant.num_actuators())))
+    builder.Connect(zero.get_output_port(), plant.get_actuation_input_port())
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    plant_context = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    q0, v0 = initial_state(library, VELOCITY, "rest")
+    plant.SetPositionsAndVelocities(plant_context, converter.x_to_drake(q0, v0))
+    simulator.Initialize()
+    start = time.perf_counter()
+    simulator.AdvanceTo(duration)
+    return duration / (time.perf_counter() - start), plant.GetPositionsAndVelocities(plant_context)
+
+
+def per_tick(library: GaitLibrary, duration: float, repeat: int = 2000) -> dict[str, float]:
+    """Mean seconds per call of each Python system's per-tick work, on a context taken from
+    `duration` s into an InEKF + adaptive walk (inputs cached, as after the first reader)."""
+    config = SimulationConfig(
+        velocity=VELOCITY,
+        regulator="adaptive",
+        estimator="inekf",
+        start="rest",
+        duration=duration,
     )
-    context = sim.diagram.CreateDefaultContext()
+    q0, v0 = initial_state(library, VELOCITY, "rest")
+    config = dataclasses.replace(config, initial_state=(q0, v0))
+    sim = build_simulation(library, library.model["urdf"], config)
+    simulator = Simulator(sim.diagram)
+    context = simulator.get_mutable_context()
     plant_context = sim.plant.GetMyMutableContextFromRoot(context)
-    sim.plant.SetPositionsAndVelocities(plant_context, sim.converter.x_to_drake(q, v))
-    sensor = sim.diagram.GetSubsystemByName("contact_sensor")
-    sensor.GetMyMutableContextFromRoot(context).SetDiscreteState([1.0, 0.0])  # left stance
-    torque = sim.controller.torque_port
+    sim.plant.SetPositionsAndVelocities(plant_context, sim.converter.x_to_drake(q0, v0))
+    simulator.AdvanceTo(duration)
 
-    def pd():
-        context.SetTime(context.get_time() + 1e-3)  # invalidates the cached torque
-        torque.Eval(sim.controller.GetMyContextFromRoot(context))
-
-    def periodic(system):
+    def update(system, callback):
         sub = system.GetMyContextFromRoot(context)
         state = system.AllocateDiscreteVariables()
-        return lambda: system._update(sub, state)  # the periodic discrete update itself
+        return lambda: callback(sub, state)
 
+    encoders = sim.diagram.GetSubsystemByName("encoders")
+    enc_context = encoders.GetMyContextFromRoot(context)
+    enc_output = encoders.joint_state_port.Allocate()
+    contact = sim.diagram.GetSubsystemByName("contact_sensor")
+    calls = {
+        "invariant EKF update": update(sim.estimator, sim.estimator._update),
+        "controller tick": update(sim.controller, sim.controller._schedule),
+        "adaptive regulator tick": update(sim.regulator, sim.regulator._update),
+        "sole force sensor tick": update(contact, contact._update),
+        "encoders": lambda: encoders._calc(enc_context, enc_output.get_mutable_value()),
+    }
     timings = {}
-    for name, fn in (
-        ("PD torque", pd),
-        ("regulator update", periodic(sim.regulator)),
-        ("InEKF update", periodic(sim.estimator)),
-    ):
+    for name, fn in calls.items():
         fn()
         start = time.perf_counter()
         for _ in range(repeat):
@@ -60,27 +114,49 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=20.0)
     args = parser.parse_args()
     library = GaitLibrary.load(args.library)
-    v = 0.15 if any(abs(g - 0.15) < 1e-9 for g in library.velocities) else library.velocities[0]
-    results = {}
-    for record in (False, True):
-        config = SimulationConfig(velocity=v, duration=args.duration, record=record)
-        r = run_simulation(library, library.model["urdf"], config).summary
-        results[record] = r
-        label = "with recording   " if record else "without recording"
-        print(
-            f"closed loop {args.duration:g} s at {v:g} m/s {label}: "
-            f"real-time factor {r['real_time_factor']:.2f}"
-            f"  (wall {r['wall_time_s']:.1f} s, fell: {r['fell']})  target >= 3"
+    urdf = library.model["urdf"]
+    runs = {}
+    for label, regulator, estimator in (
+        ("ground truth + foot-placement", "foot-placement", "ground-truth"),
+        ("InEKF + adaptive", "adaptive", "inekf"),
+    ):
+        config = SimulationConfig(
+            velocity=VELOCITY,
+            regulator=regulator,
+            estimator=estimator,
+            start="rest",
+            duration=args.duration,
         )
+        runs[label] = run_simulation(library, urdf, config)
+    # the same ground-truth run again, logged at every tick (untimed), for the replay
+    config = dataclasses.replace(config, regulator="foot-placement", estimator="ground-truth")
+    truth = run_simulation(library, urdf, dataclasses.replace(config, log_period=1e-3))
+    times, desired = truth.logs["desired_state"]
+    factor, final = plant_alone(library, times, desired, args.duration)
+    replayed = np.max(np.abs(final - truth.logs["plant_state"][1][-1]))
+    print(f"walk from rest at {VELOCITY} m/s, {args.duration:g} s, plant at 1 kHz:")
     print(
-        "recording costs "
-        f"{results[False]['real_time_factor'] / results[True]['real_time_factor']:.2f}x"
+        f"  plant and servo alone (replay)    real-time factor {factor:5.2f}"
+        f"  (state off the closed loop's by {replayed:.1e} at the end)"
     )
-    timings = controller_tick(library)
-    total = sum(timings.values())
-    parts = " + ".join(f"{k} {t * 1e6:.0f} us" for k, t in timings.items())
-    print(f"controller tick: {parts} = {total * 1e6:.0f} us  (target <= 150 us)")
-    print(f"  estimator share of the tick: {timings['InEKF update'] / total:.0%}")
+    for label, target in (("ground truth + foot-placement", 8), ("InEKF + adaptive", 5)):
+        s = runs[label].summary
+        print(
+            f"  {label:<33} real-time factor {s['real_time_factor']:5.2f}"
+            f"  ({factor / s['real_time_factor']:.2f}x slower than the plant alone; "
+            f"target >= {target}; fell: {s['fell']})"
+        )
+    timings = per_tick(library, min(args.duration, 10.0))
+    print("per tick (1 ms), each Python system's own work, warm:")
+    targets = {"invariant EKF update": 60, "controller tick": 30}
+    for name, seconds in timings.items():
+        target = f"  target <= {targets[name]} us" if name in targets else ""
+        print(f"  {name:<26} {seconds * 1e6:6.1f} us{target}")
+    loop = 1e3 / runs["InEKF + adaptive"].summary["real_time_factor"]
+    print(
+        f"  sum {sum(timings.values()) * 1e6:.0f} us of the {loop:.0f} us a closed-loop tick "
+        f"takes with the InEKF (the plant alone: {1e3 / factor:.0f} us)"
+    )
 
 
 if __name__ == "__main__":

@@ -300,6 +300,83 @@ def load_gains(path: str | Path | None = None, overrides: dict | None = None) ->
         raise ExotoolsError(f"gains {source}: {e}") from None
 
 
+#: Every key of the estimator settings: (table, key) -> whether it is a flag (else a number >= 0).
+ESTIMATOR_KEYS = {
+    "imu": (
+        "gyro_std",
+        "accel_std",
+        "gyro_bias_walk",
+        "accel_bias_walk",
+        "initial_gyro_bias_std",
+        "initial_accel_bias_std",
+        "max_rate_rad_s",
+        "max_accel_m_s2",
+    ),
+    "filter": ("gyro", "accel", "gyro_bias", "accel_bias", "contact", "kinematics"),
+    "initial_std": ("orientation", "velocity", "position", "gyro_bias", "accel_bias"),
+    "encoders": ("resolution_rad", "angle_std_rad", "rate_std_rad_s"),
+    "sole_force": ("force_std_n",),
+    "start": ("perturbed",),
+}
+_FLAGS = {("start", "perturbed")}
+
+
 def load_estimator_config(path: str | Path | None = None) -> dict:
-    """IMU noise and filter settings (controllers/estimator.toml, or `path`)."""
-    return _read_toml(path or ESTIMATOR_FILE, "estimator settings")
+    """Sensor noise and filter settings: controllers/estimator.toml, with those of `path` laid
+    over it (same layout, any subset). Every value is checked: numbers finite and >= 0,
+    flags true or false, no unknown table or key."""
+    source = str(path or ESTIMATOR_FILE)
+    settings = _read_toml(ESTIMATOR_FILE, "estimator settings")
+    if path is not None:
+        user = _read_toml(path, "estimator settings")
+        for table, values in user.items():
+            if table not in ESTIMATOR_KEYS or not isinstance(values, dict):
+                raise ExotoolsError(f"estimator settings {source}: unknown table [{table}]")
+            settings[table] = {**settings[table], **values}
+    for table, keys in ESTIMATOR_KEYS.items():
+        values = settings.get(table, {})
+        unknown = set(values) - set(keys)
+        if unknown:
+            raise ExotoolsError(
+                f"estimator settings {source}: unknown key {table}.{sorted(unknown)[0]}"
+            )
+        for key in keys:
+            value = values.get(key)
+            where = f"estimator settings {source}: {table}.{key}"
+            if (table, key) in _FLAGS:
+                if not isinstance(value, bool):
+                    raise ExotoolsError(f"{where} must be true or false, got {value!r}")
+            elif (
+                isinstance(value, bool)
+                or not isinstance(value, int | float)
+                or not math.isfinite(value)
+                or value < 0
+            ):
+                raise ExotoolsError(f"{where} must be a finite number >= 0, got {value!r}")
+    return settings
+
+
+def scale_imu(settings: dict, noise: float = 1.0, bias: float = 1.0) -> dict:
+    """The settings with the IMU's white noise times `noise` and its bias (initial spread and
+    random walk) times `bias`; the filter's noise model and initial bias spread scale with
+    them, so it stays matched to its sensor (a sweep of sensor quality, not of mistuning)."""
+    for name, value in (("noise", noise), ("bias", bias)):
+        if not (math.isfinite(value) and value >= 0):
+            raise ExotoolsError(f"IMU {name} scale must be a finite number >= 0, got {value!r}")
+    out = copy.deepcopy(settings)
+    imu, filt, std = out["imu"], out["filter"], out["initial_std"]
+    for key in ("gyro_std", "accel_std"):
+        imu[key] *= noise
+    for key in ("gyro", "accel"):
+        filt[key] *= noise
+    for key in (
+        "gyro_bias_walk",
+        "accel_bias_walk",
+        "initial_gyro_bias_std",
+        "initial_accel_bias_std",
+    ):
+        imu[key] *= bias
+    for key in ("gyro_bias", "accel_bias"):
+        filt[key] *= bias
+        std[key] *= bias
+    return out

@@ -72,6 +72,7 @@ StepMemory = namedview(
         "step_samples",
     ],
 )
+_M = {name: i for i, name in enumerate(StepMemory.get_fields())}  # its fields, by index
 #: The `regulator` output: the swing hip's new offsets, v[k], Ψ, step count, |Ŵ|.
 RegulatorInfo = namedview(
     "RegulatorInfo",
@@ -140,22 +141,11 @@ class FootPlacementRegulator(LeafSystem):
         self._memory = self.DeclareDiscreteState(memory)
         self.DeclarePeriodicDiscreteUpdateEvent(control_period, 0.0, self._update)
 
-        own_state = {
-            self.discrete_state_ticket(i)
-            for i in (self._held, self._blend_from, self._blend_to, self._turn, self._memory)
-        }
-        self.offsets_port = self.DeclareVectorOutputPort(
-            "joint_offsets",
-            self._n,
-            self._calc_offsets,
-            prerequisites_of_calc=own_state | {self.phase_port.ticket()},
-        )
-        self.command_offset_port = self.DeclareVectorOutputPort(
-            "command_offset",
-            1,
-            self._calc_command_offset,
-            prerequisites_of_calc={self.discrete_state_ticket(self._speed)},
-        )
+        # δq now, computed at each tick: a state output port, so the controller's reading it
+        # every tick runs no Python
+        self._offsets = self.DeclareDiscreteState(self._n)
+        self.offsets_port = self.DeclareStateOutputPort("joint_offsets", self._offsets)
+        self.command_offset_port = self.DeclareStateOutputPort("command_offset", self._speed)
         self.regulator_port = self.DeclareVectorOutputPort(
             "regulator",
             len(RegulatorInfo.get_fields()),
@@ -182,37 +172,50 @@ class FootPlacementRegulator(LeafSystem):
         return context.get_discrete_state(index).get_value()
 
     def _update(self, context, discrete_state) -> EventStatus:
-        phase = Phase(self.phase_port.Eval(context))
-        memory = StepMemory(discrete_state.get_mutable_vector(self._memory).get_mutable_value())
+        domain, tau, _, swing = self.phase_port.Eval(context)
+        mem = discrete_state.get_mutable_vector(self._memory).get_mutable_value()
         held = discrete_state.get_mutable_vector(self._held).get_mutable_value()
         speed = self._gains.speed_gain != 0.0
-        in_window = phase.swing != 0.0 and self._window[0] <= phase.tau <= self._window[1]
+        in_window = swing != 0.0 and self._window[0] <= tau <= self._window[1]
         if speed or in_window:
             v = self.velocity_port.Eval(context)
         if speed:
             command = self.command_port.Eval(context)[0]
-            memory.sum_step_vx += v[0]
-            memory.sum_step_command += command
-            memory.step_samples += 1.0
+            mem[_M["sum_step_vx"]] += v[0]
+            mem[_M["sum_step_command"]] += command
+            mem[_M["step_samples"]] += 1.0
         if in_window:
             ref = self.reference_port.Eval(context)
             if speed:  # the walked gait's reference, rescaled to the commanded speed
                 offset = self._vector(context, self._speed)[0]
                 ref = ref * command / max(command + offset, 1e-3)
-            memory.sum_vx += v[0]
-            memory.sum_vy += v[1]
-            memory.sum_ref_x += ref[0]
-            memory.sum_ref_y += ref[1]
-            memory.samples += 1.0
-        if phase.domain != memory.last_domain:
+            mem[_M["sum_vx"]] += v[0]
+            mem[_M["sum_vy"]] += v[1]
+            mem[_M["sum_ref_x"]] += ref[0]
+            mem[_M["sum_ref_y"]] += ref[1]
+            mem[_M["samples"]] += 1.0
+        if domain != mem[_M["last_domain"]]:
+            memory = StepMemory(mem)
             if memory.swing != 0.0:  # a single support just ended: hold where the blend got to
                 held[:] = self._blend(context, memory.last_tau)
                 memory.last_swing = memory.swing
                 memory.swing = 0.0
-            if phase.swing != 0.0 and memory.last_domain >= 0:  # lift-off: a new step
-                self._new_step(context, discrete_state, memory, held, phase.swing)
-            memory.last_domain = phase.domain
-        memory.last_tau = phase.tau
+            if swing != 0.0 and memory.last_domain >= 0:  # lift-off: a new step
+                self._new_step(context, discrete_state, memory, held, swing)
+            memory.last_domain = domain
+        mem[_M["last_tau"]] = tau
+        hips = self._hips(
+            tau,
+            mem[_M["swing"]],
+            held,
+            discrete_state.get_vector(self._blend_from).get_value(),
+            discrete_state.get_vector(self._blend_to).get_value(),
+        )
+        turn = self._turns(
+            tau, swing, mem[_M["last_swing"]], discrete_state.get_vector(self._turn).get_value()
+        )
+        offsets = discrete_state.get_mutable_vector(self._offsets).get_mutable_value()
+        self._fill_joint_offsets(offsets, hips, turn)
         return EventStatus.Succeeded()
 
     def _new_step(self, context, discrete_state, memory, held, swing: float) -> None:
@@ -275,6 +278,35 @@ class FootPlacementRegulator(LeafSystem):
             offset[0] = np.clip(offset[0] + self._gains.speed_gain * error, -limit, limit)
         memory.sum_step_vx = memory.sum_step_command = memory.step_samples = 0.0
 
+    @staticmethod
+    def _hips(tau: float, swing: float, held, start, goal) -> np.ndarray:
+        """The four hip offsets (SideOffsets' order) at phase τ: blending over a single
+        support (`swing` ≠ 0), else held."""
+        if swing != 0.0:
+            return start + (goal - start) * smoothstep(tau)
+        return np.array(held, dtype=float)
+
+    @staticmethod
+    def _turns(tau: float, swing: float, last_swing: float, turn) -> tuple[float, float]:
+        """Transverse offsets of the left and right hip: in over the leg's swing, held through
+        the double support after it, out over its stance."""
+        ramp = smoothstep(tau)
+        out = [0.0, 0.0]
+        for i, side in enumerate((1.0, -1.0)):
+            if swing == side:
+                out[i] = turn[i] * ramp
+            elif last_swing == side:
+                out[i] = turn[i] * (1.0 - ramp) if swing == -side else turn[i]
+        return out[0], out[1]
+
+    def _fill_joint_offsets(self, out: np.ndarray, hips: np.ndarray, turn) -> None:
+        left_x, right_x, left_y, right_y = hips
+        (ls, rs), (lf, rf), (lt, rt) = self._sagittal, self._frontal, self._transverse
+        out[ls], out[rs] = left_x, right_x
+        # +y moves the swing sole to the left: abduct the left hip, adduct the right one
+        out[lf], out[rf] = left_y, -right_y
+        out[lt], out[rt] = turn
+
     def _blend(self, context, tau: float) -> np.ndarray:
         """The hip offsets at phase τ of the single support in progress."""
         start = self._vector(context, self._blend_from)
@@ -283,38 +315,27 @@ class FootPlacementRegulator(LeafSystem):
 
     # -------------------------------------------------------------- outputs
     def hip_offsets(self, context) -> SideOffsets:
-        """The four hip offsets now (a copy)."""
+        """The four hip offsets at the context's phase input (a copy)."""
         memory = StepMemory(self._vector(context, self._memory))
-        if memory.swing != 0.0:
-            return SideOffsets(self._blend(context, Phase(self.phase_port.Eval(context)).tau))
-        return SideOffsets(self._vector(context, self._held).copy())
+        return SideOffsets(
+            self._hips(
+                Phase(self.phase_port.Eval(context)).tau,
+                memory.swing,
+                self._vector(context, self._held),
+                self._vector(context, self._blend_from),
+                self._vector(context, self._blend_to),
+            )
+        )
 
     def turn_offsets(self, context) -> np.ndarray:
-        """Transverse offsets of the left and right hip now: in over the leg's swing, held
-        through the double support after it, out over its stance."""
+        """Transverse offsets of the left and right hip at the context's phase input."""
         phase = Phase(self.phase_port.Eval(context))
         memory = StepMemory(self._vector(context, self._memory))
-        turn = self._vector(context, self._turn)
-        ramp = smoothstep(phase.tau)
-        out = np.zeros(2)
-        for i, side in enumerate((1.0, -1.0)):
-            if phase.swing == side:
-                out[i] = turn[i] * ramp
-            elif memory.last_swing == side:
-                out[i] = turn[i] * (1.0 - ramp) if phase.swing == -side else turn[i]
-        return out
-
-    def _calc_offsets(self, context, output: BasicVector) -> None:
-        hips = self.hip_offsets(context)
-        out = output.get_mutable_value()
-        out[:] = 0.0
-        out[self._sagittal] = hips.left_x, hips.right_x
-        # +y moves the swing sole to the left: abduct the left hip, adduct the right one
-        out[self._frontal] = hips.left_y, -hips.right_y
-        out[self._transverse] = self.turn_offsets(context)
-
-    def _calc_command_offset(self, context, output: BasicVector) -> None:
-        output.SetFromVector(self._vector(context, self._speed))
+        return np.array(
+            self._turns(
+                phase.tau, phase.swing, memory.last_swing, self._vector(context, self._turn)
+            )
+        )
 
     def _calc_info(self, context, output: BasicVector) -> None:
         memory = StepMemory(self._vector(context, self._memory))

@@ -1,67 +1,36 @@
-"""A MEMS-like IMU on the pelvis: Drake's Gyroscope and Accelerometer plus white noise and a
-bias random walk, driven by a seeded Drake RandomSource."""
+"""A MEMS-like IMU on the pelvis, built from Drake systems only (no Python per tick).
+
+Drake's Gyroscope and Accelerometer give the ideal readings; a seeded RandomSource drives white
+noise (a Gain) and a bias random walk (a discrete LinearSystem x⁺ = x + σ_walk √dt w); an Adder
+sums ideal + bias + noise. Each sample is read as the plant steps, at the RandomSource's rate.
+"""
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 from pydrake.common import RandomDistribution
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.systems.framework import BasicVector, DiagramBuilder, EventStatus, LeafSystem
-from pydrake.systems.primitives import RandomSource
+from pydrake.systems.framework import DiagramBuilder, OutputPort
+from pydrake.systems.primitives import (
+    Adder,
+    Demultiplexer,
+    LinearSystem,
+    MatrixGain,
+    Multiplexer,
+    RandomSource,
+)
 from pydrake.systems.sensors import Accelerometer, Gyroscope
 
-GYRO, ACCEL, BIAS_G, BIAS_A = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12)
 
+@dataclass(frozen=True)
+class PelvisImu:
+    """The IMU's output ports: `imu` = [ω, a] (sensor frame, noisy) and `bias` (its biases)."""
 
-class ImuNoise(LeafSystem):
-    """Adds white noise and a bias random walk to ideal gyro and accelerometer readings.
-
-    Inputs: `gyro`, `accel` (ideal, sensor frame) and `white` (12 unit Gaussian samples per
-    tick). The noisy sample and the biases are discrete state, updated once per period, so
-    the output `imu` = [ω, a] holds the last sample (no direct feedthrough).
-    """
-
-    def __init__(self, noise: dict, period: float, initial_bias: np.ndarray):
-        """noise: standard deviations per sample (gyro, accel) and per √s (bias walks)."""
-        super().__init__()
-        self._sigma = np.concatenate(
-            [np.full(3, noise["gyro_std"]), np.full(3, noise["accel_std"])]
-        )
-        self._walk = np.concatenate(
-            [np.full(3, noise["gyro_bias_walk"]), np.full(3, noise["accel_bias_walk"])]
-        ) * np.sqrt(period)
-        self.gyro_port = self.DeclareVectorInputPort("gyro", 3)
-        self.accel_port = self.DeclareVectorInputPort("accel", 3)
-        self.white_port = self.DeclareVectorInputPort("white", 12)
-        initial = np.zeros(12)
-        initial[6:] = initial_bias
-        self._state = self.DeclareDiscreteState(initial)
-        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
-        self.imu_port = self.DeclareVectorOutputPort(
-            "imu", 6, self._calc, prerequisites_of_calc={self.discrete_state_ticket(self._state)}
-        )
-        self.bias_port = self.DeclareVectorOutputPort(
-            "bias",
-            6,
-            self._calc_bias,
-            prerequisites_of_calc={self.discrete_state_ticket(self._state)},
-        )
-
-    def _update(self, context, discrete_state) -> EventStatus:
-        s = context.get_discrete_state(self._state).get_value().copy()
-        white = self.white_port.Eval(context)
-        s[6:] += self._walk * white[6:]
-        ideal = np.concatenate([self.gyro_port.Eval(context), self.accel_port.Eval(context)])
-        s[:6] = ideal + s[6:] + self._sigma * white[:6]
-        discrete_state.get_mutable_vector(self._state).SetFromVector(s)
-        return EventStatus.Succeeded()
-
-    def _calc(self, context, output: BasicVector) -> None:
-        output.SetFromVector(context.get_discrete_state(self._state).get_value()[:6])
-
-    def _calc_bias(self, context, output: BasicVector) -> None:
-        output.SetFromVector(context.get_discrete_state(self._state).get_value()[6:])
+    imu_port: OutputPort
+    bias_port: OutputPort
 
 
 def add_pelvis_imu(
@@ -70,9 +39,13 @@ def add_pelvis_imu(
     noise: dict,
     period: float,
     initial_bias: np.ndarray,
-) -> ImuNoise:
-    """Wire Drake's Gyroscope and Accelerometer to the plant's body ports (their AddToDiagram is
-    not bound in Python), and the seeded noise behind them. Returns the noise system."""
+) -> PelvisImu:
+    """Wire the gyroscope and accelerometer to the plant's body ports (their AddToDiagram is
+    not bound in Python) and the seeded noise behind them.
+
+    noise: standard deviations per sample (`gyro_std`, `accel_std`) and per √s (`gyro_bias_walk`,
+    `accel_bias_walk`); `initial_bias` (6) is the biases' value at t = 0.
+    """
     body = plant.GetBodyByName("pelvis")
     gravity = plant.gravity_field().gravity_vector()
     gyro = builder.AddNamedSystem("gyroscope", Gyroscope(body, RigidTransform()))
@@ -86,11 +59,29 @@ def add_pelvis_imu(
         plant.get_body_spatial_accelerations_output_port(),
         accel.get_body_accelerations_input_port(),
     )
+    ideal = builder.AddNamedSystem("imu_ideal", Multiplexer([3, 3]))
+    builder.Connect(gyro.get_measurement_output_port(), ideal.get_input_port(0))
+    builder.Connect(accel.get_measurement_output_port(), ideal.get_input_port(1))
+
     white = builder.AddNamedSystem(
         "imu_white_noise", RandomSource(RandomDistribution.kGaussian, 12, period)
     )
-    imu = builder.AddNamedSystem("imu_noise", ImuNoise(noise, period, initial_bias))
-    builder.Connect(gyro.get_measurement_output_port(), imu.gyro_port)
-    builder.Connect(accel.get_measurement_output_port(), imu.accel_port)
-    builder.Connect(white.get_output_port(), imu.white_port)
-    return imu
+    split = builder.AddNamedSystem("imu_noise_split", Demultiplexer([6, 6]))
+    builder.Connect(white.get_output_port(), split.get_input_port())
+    sigma = np.concatenate([np.full(3, noise["gyro_std"]), np.full(3, noise["accel_std"])])
+    walk = np.concatenate(
+        [np.full(3, noise["gyro_bias_walk"]), np.full(3, noise["accel_bias_walk"])]
+    ) * np.sqrt(period)
+    sample_noise = builder.AddNamedSystem("imu_sample_noise", MatrixGain(np.diag(sigma)))
+    bias = LinearSystem(
+        A=np.eye(6), B=np.diag(walk), C=np.eye(6), D=np.zeros((6, 6)), time_period=period
+    )
+    bias.configure_default_state(np.asarray(initial_bias, dtype=float))
+    bias = builder.AddNamedSystem("imu_bias", bias)
+    builder.Connect(split.get_output_port(0), sample_noise.get_input_port())
+    builder.Connect(split.get_output_port(1), bias.get_input_port())
+    reading = builder.AddNamedSystem("imu", Adder(3, 6))
+    builder.Connect(ideal.get_output_port(), reading.get_input_port(0))
+    builder.Connect(bias.get_output_port(), reading.get_input_port(1))
+    builder.Connect(sample_noise.get_output_port(), reading.get_input_port(2))
+    return PelvisImu(reading.get_output_port(), bias.get_output_port())

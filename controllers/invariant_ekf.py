@@ -13,7 +13,9 @@ Error state ξ ∈ R^21 = [φ, v, p, d_left, d_right, b_g, b_a] (right-invariant
 - An IMU sample that is not finite or beyond the sensor's range is rejected: the filter
   propagates with the last valid sample and counts the rejection.
 
-All of it lives in one discrete-state vector updated at the IMU rate.
+All of it lives in one discrete-state vector updated at the IMU rate (the velocity, read every
+tick, is also kept as its own state group behind a state output port). The numerics are the
+compiled kernels of `controllers.inekf_kernel`.
 """
 
 from __future__ import annotations
@@ -24,12 +26,11 @@ import numpy as np
 import pinocchio as pin
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
-from controllers import lie_group as lg
+from controllers import inekf_kernel as kernel
 
-GRAVITY = np.array([0.0, 0.0, -9.81])
 SIDES = ("left", "right")
-NX = 7  # SE_4(3) matrix size
-NE = 21  # error-state dimension
+NX, NE = kernel.NX, kernel.NE
+GRAVITY = kernel.GRAVITY
 # slices of the flat discrete state
 X_SL = slice(0, NX * NX)
 B_SL = slice(X_SL.stop, X_SL.stop + 6)
@@ -39,24 +40,10 @@ IMU_SL = slice(C_SL.stop, C_SL.stop + 6)  # last valid IMU sample
 REJ = IMU_SL.stop  # rejected-sample counter
 STATE_SIZE = REJ + 1
 PHI, VEL, POS, BG, BA = slice(0, 3), slice(3, 6), slice(6, 9), slice(15, 18), slice(18, 21)
-_I3, _INE = np.eye(3), np.eye(NE)
 
 
 def _d(i: int) -> slice:
     return slice(9 + 3 * i, 12 + 3 * i)
-
-
-def gamma2(phi: np.ndarray) -> np.ndarray:
-    """Σ [φ]×^n / (n+2)!, the second integral of the rotation (closed form)."""
-    angle = np.linalg.norm(phi)
-    S = lg.skew(phi)
-    if angle < 1e-6:
-        return 0.5 * np.eye(3) + S / 6.0 + S @ S / 24.0
-    return (
-        0.5 * np.eye(3)
-        + (angle - np.sin(angle)) / angle**3 * S
-        + (angle**2 + 2 * np.cos(angle) - 2) / (2 * angle**4) * S @ S
-    )
 
 
 class InvariantEKF(LeafSystem):
@@ -89,6 +76,7 @@ class InvariantEKF(LeafSystem):
         self._qi = np.array([model.joints[model.getJointId(n)].idx_q for n in joint_names])
         self._frames = [model.getFrameId(f"{s}_sole") for s in SIDES]
         self._kinematics = kinematics
+        self._q = pin.neutral(model)
         self._dt = period
         self._n = len(joint_names)
         qc = np.zeros(NE)
@@ -97,9 +85,10 @@ class InvariantEKF(LeafSystem):
         qc[_d(0)] = qc[_d(1)] = noise["contact"] ** 2
         qc[BG] = noise["gyro_bias"] ** 2
         qc[BA] = noise["accel_bias"] ** 2
-        self._Qc = np.diag(qc)
-        self._N = np.eye(3) * noise["kinematics"] ** 2
-        self._range = imu_range
+        self._qc = qc
+        self._kinematics_var = float(noise["kinematics"]) ** 2
+        self._range = (float(imu_range[0]), float(imu_range[1]))
+        self._no_positions = np.zeros((2, 3))
         X = np.eye(NX)
         X[:3, :3], X[:3, 3], X[:3, 4] = initial
         p0 = np.zeros(NE)
@@ -117,14 +106,14 @@ class InvariantEKF(LeafSystem):
         self.joint_state_port = self.DeclareVectorInputPort("joint_state", 2 * self._n)
         self.contact_port = self.DeclareVectorInputPort("contact", 2)
         self._state = self.DeclareDiscreteState(s)
+        # the velocity is read every tick: a state output port, so reading it runs no Python
+        self._velocity = self.DeclareDiscreteState(X[:3, 3].copy())
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         only_state = {self.discrete_state_ticket(self._state)}
         self.estimate_port = self.DeclareVectorOutputPort(
             "estimate", 15, self._calc_estimate, prerequisites_of_calc=only_state
         )
-        self.velocity_port = self.DeclareVectorOutputPort(
-            "velocity", 3, self._calc_velocity, prerequisites_of_calc=only_state
-        )
+        self.velocity_port = self.DeclareStateOutputPort("velocity", self._velocity)
         self.torso_port = self.DeclareVectorOutputPort(
             "torso", 2, self._calc_torso, prerequisites_of_calc=only_state
         )
@@ -146,116 +135,61 @@ class InvariantEKF(LeafSystem):
         """Each sole's position in the pelvis frame, from the joint angles."""
         if self._kinematics is not None:
             return self._kinematics(joint_angles)
-        q = pin.neutral(self._model)
+        q = self._q
         q[self._qi] = joint_angles
-        pin.framesForwardKinematics(self._model, self._data, q)
-        return [self._data.oMf[f].translation.copy() for f in self._frames]
-
-    def _valid(self, imu: np.ndarray) -> bool:
-        return bool(
-            np.all(np.isfinite(imu))
-            and np.linalg.norm(imu[:3]) < self._range[0]
-            and np.linalg.norm(imu[3:]) < self._range[1]
-        )
+        pin.forwardKinematics(self._model, self._data, q)
+        return [
+            pin.updateFramePlacement(self._model, self._data, f).translation for f in self._frames
+        ]
 
     def propagate(
         self, X: np.ndarray, b: np.ndarray, P: np.ndarray, imu: np.ndarray, active: np.ndarray
-    ):
+    ) -> tuple[np.ndarray, np.ndarray]:
         """One IMU step of mean and covariance."""
-        dt = self._dt
-        R, v, p = X[:3, :3], X[:3, 3], X[:3, 4]
-        w = imu[:3] - b[:3]
-        a = imu[3:] - b[3:]
-        phi = w * dt
-        Xn = X.copy()
-        Xn[:3, :3] = R @ pin.exp3(phi)
-        Xn[:3, 3] = v + R @ lg.so3_left_jacobian(phi) @ a * dt + GRAVITY * dt
-        Xn[:3, 4] = p + v * dt + R @ gamma2(phi) @ a * dt**2 + 0.5 * GRAVITY * dt**2
-        A = np.zeros((NE, NE))
-        A[VEL, PHI] = lg.skew(GRAVITY)
-        A[POS, VEL] = _I3
-        A[PHI, BG] = -R
-        A[VEL, BG] = -lg.skew(v) @ R
-        A[VEL, BA] = -R
-        A[POS, BG] = -lg.skew(p) @ R
-        for i in range(2):
-            if active[i]:
-                A[_d(i), BG] = -lg.skew(X[:3, 5 + i]) @ R
-        Phi = _INE + A * dt  # first order: at 1 kHz the second-order term is ~1e-6 of it
-        Ad = _INE.copy()
-        Ad[:15, :15] = lg.adjoint(X)
-        Qc = self._Qc.copy()
-        for i in range(2):
-            if not active[i]:  # an unused contact slot only drifts
-                Qc[_d(i), _d(i)] = _I3
-        PhiAd = Phi @ Ad
-        return Xn, Phi @ P @ Phi.T + (PhiAd * np.diag(Qc)) @ PhiAd.T * dt
+        return kernel.propagate(X, b, P, imu, active, self._dt, self._qc)
 
     def set_contacts(self, X, P, active, contact, positions):
         """Add a sole that touched down (at its estimated position), drop one that lifted.
 
         `positions`: each sole's measured position in the pelvis frame.
         """
-        active = active.copy()
-        for i in range(2):
-            if contact[i] > 0.5 and not active[i]:
-                X[:3, 5 + i] = X[:3, 4] + X[:3, :3] @ positions[i]
-                # the new contact's error is the position error (right-invariant): copy its rows
-                d = _d(i)
-                P[d, :] = P[POS, :]
-                P[:, d] = P[:, POS]
-                P[d, d] = P[POS, POS] + self._N
-                active[i] = 1.0
-            elif contact[i] < 0.5 and active[i]:
-                d = _d(i)
-                P[d, :] = 0.0
-                P[:, d] = 0.0
-                P[d, d] = np.eye(3)
-                active[i] = 0.0
-        return X, P, active
+        X, P = X.copy(), P.copy()
+        flags = kernel.set_contacts(
+            X,
+            P,
+            np.asarray(active, float),
+            np.asarray(contact, float),
+            np.asarray(positions, float),
+            self._kinematics_var,
+        )
+        return X, P, flags
 
     def correct(self, X, b, P, active, positions):
         """Leg-kinematics update with every sole in contact (Joseph form)."""
-        idx = [i for i in range(2) if active[i]]
-        if not idx:
-            return X, b, P
-        R, p = X[:3, :3], X[:3, 4]
-        H = np.zeros((3 * len(idx), NE))
-        z = np.zeros(3 * len(idx))
-        N = np.zeros((3 * len(idx), 3 * len(idx)))
-        for j, i in enumerate(idx):
-            rows = slice(3 * j, 3 * j + 3)
-            H[rows, POS] = -_I3
-            H[rows, _d(i)] = _I3
-            z[rows] = R @ positions[i] - (X[:3, 5 + i] - p)
-            N[rows, rows] = R @ self._N @ R.T
-        S = H @ P @ H.T + N
-        K = np.linalg.solve(S, H @ P).T
-        delta = K @ z
-        X = lg.exp(delta[:15]) @ X
-        b = b + delta[15:]
-        I_KH = _INE - K @ H
-        P = I_KH @ P @ I_KH.T + K @ N @ K.T
-        return X, b, 0.5 * (P + P.T)
+        return kernel.correct(
+            X, b, P, np.asarray(active, float), np.asarray(positions, float), self._kinematics_var
+        )
 
     def _update(self, context, discrete_state) -> EventStatus:
         s = context.get_discrete_state(self._state).get_value().copy()
-        X = s[X_SL].reshape(NX, NX)
-        b, P = s[B_SL], s[P_SL].reshape(NE, NE)
-        active = s[C_SL]
-        imu = np.asarray(self.imu_port.Eval(context), dtype=float)
-        if self._valid(imu):
-            s[IMU_SL] = imu
-        else:
-            s[REJ] += 1.0
-        X, P = self.propagate(X, b, P, s[IMU_SL], active)
-        contact = self.contact_port.Eval(context)
-        if np.any(contact > 0.5) or np.any(active):
-            positions = self.sole_positions(self.joint_state_port.Eval(context)[: self._n])
-            X, P, active = self.set_contacts(X, P, active, contact, positions)
-            X, b, P = self.correct(X, b, P, active, positions)
-        s[X_SL], s[B_SL], s[P_SL], s[C_SL] = X.ravel(), b, P.ravel(), active
+        contact = np.asarray(self.contact_port.Eval(context), dtype=float)
+        positions = self._no_positions
+        if contact.max() > 0.5 or s[C_SL].max() > 0.5:
+            positions = np.asarray(
+                self.sole_positions(self.joint_state_port.Eval(context)[: self._n]), dtype=float
+            )
+        kernel.tick(
+            s,
+            np.asarray(self.imu_port.Eval(context), dtype=float),
+            contact,
+            positions,
+            self._dt,
+            self._qc,
+            self._kinematics_var,
+            *self._range,
+        )
         discrete_state.get_mutable_vector(self._state).SetFromVector(s)
+        discrete_state.get_mutable_vector(self._velocity).SetFromVector(s[X_SL][3::NX][:3])
         return EventStatus.Succeeded()
 
     # ------------------------------------------------------------------ outputs
@@ -268,9 +202,6 @@ class InvariantEKF(LeafSystem):
         output.SetFromVector(
             np.concatenate([pin.rpy.matrixToRpy(X[:3, :3]), X[:3, 3], X[:3, 4], s[B_SL]])
         )
-
-    def _calc_velocity(self, context, output: BasicVector) -> None:
-        output.SetFromVector(self._matrix(context)[:3, 3])
 
     def _calc_torso(self, context, output: BasicVector) -> None:
         output.SetFromVector(pin.rpy.matrixToRpy(self._matrix(context)[:3, :3])[:2])

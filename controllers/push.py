@@ -6,10 +6,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.common.value import AbstractValue
-from pydrake.multibody.math import SpatialForce
-from pydrake.multibody.plant import ExternallyAppliedSpatialForce, MultibodyPlant
-from pydrake.systems.framework import LeafSystem
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.primitives import TrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
 
 from exotools.errors import ExotoolsError
 
@@ -46,30 +45,26 @@ class Push:
         return np.asarray(self.force) * self.duration
 
 
-class PelvisPush(LeafSystem):
-    """Output `spatial_forces`: the pushes active at the current time, for the plant's
-    `applied_spatial_force` input."""
+def pelvis_push_source(
+    plant: MultibodyPlant, pushes: list[Push], body: str = "pelvis"
+) -> TrajectorySource:
+    """A Drake source of the pushes as generalized forces, for the plant's
+    `applied_generalized_force` input.
 
-    def __init__(self, plant: MultibodyPlant, pushes: list[Push], body: str = "pelvis"):
-        """The pushes act on `body` at its origin."""
-        super().__init__()
-        self._body = plant.GetBodyByName(body).index()
-        self._pushes = list(pushes)
-        self.spatial_forces_port = self.DeclareAbstractOutputPort(
-            "spatial_forces",
-            lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
-            self._calc,
-            prerequisites_of_calc={self.time_ticket()},
-        )
-
-    def _calc(self, context, output) -> None:
-        t = context.get_time()
-        forces = []
-        for push in self._pushes:
+    A world-frame force at the origin of a floating body is, in generalized coordinates, the
+    same vector on the translational velocities of its floating joint (Drake's are the body
+    origin's velocity in the world frame). The force is a zero-order hold over the pushes'
+    start and end times, summed where they overlap, so the whole run needs no Python per step.
+    """
+    floating = plant.GetBodyByName(body)
+    if not floating.is_floating():
+        raise ValueError(f"the push needs a floating body, and {body!r} is not one")
+    translational = floating.floating_velocities_start_in_v() + 3
+    times = sorted({0.0, *(t for p in pushes for t in (p.start, p.start + p.duration))})
+    times.append(times[-1] + 1.0)
+    values = np.zeros((plant.num_velocities(), len(times)))
+    for k, t in enumerate(times[:-1]):
+        for push in pushes:
             if push.start <= t < push.start + push.duration:
-                f = ExternallyAppliedSpatialForce()
-                f.body_index = self._body
-                f.p_BoBq_B = np.zeros(3)
-                f.F_Bq_W = SpatialForce(np.zeros(3), np.asarray(push.force, dtype=float))
-                forces.append(f)
-        output.set_value(forces)
+                values[translational : translational + 3, k] += push.force
+    return TrajectorySource(PiecewisePolynomial.ZeroOrderHold(times, values))

@@ -1,4 +1,4 @@
-"""Sensors read off the plant: joint encoders, ground-truth pelvis state, sole contact."""
+"""Sensors read off the plant: joint encoders, ground-truth pelvis state, sole force and contact."""
 
 from __future__ import annotations
 
@@ -12,21 +12,48 @@ from exotools.conventions import StateConverter
 
 
 class JointEncoders(LeafSystem):
-    """Joint angles and rates (file joint order) from the plant state: output `joint_state`."""
+    """Joint angles and rates (file joint order) as the device's encoders read them: output
+    `joint_state` (q then q̇).
 
-    def __init__(self, converter: StateConverter):
-        """One input, `plant_state`; one output, `joint_state` (q then q̇, 12 + 12)."""
+    Angles carry white noise of `angle_std` and are quantized at `resolution` rad; rates carry
+    white noise of `rate_std`. The noise comes in on `white` (2n unit Gaussian samples per tick,
+    e.g. from a seeded Drake RandomSource); with all three at zero the readings are exact.
+    """
+
+    def __init__(
+        self,
+        converter: StateConverter,
+        angle_std: float = 0.0,
+        resolution: float = 0.0,
+        rate_std: float = 0.0,
+    ):
+        """Inputs `plant_state` and `white`; one output, `joint_state` (12 + 12)."""
         super().__init__()
-        self._conv = converter
+        for name, value in (
+            ("angle_std", angle_std),
+            ("resolution", resolution),
+            ("rate_std", rate_std),
+        ):
+            if not (np.isfinite(value) and value >= 0.0):
+                raise ValueError(f"encoders: {name} must be finite and >= 0, got {value!r}")
+        self._indices = converter.joint_state_indices()
+        n = converter.nv - 6
+        self._sigma = np.concatenate([np.full(n, angle_std), np.full(n, rate_std)])
+        self._resolution = resolution
+        self._n = n
         self.plant_state_port = self.DeclareVectorInputPort(
             "plant_state", converter.nq + converter.nv
         )
-        n = converter.nv - 6
+        self.white_port = self.DeclareVectorInputPort("white", 2 * n)
         self.joint_state_port = self.DeclareVectorOutputPort("joint_state", 2 * n, self._calc)
 
     def _calc(self, context, output: BasicVector) -> None:
-        q, v = self._conv.x_from_drake(self.plant_state_port.Eval(context))
-        output.SetFromVector(np.concatenate([q[7:], v[6:]]))
+        reading = self.plant_state_port.Eval(context)[self._indices]
+        if self._sigma.any():
+            reading += self._sigma * self.white_port.Eval(context)
+        if self._resolution > 0.0:
+            reading[: self._n] = np.round(reading[: self._n] / self._resolution) * self._resolution
+        output.SetFromVector(reading)
 
 
 class PelvisTruth(LeafSystem):
@@ -63,8 +90,14 @@ class PelvisTruth(LeafSystem):
 
 
 class SoleContactSensor(LeafSystem):
-    """Normal force of each sole from the plant's contact results, and a contact flag per sole
-    with hysteresis (on above `on_force`, off below `off_force`), held in discrete state."""
+    """The soles' force sensors and the contact flags read off them.
+
+    Each sole's reading is its true normal force (from the plant's contact results) plus white
+    noise of `force_std` N, sampled once per tick; the flag is on above `on_force`, off below
+    `off_force` (hysteresis). The thresholds are set from the nominal model's weight by the
+    caller, since the device does not know the true load. Readings and flags are discrete
+    state behind state output ports.
+    """
 
     def __init__(
         self,
@@ -73,23 +106,25 @@ class SoleContactSensor(LeafSystem):
         on_force: float,
         off_force: float,
         period: float,
+        force_std: float = 0.0,
     ):
-        """Input `contact_results`; outputs `normal_force` (left, right) and `contact`."""
+        """Inputs `contact_results` and `white` (2 unit Gaussian samples per tick); outputs
+        `normal_force` (the readings, left and right) and `contact`."""
         super().__init__()
+        if not (np.isfinite(force_std) and force_std >= 0.0):
+            raise ValueError(f"sole force noise must be finite and >= 0, got {force_std!r}")
         self._bodies = [plant.GetBodyByName(foot_bodies[s]).index() for s in ("left", "right")]
         self._on, self._off = on_force, off_force
+        self._force_std = force_std
         self.contact_results_port = self.DeclareAbstractInputPort(
             "contact_results", AbstractValue.Make(ContactResults())
         )
+        self.white_port = self.DeclareVectorInputPort("white", 2)
         self._flags = self.DeclareDiscreteState(2)
+        self._readings = self.DeclareDiscreteState(2)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
-        self.normal_force_port = self.DeclareVectorOutputPort("normal_force", 2, self._calc_force)
-        self.contact_port = self.DeclareVectorOutputPort(
-            "contact",
-            2,
-            self._calc_contact,
-            prerequisites_of_calc={self.discrete_state_ticket(self._flags)},
-        )
+        self.normal_force_port = self.DeclareStateOutputPort("normal_force", self._readings)
+        self.contact_port = self.DeclareStateOutputPort("contact", self._flags)
 
     @property
     def thresholds(self) -> tuple[float, float]:
@@ -97,29 +132,28 @@ class SoleContactSensor(LeafSystem):
         return self._on, self._off
 
     def normal_forces(self, context) -> np.ndarray:
-        """Vertical ground force on each foot (N)."""
+        """True vertical ground force on each foot (N)."""
         results = self.contact_results_port.Eval(context)
         force = np.zeros(2)
+        left, right = self._bodies
         for i in range(results.num_point_pair_contacts()):
             info = results.point_pair_contact_info(i)
             fz = info.contact_force()[2]
-            for k, body in enumerate(self._bodies):
-                if info.bodyB_index() == body:
+            b, a = info.bodyB_index(), info.bodyA_index()
+            for k, body in ((0, left), (1, right)):
+                if b == body:
                     force[k] += fz
-                elif info.bodyA_index() == body:
+                elif a == body:
                     force[k] -= fz
         return force
 
     def _update(self, context, discrete_state) -> EventStatus:
-        force = self.normal_forces(context)
+        reading = self.normal_forces(context)
+        if self._force_std > 0.0:
+            reading += self._force_std * self.white_port.Eval(context)
         flags = context.get_discrete_state(self._flags).get_value().copy()
-        flags[force > self._on] = 1.0
-        flags[force < self._off] = 0.0
+        flags[reading > self._on] = 1.0
+        flags[reading < self._off] = 0.0
         discrete_state.get_mutable_vector(self._flags).SetFromVector(flags)
+        discrete_state.get_mutable_vector(self._readings).SetFromVector(reading)
         return EventStatus.Succeeded()
-
-    def _calc_force(self, context, output: BasicVector) -> None:
-        output.SetFromVector(self.normal_forces(context))
-
-    def _calc_contact(self, context, output: BasicVector) -> None:
-        output.SetFromVector(context.get_discrete_state(self._flags).get_value())

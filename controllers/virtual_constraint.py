@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from bisect import bisect_right
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
@@ -11,7 +12,7 @@ from pydrake.common.containers import namedview
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from controllers.config import BalanceConfig, SchedulingConfig, ServoConfig
-from exotools.gait.bezier import BezierEvaluator, interpolate_rows
+from exotools.gait.bezier import BezierEvaluator, derivative_coefficients
 from exotools.gait.library import GaitLibrary, GaitReference
 
 #: The `phase` output: domain index, τ in [0, 1], single supports completed, swing side
@@ -23,10 +24,58 @@ Phase = namedview("Phase", ["domain", "tau", "steps", "swing"])
 Mode = namedview("Mode", ["domain", "start_time", "steps", "walking", "gait_velocity"])
 
 
+_ZERO3 = np.zeros(3)
+# the fields of Mode, by index, for the per-tick code
+_DOMAIN, _START, _STEPS, _WALKING, _GAIT_VELOCITY = range(5)
+
+
+@dataclass(frozen=True)
+class _Domain:
+    """One domain of a gait, laid out for a per-tick evaluation of every output."""
+
+    duration: float
+    basis: BezierEvaluator  # its rows: q_d, then dq_d/dt (dq_d/dτ / duration, degree-elevated)
+    tau_knots: list[float]
+    pelvis_velocity_knots: np.ndarray
+    pelvis_rp_knots: np.ndarray
+    torque_knots: np.ndarray
+    stance: tuple[str, ...]
+
+    @classmethod
+    def of(cls, domain) -> _Domain:
+        """From one domain of a `GaitReference`."""
+        coeffs = np.asarray(domain.bezier, dtype=float)
+        rate = derivative_coefficients(coeffs) / domain.duration
+        # degree elevation (exact) puts the derivative on the same Bernstein basis
+        m = coeffs.shape[1] - 1
+        elevated = np.zeros_like(coeffs)
+        for k in range(m + 1):
+            if k < m:
+                elevated[:, k] += (m - k) / m * rate[:, k]
+            if k > 0:
+                elevated[:, k] += k / m * rate[:, k - 1]
+        return cls(
+            duration=domain.duration,
+            basis=BezierEvaluator(np.vstack([coeffs, elevated])),
+            tau_knots=[float(t) for t in domain.tau_knots],
+            pelvis_velocity_knots=np.asarray(domain.pelvis_velocity_knots, dtype=float),
+            pelvis_rp_knots=np.asarray(domain.pelvis_rp_knots, dtype=float),
+            torque_knots=np.asarray(domain.torque_knots, dtype=float),
+            stance=tuple(domain.stance),
+        )
+
+    def interpolate(self, rows: np.ndarray, tau: float) -> np.ndarray:
+        """Piecewise-linear interpolation of a knot table at τ ∈ [0, 1]."""
+        knots = self.tau_knots
+        i = min(max(bisect_right(knots, tau) - 1, 0), len(knots) - 2)
+        s = (tau - knots[i]) / (knots[i + 1] - knots[i])
+        return (1.0 - s) * rows[i] + s * rows[i + 1]
+
+
 @dataclass(frozen=True)
 class _Gait:
     reference: GaitReference
-    curves: tuple[BezierEvaluator, ...]
+    domains: tuple[_Domain, ...]
 
 
 class GaitSelector:
@@ -54,7 +103,7 @@ class GaitSelector:
         gait = self._cache.get(key)
         if gait is None:
             ref = self.library.at(key * self._resolution, clamp=True)
-            gait = _Gait(ref, tuple(BezierEvaluator(d.bezier) for d in ref.domains))
+            gait = _Gait(ref, tuple(_Domain.of(d) for d in ref.domains))
             self._cache[key] = gait
         return gait
 
@@ -79,6 +128,10 @@ class VirtualConstraintController(LeafSystem):
 
     `start = "rest"` stands in the last (double-support) domain's initial pose until the
     command reaches the library's slowest gait, then walks from there.
+
+    The controller is sampled-data, as on the device: at each tick it schedules the domain and
+    computes every output for the next tick's time from the inputs it reads then; the outputs
+    are discrete state behind state output ports, held between ticks.
 
     Input ports: `joint_state` (q, q̇ of the joints, `joint_names` order), `contact` (left,
     right flags), `joint_offsets` (δq), `pelvis_orientation` (roll, pitch; read only with
@@ -146,34 +199,35 @@ class VirtualConstraintController(LeafSystem):
         initial.walking = 1.0 if start == "orbit" else 0.0
         initial.gait_velocity = self._gaits.clamp(initial_velocity)
         self._mode = self.DeclareDiscreteState(values)
+        # What the outputs hold: computed once per tick for the next tick's time, as a
+        # sampled-data controller does, so reading them (the plant reads the desired state
+        # every step) runs no Python.
+        outputs = self.outputs(initial, 0.0, np.zeros(n), np.zeros(2))
+        self._desired_state = self.DeclareDiscreteState(outputs["desired_state"])
+        self._phase_out = self.DeclareDiscreteState(outputs["phase"])
+        self._reference = self.DeclareDiscreteState(outputs["reference_velocity"])
+        self._feedforward = self.DeclareDiscreteState(outputs["feedforward"])
+        self._period = control_period
         self.DeclarePeriodicDiscreteUpdateEvent(control_period, 0.0, self._schedule)
 
-        targets_depend_on = {
-            self.time_ticket(),
-            self.discrete_state_ticket(self._mode),
-            self.offsets_port.ticket(),
-        }
-        if self._uses_balance:
-            targets_depend_on.add(self.pelvis_orientation_port.ticket())
-        torque_depends_on = {self.time_ticket(), self.discrete_state_ticket(self._mode)}
+        self.desired_state_port = self.DeclareStateOutputPort("desired_state", self._desired_state)
+        self.phase_port = self.DeclareStateOutputPort("phase", self._phase_out)
+        self.reference_velocity_port = self.DeclareStateOutputPort(
+            "reference_velocity", self._reference
+        )
         if servo.servo == "explicit":
-            torque_depends_on |= targets_depend_on | {self.joint_state_port.ticket()}
-        self.torque_port = self.DeclareVectorOutputPort(
-            "torque", n, self._calc_torque, prerequisites_of_calc=torque_depends_on
-        )
-        self.desired_state_port = self.DeclareVectorOutputPort(
-            "desired_state",
-            2 * n,
-            self._calc_desired_state,
-            prerequisites_of_calc=targets_depend_on,
-        )
-        on_phase = {self.time_ticket(), self.discrete_state_ticket(self._mode)}
-        self.phase_port = self.DeclareVectorOutputPort(
-            "phase", len(Phase.get_fields()), self._calc_phase, prerequisites_of_calc=on_phase
-        )
-        self.reference_velocity_port = self.DeclareVectorOutputPort(
-            "reference_velocity", 3, self._calc_reference_velocity, prerequisites_of_calc=on_phase
-        )
+            self.torque_port = self.DeclareVectorOutputPort(
+                "torque",
+                n,
+                self._calc_explicit_torque,
+                prerequisites_of_calc={
+                    self.discrete_state_ticket(self._desired_state),
+                    self.discrete_state_ticket(self._feedforward),
+                    self.joint_state_port.ticket(),
+                },
+            )
+        else:  # the plant's PD does the rest: the torque is the feedforward alone
+            self.torque_port = self.DeclareStateOutputPort("torque", self._feedforward)
 
     @property
     def _uses_balance(self) -> bool:
@@ -184,54 +238,63 @@ class VirtualConstraintController(LeafSystem):
         """The discrete state (a copy) in this system's context."""
         return Mode(context.get_discrete_state(self._mode).get_value().copy())
 
-    def _phase(self, context) -> tuple[Mode, _Gait, float]:
-        """Mode, current gait and τ (unclipped; 0 while standing)."""
-        m = self.mode(context)
-        gait = self._gaits.get(m.gait_velocity)
-        if not m.walking:
-            return m, gait, 0.0
-        duration = gait.reference.domains[int(m.domain)].duration
-        return m, gait, (context.get_time() - m.start_time) / duration
+    def _tau(self, mode, time: float) -> float:
+        """τ of `mode` (any sequence in Mode's field order) at `time`; unclipped, 0 standing."""
+        if not mode[_WALKING]:
+            return 0.0
+        gait = self._gaits.get(mode[_GAIT_VELOCITY])
+        return (time - mode[_START]) / gait.domains[int(mode[_DOMAIN])].duration
 
     def _schedule(self, context, discrete_state) -> EventStatus:
-        m, _, tau = self._phase(context)
+        now = context.get_time()
+        old = context.get_discrete_state(self._mode).get_value()
+        new = discrete_state.get_mutable_vector(self._mode).get_mutable_value()
         command = float(self.command_port.Eval(context)[0])
-        new = Mode(discrete_state.get_mutable_vector(self._mode).get_mutable_value())
-        if not m.walking:
+        if not old[_WALKING]:
             if command >= self._gaits.min_velocity - 1e-9:
-                new.walking = 1.0
-                new.start_time = context.get_time()
-                new.gait_velocity = self._gaits.clamp(command)
-            return EventStatus.Succeeded()
-        d = int(m.domain)
-        swing = self._swing[d]
-        touched = False
-        if swing != 0.0 and tau >= self._early:
-            touched = self.contact_port.Eval(context)[0 if swing > 0 else 1] > 0.5
-        if tau >= 1.0 or touched:
-            new.domain = (d + 1) % len(self._swing)
-            new.start_time = context.get_time()
-            new.steps = m.steps + (1.0 if swing != 0.0 else 0.0)
-            new.gait_velocity = self._gaits.clamp(command)
+                new[_WALKING] = 1.0
+                new[_START] = now
+                new[_GAIT_VELOCITY] = self._gaits.clamp(command)
+        else:
+            tau = self._tau(old, now)
+            d = int(old[_DOMAIN])
+            swing = self._swing[d]
+            touched = False
+            if swing != 0.0 and tau >= self._early:
+                touched = self.contact_port.Eval(context)[0 if swing > 0 else 1] > 0.5
+            if tau >= 1.0 or touched:
+                new[_DOMAIN] = (d + 1) % len(self._swing)
+                new[_START] = now
+                new[_STEPS] = old[_STEPS] + (1.0 if swing != 0.0 else 0.0)
+                new[_GAIT_VELOCITY] = self._gaits.clamp(command)
+        orientation = self.pelvis_orientation_port.Eval(context) if self._uses_balance else None
+        desired, phase, reference, feedforward = self._evaluate(
+            new, now + self._period, self.offsets_port.Eval(context), orientation
+        )
+        discrete_state.get_mutable_vector(self._desired_state).SetFromVector(desired)
+        discrete_state.get_mutable_vector(self._phase_out).SetFromVector(phase)
+        discrete_state.get_mutable_vector(self._reference).SetFromVector(reference)
+        if self._servo.feedforward:
+            discrete_state.get_mutable_vector(self._feedforward).SetFromVector(feedforward)
         return EventStatus.Succeeded()
 
     # ------------------------------------------------------------------ references
     def desired(self, context) -> tuple[np.ndarray, np.ndarray]:
-        """q_d and q̇_d of the current gait at the current phase (q̇_d = 0 while standing)."""
-        m, gait, tau = self._phase(context)
-        d = int(m.domain)
-        tau = min(max(tau, 0.0), 1.0)
-        curve = gait.curves[d]
-        if not m.walking:
-            return curve.value(0.0), np.zeros(self._n)
-        return curve.value(tau), curve.derivative(tau) / gait.reference.domains[d].duration
+        """q_d and q̇_d of the current gait at the context's time (q̇_d = 0 while standing)."""
+        mode = context.get_discrete_state(self._mode).get_value()
+        dom = self._gaits.get(mode[_GAIT_VELOCITY]).domains[int(mode[_DOMAIN])]
+        return self._desired_at(mode, dom, self._tau(mode, context.get_time()))
 
-    def balance_offsets(self, context) -> np.ndarray:
+    def _desired_at(self, mode, dom: _Domain, tau: float) -> tuple[np.ndarray, np.ndarray]:
+        if not mode[_WALKING]:
+            return dom.basis.value(0.0)[: self._n], np.zeros(self._n)
+        both = dom.basis.value(min(max(tau, 0.0), 1.0))
+        return both[: self._n], both[self._n :]
+
+    def _balance_offsets(self, dom: _Domain, tau: float, orientation) -> np.ndarray:
         """Joint target corrections for the pelvis roll/pitch error (see the class docstring)."""
-        m, gait, tau = self._phase(context)
-        dom = gait.reference.domains[int(m.domain)]
-        ref = interpolate_rows(dom.tau_knots, dom.pelvis_rp_knots, min(max(tau, 0.0), 1.0))
-        error = self.pelvis_orientation_port.Eval(context) - ref  # measured minus reference
+        ref = dom.interpolate(dom.pelvis_rp_knots, min(max(tau, 0.0), 1.0))
+        error = np.asarray(orientation) - ref  # measured minus reference
         gain_t, gain_s = self._balance.torso_gain, self._balance.swing_foot_gain
         out = np.zeros(self._n)
         for side, sign in (("left", 1.0), ("right", -1.0)):
@@ -244,49 +307,47 @@ class VirtualConstraintController(LeafSystem):
                 out[leg["ankle_sagittal"]] -= gain_s * error[1]
         return out
 
-    def feedforward(self, context) -> np.ndarray:
-        """The gait's joint torques at the current phase (linear between knots)."""
-        m, gait, tau = self._phase(context)
-        dom = gait.reference.domains[int(m.domain)]
-        return interpolate_rows(dom.tau_knots, dom.torque_knots, min(max(tau, 0.0), 1.0))
-
-    def reference_velocity(self, context) -> np.ndarray:
-        """The gait's pelvis velocity (world frame) at the current phase; zero while standing."""
-        m, gait, tau = self._phase(context)
-        if not m.walking:
-            return np.zeros(3)
-        dom = gait.reference.domains[int(m.domain)]
-        return interpolate_rows(dom.tau_knots, dom.pelvis_velocity_knots, min(max(tau, 0.0), 1.0))
-
-    def targets(self, context) -> tuple[np.ndarray, np.ndarray]:
-        """The servo's targets q_d + δq (+ balance) and q̇_d, in joint order."""
-        q_d, qd_d = self.desired(context)
-        offsets = self.offsets_port.Eval(context)
+    def _evaluate(self, mode, time: float, offsets, orientation):
+        """(desired state, phase, reference velocity, feedforward) of `mode` at `time`."""
+        d = int(mode[_DOMAIN])
+        dom = self._gaits.get(mode[_GAIT_VELOCITY]).domains[d]
+        tau = self._tau(mode, time)
+        clipped = min(max(tau, 0.0), 1.0)
+        q_d, qd_d = self._desired_at(mode, dom, tau)
+        q_t = q_d + offsets
         if self._uses_balance:
-            offsets = offsets + self.balance_offsets(context)
-        return q_d + offsets, qd_d
+            q_t += self._balance_offsets(dom, tau, orientation)
+        walking = bool(mode[_WALKING])
+        phase = np.array([d, clipped, mode[_STEPS], self._swing[d] if walking else 0.0])
+        reference = dom.interpolate(dom.pelvis_velocity_knots, clipped) if walking else _ZERO3
+        feedforward = None
+        if self._servo.feedforward:
+            feedforward = dom.interpolate(dom.torque_knots, clipped)[self._order]
+        order = self._order
+        return np.concatenate([q_t[order], qd_d[order]]), phase, reference, feedforward
+
+    def outputs(self, mode: Mode, time: float, offsets, orientation) -> dict[str, np.ndarray]:
+        """Every output's value for mode `m` at `time`: the servo's targets q_d + δq (+ balance)
+        and q̇_d in actuation order, the phase, the gait's pelvis velocity (world frame; zero
+        while standing) and its feedforward torques (linear between knots)."""
+        values = [mode.domain, mode.start_time, mode.steps, mode.walking, mode.gait_velocity]
+        desired, phase, reference, feedforward = self._evaluate(
+            values, time, np.asarray(offsets, dtype=float), orientation
+        )
+        return {
+            "desired_state": desired,
+            "phase": phase,
+            "reference_velocity": reference.copy(),
+            "feedforward": np.zeros(self._n) if feedforward is None else feedforward,
+        }
 
     # ------------------------------------------------------------------ outputs
-    def _calc_desired_state(self, context, output: BasicVector) -> None:
-        q_t, qd_t = self.targets(context)
-        output.SetFromVector(np.concatenate([q_t[self._order], qd_t[self._order]]))
-
-    def _calc_torque(self, context, output: BasicVector) -> None:
-        u = self.feedforward(context) if self._servo.feedforward else np.zeros(self._n)
-        if self._servo.servo == "explicit":  # else the plant's PD does the rest
-            q_t, qd_t = self.targets(context)
-            x = self.joint_state_port.Eval(context)
-            u += -self._kp * (x[: self._n] - q_t) - self._kd * (x[self._n :] - qd_t)
-            u = np.clip(u, -self._limit, self._limit)
-        output.SetFromVector(u[self._order])
-
-    def _calc_reference_velocity(self, context, output: BasicVector) -> None:
-        output.SetFromVector(self.reference_velocity(context))
-
-    def _calc_phase(self, context, output: BasicVector) -> None:
-        m, _, tau = self._phase(context)
-        phase = Phase(output.get_mutable_value())
-        phase.domain = m.domain
-        phase.tau = min(max(tau, 0.0), 1.0)
-        phase.steps = m.steps
-        phase.swing = self._swing[int(m.domain)] if m.walking else 0.0
+    def _calc_explicit_torque(self, context, output: BasicVector) -> None:
+        """u = u_ff − Kp (q − q_t) − Kd (q̇ − q̇_t), saturated at the effort limits."""
+        n, order = self._n, self._order
+        target = context.get_discrete_state(self._desired_state).get_value()
+        x = self.joint_state_port.Eval(context)
+        u = context.get_discrete_state(self._feedforward).get_value().copy()
+        u -= self._kp[order] * (x[:n][order] - target[:n])
+        u -= self._kd[order] * (x[n:][order] - target[n:])
+        output.SetFromVector(np.clip(u, -self._limit[order], self._limit[order]))

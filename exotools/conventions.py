@@ -99,6 +99,12 @@ class StateConverter:
         """T(q) with v_drake = T v_pin. Generalized forces map back as tau_pin = T^T tau_drake."""
         return np.column_stack([self.v_to_drake(q, e) for e in np.eye(self.nv)])
 
+    def joint_state_indices(self) -> np.ndarray:
+        """Where the joint angles, then the joint rates (file joint order), sit in a Drake
+        state vector: `x[indices]` is the encoders' reading without a full conversion."""
+        order = np.argsort(self._pin_q)
+        return np.concatenate([self._drake_q[order], self.nq + self._drake_v[order]])
+
     # -- the floating base straight from a Drake state (no full conversion) --
     def base_world_velocity(self, x: np.ndarray) -> np.ndarray:
         """Linear velocity of the base origin in the world frame, from a Drake state."""

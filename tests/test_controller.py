@@ -13,7 +13,7 @@ from controllers.adaptive import AdaptiveRegulator
 from controllers.config import load_gains
 from controllers.foot_placement import FootPlacementRegulator, RegulatorInfo
 from controllers.velocity_command import VelocitySchedule
-from controllers.virtual_constraint import Mode, Phase, VirtualConstraintController
+from controllers.virtual_constraint import Phase, VirtualConstraintController
 from exotools.errors import ExotoolsError
 
 DT = 1e-3
@@ -104,12 +104,13 @@ def test_desired_state_carries_the_offset_on_its_joint_only(library):
         control_period=DT,
         initial_velocity=0.15,
     )
-    context = controller.CreateDefaultContext()
-    context.SetTime(0.3)
+    simulator = Simulator(controller)
+    context = simulator.get_mutable_context()
     offsets = np.zeros(n)
     target = names.index("right_hip_sagittal")
     offsets[target] = 0.05
     fixed_inputs(controller, context, offsets=offsets)
+    simulator.AdvanceTo(0.3)  # the outputs hold what the last tick computed for this time
     q_d, qd_d = controller.desired(context)
     desired = controller.desired_state_port.Eval(context)
     q_out, qd_out = np.empty(n), np.empty(n)
@@ -236,7 +237,9 @@ def test_heuristic_offset_from_the_mid_step_velocity_on_the_swing_hip(library):
     assert info.v_x == pytest.approx(0.12)
     assert info.dq_x == pytest.approx(gains.foot_placement.kp_x * 0.03)
     # at the end of that single support the swing hip holds the whole offset, others none
+    # (the output holds what the last tick computed)
     regulator.phase_port.FixValue(context, [2.0, 1.0, 1, 1.0])
+    simulator.AdvanceTo(context.get_time() + DT)
     offsets = regulator.offsets_port.Eval(context)
     names = library.joint_names
     left = names.index("left_hip_sagittal")
@@ -244,6 +247,7 @@ def test_heuristic_offset_from_the_mid_step_velocity_on_the_swing_hip(library):
     assert np.count_nonzero(offsets) == 1
     # and the blend starts where the hip was: no jump at lift-off
     regulator.phase_port.FixValue(context, [2.0, 0.0, 1, 1.0])
+    simulator.AdvanceTo(context.get_time() + DT)
     assert regulator.offsets_port.Eval(context)[left] == pytest.approx(0.0)
 
 
@@ -342,17 +346,16 @@ def test_reference_velocity_integrates_to_the_gaits_progress(library):
     """The gait's pelvis velocity over one cycle integrates to velocity × period."""
     controller = make_controller(library)
     context = controller.CreateDefaultContext()
-    fixed_inputs(controller, context)
     gait = library.at(0.15)
     distance, start = 0.0, 0.0
-    values = Mode(context.get_mutable_discrete_state(0).get_mutable_value())
+    mode = controller.mode(context)
     for d, dom in enumerate(gait.domains):
-        values.domain, values.start_time = d, start
+        mode.domain, mode.start_time = d, start
         times = start + np.linspace(0.0, dom.duration, 401)
         speeds = []
         for t in times:
-            context.SetTime(t)
-            speeds.append(controller.reference_velocity_port.Eval(context)[0])
+            outputs = controller.outputs(mode, t, np.zeros(12), np.zeros(2))
+            speeds.append(outputs["reference_velocity"][0])
         distance += np.trapezoid(speeds, times)
         start += dom.duration
     assert distance == pytest.approx(0.15 * gait.period, rel=0.03)
@@ -435,6 +438,7 @@ def test_heading_term_turns_the_landing_foot_back_and_returns_over_its_stance(li
     simulator.AdvanceTo(t)
     assert regulator.offsets_port.Eval(context)[left] == pytest.approx(turn * 0.5)  # returning
     regulator.phase_port.FixValue(context, [0.0, 1.0, 2, -1.0])
+    simulator.AdvanceTo(t + DT)
     offsets = regulator.offsets_port.Eval(context)
     assert offsets[left] == pytest.approx(0.0, abs=1e-12)
     # the right hip turned too at its own lift-off, with its axis' sign (−z): +K·0.1

@@ -146,8 +146,8 @@ def test_bad_imu_samples_are_rejected_not_propagated(pin_model):
     for sample in (good, np.full(6, np.nan), spike_accel, spike_gyro):
         ekf.imu_port.FixValue(context, sample)
         ekf._update(context, state)
-        context.SetDiscreteState(state.get_vector(0).get_value())
-    values = context.get_discrete_state_vector().get_value()
+        context.get_mutable_discrete_state().SetFrom(state)
+    values = context.get_discrete_state(0).get_value()
     assert np.all(np.isfinite(values))
     assert ekf.rejected_port.Eval(context)[0] == 3
     np.testing.assert_allclose(ekf.estimate_port.Eval(context)[3:6], 0.0, atol=1e-2)

@@ -11,7 +11,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from controllers.config import load_gains
-from controllers.push import PelvisPush, Push
+from controllers.push import Push, pelvis_push_source
 from exotools.model.loaders import add_to_plant
 from exotools.model.urdf import build_urdf
 from exotools.simulation.diagram import SimulationConfig, build_simulation
@@ -81,8 +81,8 @@ def test_push_delivers_its_impulse_to_the_pelvis(urdf):
     plant.mutable_gravity_field().set_gravity_vector([0, 0, 0])
     plant.Finalize()
     push = Push(start=0.05, duration=0.1, force=(400.0, -120.0, 0.0))
-    pusher = builder.AddSystem(PelvisPush(plant, [push]))
-    builder.Connect(pusher.spatial_forces_port, plant.get_applied_spatial_force_input_port())
+    pusher = builder.AddSystem(pelvis_push_source(plant, [push]))
+    builder.Connect(pusher.get_output_port(), plant.get_applied_generalized_force_input_port())
     diagram = builder.Build()
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
+from pydrake.common import RandomDistribution
 from pydrake.geometry import Box, HalfSpace, ProximityProperties, Role, RoleAssign
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import (
@@ -20,12 +21,19 @@ from pydrake.systems.primitives import (
     Adder,
     ConstantVectorSource,
     LogVectorOutput,
+    RandomSource,
     VectorLogSink,
 )
 
-from controllers.config import ControllerGains, ServoConfig, load_gains
+from controllers.config import (
+    ControllerGains,
+    ServoConfig,
+    load_estimator_config,
+    load_gains,
+    scale_imu,
+)
 from controllers.foot_placement import FootPlacementRegulator
-from controllers.push import PelvisPush, Push
+from controllers.push import Push, pelvis_push_source
 from controllers.sensing import JointEncoders, PelvisTruth, SoleContactSensor
 from controllers.velocity_command import VelocitySchedule
 from controllers.virtual_constraint import VirtualConstraintController
@@ -65,6 +73,8 @@ class SimulationConfig:
     initial_state: tuple[np.ndarray, np.ndarray] | None = None  # (q, v), for the estimator
     adaptive_weights: np.ndarray | None = None  # (2, neurons), learned in an earlier run
     joint_offsets: dict[str, float] = field(default_factory=dict)  # constant δq, no regulator
+    imu_noise_scale: float = 1.0  # the IMU's white noise, times the estimator file's
+    imu_bias_scale: float = 1.0  # its bias (initial and random walk), times the file's
 
     def controller_gains(self) -> ControllerGains:
         """The run's gains: `gains`, else the gains file's, else the defaults."""
@@ -130,8 +140,13 @@ def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) 
     if library.joint_names != converter.joint_names:
         raise ValueError("the simulated model's joints differ from the library's")
     nominal = model if urdf == library.model["urdf"] else load_pinocchio(library.model["urdf"])
+    settings = scale_imu(
+        load_estimator_config(config.estimator_file),
+        config.imu_noise_scale,
+        config.imu_bias_scale,
+    )
     sensors = _add_sensors(
-        builder, plant, converter, pin.computeTotalMass(nominal), gains, config.time_step
+        builder, plant, converter, pin.computeTotalMass(nominal), gains, settings, config.time_step
     )
     command = builder.AddNamedSystem("velocity_command", schedule.source())
     controller = _add_controller(
@@ -145,7 +160,9 @@ def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) 
     velocity_source, torso_source = sensors.truth.velocity_port, sensors.truth.torso_port
     yaw_source = sensors.truth.yaw_port
     if config.estimator == "inekf":
-        estimator, imu = _add_estimator(builder, plant, model, library.joint_names, config)
+        estimator, imu = _add_estimator(
+            builder, plant, model, library.joint_names, settings, config
+        )
         builder.Connect(sensors.encoders.joint_state_port, estimator.joint_state_port)
         builder.Connect(sensors.contact.contact_port, estimator.contact_port)
         velocity_source, torso_source = estimator.velocity_port, estimator.torso_port
@@ -173,8 +190,9 @@ def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) 
         builder.Connect(yaw_source, regulator.yaw_port)
         builder.Connect(regulator.offsets_port, controller.offsets_port)
 
-    push = builder.AddNamedSystem("push", PelvisPush(plant, config.pushes))
-    builder.Connect(push.spatial_forces_port, plant.get_applied_spatial_force_input_port())
+    if config.pushes:
+        push = builder.AddNamedSystem("push", pelvis_push_source(plant, config.pushes))
+        builder.Connect(push.get_output_port(), plant.get_applied_generalized_force_input_port())
 
     logs = _add_logs(
         builder, plant, sensors, controller, estimator, imu, regulator, command, config
@@ -241,11 +259,20 @@ class _Sensors:
     contact: SoleContactSensor
 
 
-def _add_sensors(builder, plant, converter, nominal_mass: float, gains, dt: float) -> _Sensors:
-    """Encoders, the ground-truth pelvis, and sole contact with the nominal model's weight (the
-    library's model: the controller does not know the true plant's mass)."""
+def _add_sensors(
+    builder, plant, converter, nominal_mass: float, gains, settings: dict, dt: float
+) -> _Sensors:
+    """Encoders, the ground-truth pelvis, and the soles' force sensors with contact thresholds
+    from the nominal model's weight (the library's model: the device does not know the true
+    plant's mass). Sensor noise comes from seeded Drake RandomSources."""
     nominal_weight = nominal_mass * 9.81
-    encoders = builder.AddNamedSystem("encoders", JointEncoders(converter))
+    enc = settings["encoders"]
+    encoders = builder.AddNamedSystem(
+        "encoders",
+        JointEncoders(
+            converter, enc["angle_std_rad"], enc["resolution_rad"], enc["rate_std_rad_s"]
+        ),
+    )
     truth = builder.AddNamedSystem("pelvis_truth", PelvisTruth(converter))
     contact = builder.AddNamedSystem(
         "contact_sensor",
@@ -255,11 +282,20 @@ def _add_sensors(builder, plant, converter, nominal_mass: float, gains, dt: floa
             gains.contact.on_fraction * nominal_weight,
             gains.contact.off_fraction * nominal_weight,
             dt,
+            settings["sole_force"]["force_std_n"],
         ),
     )
     builder.Connect(plant.get_state_output_port(), encoders.plant_state_port)
     builder.Connect(plant.get_state_output_port(), truth.plant_state_port)
     builder.Connect(plant.get_contact_results_output_port(), contact.contact_results_port)
+    for name, port in (
+        ("encoder_noise", encoders.white_port),
+        ("sole_force_noise", contact.white_port),
+    ):
+        white = builder.AddNamedSystem(
+            name, RandomSource(RandomDistribution.kGaussian, port.size(), dt)
+        )
+        builder.Connect(white.get_output_port(), port)
     return _Sensors(encoders, truth, contact)
 
 
@@ -335,6 +371,7 @@ def _add_logs(builder, plant, sensors, controller, estimator, imu, regulator, co
         "pelvis": sensors.truth.pelvis_port,
         "torque": plant.get_net_actuation_output_port(),
         "phase": controller.phase_port,
+        "desired_state": controller.desired_state_port,
         "command": command.get_output_port(),
         "normal_force": sensors.contact.normal_force_port,
         "contact": sensors.contact.contact_port,
@@ -368,14 +405,13 @@ def _add_visualizer(builder, scene_graph, schedule: VelocitySchedule, config: Si
     return meshcat, visualizer
 
 
-def _add_estimator(builder, plant, model, joint_names, config: SimulationConfig):
-    """The pelvis IMU and the invariant EKF, started at the run's initial state."""
-    from controllers.config import load_estimator_config
+def _add_estimator(builder, plant, model, joint_names, settings: dict, config: SimulationConfig):
+    """The pelvis IMU and the invariant EKF, started at (or, by default, off) the run's initial
+    state: one seeded draw from the filter's initial covariance."""
     from controllers.imu import add_pelvis_imu
     from controllers.invariant_ekf import InvariantEKF
 
     dt = config.time_step
-    settings = load_estimator_config(config.estimator_file)
     imu_cfg = settings["imu"]
     rng = np.random.default_rng(config.seed)
     bias = np.concatenate(
@@ -389,6 +425,14 @@ def _add_estimator(builder, plant, model, joint_names, config: SimulationConfig)
         raise ValueError("the estimator needs the run's initial state")
     q0, v0 = config.initial_state
     R0 = StateConverter.base_rotation(q0)
+    initial = (R0, R0 @ v0[:3], np.asarray(q0[:3], dtype=float))
+    std = settings["initial_std"]
+    if settings["start"]["perturbed"]:
+        initial = (
+            R0 @ pin.exp3(rng.normal(scale=std["orientation"], size=3)),
+            initial[1] + rng.normal(scale=std["velocity"], size=3),
+            initial[2] + rng.normal(scale=std["position"], size=3),
+        )
     estimator = builder.AddNamedSystem(
         "estimator",
         InvariantEKF(
@@ -396,8 +440,8 @@ def _add_estimator(builder, plant, model, joint_names, config: SimulationConfig)
             joint_names,
             settings["filter"],
             dt,
-            (R0, R0 @ v0[:3], np.asarray(q0[:3], dtype=float)),
-            settings["initial_std"],
+            initial,
+            std,
             (imu_cfg["max_rate_rad_s"], imu_cfg["max_accel_m_s2"]),
         ),
     )

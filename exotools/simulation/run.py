@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -10,7 +11,6 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import EventStatus
 
 from exotools.gait.bezier import derivative_coefficients, evaluate
 from exotools.gait.library import GaitLibrary
@@ -19,6 +19,7 @@ from exotools.simulation.summary import estimator_summary, summarize
 
 FALL_HEIGHT_FRACTION = 0.6  # of the starting pelvis height
 FALL_TILT_RAD = 0.8
+FALL_CHECK_PERIOD_S = 0.01  # a fall is dated to this resolution
 
 
 @dataclass
@@ -73,30 +74,27 @@ def run_simulation(
     z0 = q0[2]
     fell_at: list[float] = []
 
-    def monitor(root_context) -> EventStatus:
-        x = sim.plant.GetPositionsAndVelocities(sim.plant.GetMyContextFromRoot(root_context))
-        q, _ = sim.converter.x_from_drake(x)
-        R = sim.converter.base_rotation(q)
-        tilt = np.arccos(np.clip(R[2, 2], -1.0, 1.0))
-        if q[2] < FALL_HEIGHT_FRACTION * z0 or tilt > FALL_TILT_RAD:
-            fell_at.append(root_context.get_time())
-            return EventStatus.ReachedTermination(sim.diagram, "fell")
-        return EventStatus.Succeeded()
+    def fallen() -> bool:
+        q, _ = sim.converter.x_from_drake(sim.plant.GetPositionsAndVelocities(plant_context))
+        tilt = np.arccos(np.clip(sim.converter.base_rotation(q)[2, 2], -1.0, 1.0))
+        return q[2] < FALL_HEIGHT_FRACTION * z0 or tilt > FALL_TILT_RAD
 
-    simulator.set_monitor(monitor)
     if sim.visualizer is not None:
         sim.visualizer.StartRecording(set_transforms_while_recording=False)
     simulator.Initialize()
     start = time.perf_counter()
-    chunk = 0.25
-    t = 0.0
-    while t < config.duration - 1e-9 and not fell_at:
-        t = min(t + chunk, config.duration)
-        status = simulator.AdvanceTo(t)
-        if on_progress is not None:
-            on_progress(context.get_time())
-        if status.reason() == status.ReturnReason.kReachedTerminationCondition:
+    # the fall check runs between short advances (FALL_CHECK_PERIOD_S), not after every step
+    ticks = math.ceil(config.duration / FALL_CHECK_PERIOD_S - 1e-9)
+    reported = 0.0
+    for k in range(1, ticks + 1):
+        t = min(k * FALL_CHECK_PERIOD_S, config.duration)
+        simulator.AdvanceTo(t)
+        if fallen():
+            fell_at.append(t)
             break
+        if on_progress is not None and (t - reported >= 0.25 or k == ticks):
+            on_progress(t)
+            reported = t
     wall = time.perf_counter() - start
     logs = {}
     for name, sink in sim.logs.items():

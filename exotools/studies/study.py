@@ -47,6 +47,8 @@ CASE_KEYS = {
     "estimator",
     "joint_offsets",
     "group",
+    "imu_noise_scale",
+    "imu_bias_scale",
 }
 PATIENT_KEYS = (
     "patient_mass_kg",
@@ -73,7 +75,7 @@ FILE_KEYS = {"study", "case", "grid", "random"}
 #: the longest run a study case may ask for (s)
 MAX_DURATION_S = 3600.0
 #: the figures a study can draw: step-averaged forward velocity, or its running RMS error
-FIGURES = {"velocity", "rms"}
+FIGURES = {"velocity", "rms", "estimator"}
 # a [random] table (exotools.studies.envelope) adds seeded Monte-Carlo scenarios, each run with every
 # regulator, and makes the study an envelope study
 
@@ -104,6 +106,9 @@ def _case_name(case: dict, own_seed: bool = False) -> str:
             parts.append(f"{label} {case[key]:{sign}g} {unit}")
     if case.get("pushes"):
         parts.append("push " + ",".join(case["pushes"]))
+    for key, label in (("imu_noise_scale", "IMU noise"), ("imu_bias_scale", "IMU bias")):
+        if case.get(key, 1.0) != 1.0:
+            parts.append(f"{label} x{case[key]:g}")
     if own_seed:
         parts.append(f"seed {case['seed']}")
     return ", ".join(parts)
@@ -261,6 +266,9 @@ def _check_case(case: dict, where: str) -> None:
             raise ExotoolsError(
                 f"{where}: push {text!r} starts at or after the run's end ({duration:g} s)"
             )
+    for key in ("imu_noise_scale", "imu_bias_scale"):
+        if key in case:
+            _number(case[key], f"{where}: {key}", 0.0, 100.0)
     offsets = case.get("joint_offsets", {})
     if not isinstance(offsets, dict):
         raise ExotoolsError(f"{where}: joint_offsets must be a table of joint = rad")
@@ -346,6 +354,8 @@ def run_case(case: dict, out_dir: str, record: bool) -> dict:
             gains=load_gains(gains_file, overrides=case.get("gains") or None),
             start=case.get("start", "rest"),
             joint_offsets=dict(case.get("joint_offsets", {})),
+            imu_noise_scale=float(case.get("imu_noise_scale", 1.0)),
+            imu_bias_scale=float(case.get("imu_bias_scale", 1.0)),
         )
         result = run_simulation(library, urdf, config)
         summary = dict(result.summary)
@@ -479,6 +489,9 @@ def write_figures(study: Study, results: list[dict], out_dir: Path) -> None:
     import matplotlib.pyplot as plt
 
     for kind in study.figures:
+        if kind == "estimator":
+            _estimator_figure(study, results, out_dir, plt)
+            continue
         fig, ax = plt.subplots(figsize=(10, 5.5), constrained_layout=True)
         marked_on, marked_push = set(), set()
         for group, runs in _groups([r for r in results if r["ok"]]).items():
@@ -534,6 +547,77 @@ def write_figures(study: Study, results: list[dict], out_dir: Path) -> None:
         for ext in ("png", "svg"):
             fig.savefig(out_dir / f"{stem}.{ext}", dpi=120)
         plt.close(fig)
+
+
+def _estimator_figures(runs: list[dict]) -> dict[str, list[float]]:
+    """Per run of a case: the estimator's step-averaged and instantaneous forward-velocity
+    errors, and the |steady-state error| of the runs that walked."""
+    out: dict[str, list[float]] = {"step": [], "rmse": [], "error": []}
+    for r in runs:
+        s = r["summary"]
+        if s.get("estimator_step_velocity_error") is not None:
+            out["step"].append(abs(s["estimator_step_velocity_error"]))
+        if s.get("estimator_velocity_rmse"):
+            out["rmse"].append(s["estimator_velocity_rmse"]["forward"])
+        if not s["fell"]:
+            out["error"].append(abs(s["steady_state_error"]))
+    return out
+
+
+def _estimator_figure(study: Study, results: list[dict], out_dir: Path, plt) -> None:
+    """Per case (x axis): the estimator's forward-velocity errors and the regulated speed's
+    |steady-state error|, each seed a point, falls counted: where estimation stops being good
+    enough for the regulators."""
+    groups = _groups([r for r in results if r["ok"]])
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(10, 7), sharex=True, constrained_layout=True)
+    for x, runs in enumerate(groups.values()):
+        f = _estimator_figures(runs)
+        for values, marker, color, label in (
+            (f["step"], "o", "tab:blue", "step-averaged"),
+            (f["rmse"], "s", "tab:orange", "instantaneous RMSE"),
+        ):
+            top.plot(
+                [x] * len(values),
+                values,
+                marker,
+                color=color,
+                ms=5,
+                alpha=0.8,
+                label=label if x == 0 else None,
+            )
+        bottom.plot(
+            [x] * len(f["error"]),
+            f["error"],
+            "o",
+            color="tab:green",
+            ms=5,
+            label="|steady-state error|" if x == 0 else None,
+        )
+        fell = sum(r["summary"]["fell"] for r in runs)
+        if fell:
+            bottom.annotate(
+                f"fell {fell}/{len(runs)}",
+                (x, 0.0),
+                textcoords="offset points",
+                xytext=(0, 6),
+                ha="center",
+                color="tab:red",
+                fontsize=8,
+            )
+    for ax, band, text in (
+        (top, 0.005, "0.005 (step-averaged bound)"),
+        (bottom, 0.01, "0.01 band"),
+    ):
+        ax.axhline(band, color="k", ls="--", lw=0.8, label=text)
+        ax.set_yscale("symlog", linthresh=1e-3)
+        ax.legend(fontsize=8)
+    top.set(ylabel="estimator forward-velocity error [m/s]", title=study.title)
+    bottom.set(ylabel="regulated speed [m/s]")
+    bottom.set_xticks(range(len(groups)), list(groups), rotation=20, ha="right", fontsize=8)
+    stem = study.name if study.figures[0] == "estimator" else f"{study.name}_estimator"
+    for ext in ("png", "svg"):
+        fig.savefig(out_dir / f"{stem}.{ext}", dpi=120)
+    plt.close(fig)
 
 
 def _case_figures(r: dict) -> dict:
@@ -626,4 +710,21 @@ def write_results_table(study: Study, results: list[dict], out_dir: Path) -> Non
             f"{'–' if f['settle'] is None else format(f['settle'], '.1f')} |"
         )
     lines += _seeds_table(results)
-    (out_dir / "results.md").write_text("\n".join(lines) + "\n")
+    if "estimator" in study.figures:
+        lines += [
+            "",
+            "## Estimator",
+            "",
+            "Mean ± half the range over the seeds of the estimator's forward-velocity error "
+            "(step-averaged, and instantaneous RMSE) and of the regulated |steady-state error|.",
+            "",
+            "| case | step-averaged [m/s] | RMSE [m/s] | abs. steady-state error [m/s] |",
+            "|---|---|---|---|",
+        ]
+        for name, runs in _groups([r for r in results if r["ok"]]).items():
+            f = _estimator_figures(runs)
+            lines.append(
+                f"| {name} | {_spread(f['step'], '.4f')} | {_spread(f['rmse'], '.4f')} | "
+                f"{_spread(f['error'], '.4f')} |"
+            )
+    atomic_write_text(out_dir / "results.md", "\n".join(lines) + "\n")
