@@ -107,22 +107,24 @@ def so3_series(phi):
 
 @njit(cache=True)
 def se_exp(xi):
-    """exp: R^15 → SE_4(3) (rotation, velocity, position, two contacts)."""
-    X = np.eye(NX)
+    """exp: R^(3+3K) → SE_K(3) (for the filter, K = 4: velocity, position, two contacts)."""
+    k = (xi.shape[0] - 3) // 3
+    X = np.eye(3 + k)
     R, J, _ = so3_series(xi[:3].copy())
     X[:3, :3] = R
-    for i in range(4):
+    for i in range(k):
         X[:3, 3 + i] = mv(J, xi[3 + 3 * i : 6 + 3 * i].copy())
     return X
 
 
 @njit(cache=True)
 def adjoint(X):
-    """Ad_X of SE_4(3) (15×15), with X exp(ξ) X⁻¹ = exp(Ad_X ξ)."""
-    A = np.zeros((15, 15))
+    """Ad_X of SE_K(3), with X exp(ξ) X⁻¹ = exp(Ad_X ξ)."""
+    k = X.shape[0] - 3
+    A = np.zeros((3 + 3 * k, 3 + 3 * k))
     R = X[:3, :3].copy()
     A[:3, :3] = R
-    for i in range(4):
+    for i in range(k):
         r = 3 + 3 * i
         A[r : r + 3, r : r + 3] = R
         A[r : r + 3, :3] = mm(skew(X[:3, 3 + i].copy()), R)

@@ -2,13 +2,16 @@
 
 An element is the (3+K)×(3+K) matrix [[R, x_1 … x_K], [0, I_K]] with R ∈ SO(3); its tangent
 vector is ξ = [φ, ν_1, …, ν_K] ∈ R^(3+3K). SE_2(3) holds (R, v, p); SE_{2+K}(3) adds K contact
-points (Hartley et al., IJRR 2020). SO(3) parts come from Pinocchio (exp3, log3).
+points (Hartley et al., IJRR 2020). exp, the adjoint and J_l are the filter's own compiled ones
+(`controllers.inekf_kernel`); log and the inverse, which the filter does not need, are here.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+
+from controllers import inekf_kernel as kernel
 
 
 def skew(w: np.ndarray) -> np.ndarray:
@@ -18,14 +21,7 @@ def skew(w: np.ndarray) -> np.ndarray:
 
 def so3_left_jacobian(phi: np.ndarray) -> np.ndarray:
     """J_l(φ) = Σ [φ]×^n / (n+1)!, closed form."""
-    phi = np.asarray(phi, dtype=float)
-    angle = np.linalg.norm(phi)
-    S = skew(phi)
-    if angle < 1e-8:
-        return np.eye(3) + 0.5 * S + S @ S / 6.0
-    return (
-        np.eye(3) + (1 - np.cos(angle)) / angle**2 * S + (angle - np.sin(angle)) / angle**3 * S @ S
-    )
+    return kernel.so3_series(np.asarray(phi, dtype=float))[1]
 
 
 def so3_left_jacobian_inverse(phi: np.ndarray) -> np.ndarray:
@@ -52,14 +48,7 @@ def hat(xi: np.ndarray) -> np.ndarray:
 
 def exp(xi: np.ndarray) -> np.ndarray:
     """exp: R^(3+3K) → SE_K(3)."""
-    xi = np.asarray(xi, dtype=float)
-    k = (len(xi) - 3) // 3
-    X = np.eye(3 + k)
-    X[:3, :3] = pin.exp3(xi[:3])
-    J = so3_left_jacobian(xi[:3])
-    for i in range(k):
-        X[:3, 3 + i] = J @ xi[3 + 3 * i : 6 + 3 * i]
-    return X
+    return kernel.se_exp(np.asarray(xi, dtype=float))
 
 
 def log(X: np.ndarray) -> np.ndarray:
@@ -72,15 +61,7 @@ def log(X: np.ndarray) -> np.ndarray:
 
 def adjoint(X: np.ndarray) -> np.ndarray:
     """Ad_X, with X exp(ξ) X⁻¹ = exp(Ad_X ξ)."""
-    k = X.shape[0] - 3
-    R = X[:3, :3]
-    A = np.zeros((3 + 3 * k, 3 + 3 * k))
-    A[:3, :3] = R
-    for i in range(k):
-        rows = slice(3 + 3 * i, 6 + 3 * i)
-        A[rows, rows] = R
-        A[rows, :3] = skew(X[:3, 3 + i]) @ R
-    return A
+    return kernel.adjoint(np.ascontiguousarray(X, dtype=float))
 
 
 def inverse(X: np.ndarray) -> np.ndarray:
