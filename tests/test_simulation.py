@@ -96,6 +96,32 @@ def test_push_delivers_its_impulse_to_the_pelvis(urdf):
     assert np.allclose(push.impulse, [40.0, -12.0, 0.0])
 
 
+def test_push_source_holds_each_force_over_its_own_interval_and_sums_overlaps(urdf):
+    from pydrake.multibody.plant import MultibodyPlant
+
+    plant = MultibodyPlant(0.0)
+    add_to_plant(plant, urdf)
+    plant.Finalize()
+    pushes = [Push(1.0, 0.5, (100.0, 0.0, 0.0)), Push(1.2, 0.1, (0.0, -50.0, 0.0))]
+    source = pelvis_push_source(plant, pushes)
+    context = source.CreateDefaultContext()
+    start = plant.GetBodyByName("pelvis").floating_velocities_start_in_v() + 3
+
+    def force(t):
+        context.SetTime(t)
+        tau = source.get_output_port().Eval(context)
+        rest = np.delete(tau, range(start, start + 3))
+        assert not rest.any()  # only the floating joint's translational coordinates
+        return tau[start : start + 3]
+
+    np.testing.assert_array_equal(force(0.999), [0, 0, 0])
+    np.testing.assert_array_equal(force(1.0), [100, 0, 0])  # the start is inside
+    np.testing.assert_array_equal(force(1.25), [100, -50, 0])  # overlapping pushes add
+    np.testing.assert_array_equal(force(1.3), [100, 0, 0])  # the end is outside
+    np.testing.assert_array_equal(force(1.5), [0, 0, 0])
+    np.testing.assert_array_equal(force(60.0), [0, 0, 0])
+
+
 @pytest.mark.parametrize(
     ("option", "value"), [("pelvis_mass_delta_kg", 30.0), ("pelvis_com_offset_m", 0.1)]
 )

@@ -57,6 +57,8 @@ CASE = "[[case]]\nvelocity = 0.15\nregulator = 'none'\n"
         ("[study]\n" + CASE + "pushes = '30:0.1:400'\n", "pushes must be a list"),
         ("[study]\n[grid]\nvelocity = 0.15\nregulator = ['none']\n", "non-empty list"),
         ("[study]\n" + CASE + "joint_offsets = { left_knee = inf }\n", "joint_offsets.left_knee"),
+        ("[study]\n" + CASE + "imu_noise_scale = -1.0\n", "imu_noise_scale must be in"),
+        ("[study]\n" + CASE + "imu_bias_scale = nan\n", "imu_bias_scale must be a finite"),
     ],
 )
 def test_every_bad_study_value_is_one_error_before_anything_runs(tmp_path, text, message):
@@ -264,6 +266,43 @@ def test_seeds_table_counts_falls_and_reports_only_walking_runs(tmp_path):
     assert row == ["| x | 3 | 1 | +0.0030 ± 0.0010 | 0.0030 ± 0.0010 | 1.0 ± 0.0000 (2/2) |"]
     fell_row = next(x for x in (tmp_path / "results.md").read_text().splitlines() if "seed 1" in x)
     assert "0.5" not in fell_row  # a fall shows no steady-state error
+
+
+def test_the_estimator_table_and_figure_report_each_case_over_its_seeds(tmp_path):
+    """The IMU sweep's view: per case, the estimator's errors and the regulated error over the
+    seeds; a fall counts and adds no error."""
+    from exotools.studies.study import Study, write_figures, write_results_table
+
+    def record(group, seed, step, rmse, error, fell=False):
+        summary = {
+            "fell": fell,
+            "fell_at_s": 30.0 if fell else None,
+            "steady_state_error": error,
+            "regulator_on_at_s": 20.0,
+            "velocity_rms_error_after_regulator_on": abs(error),
+            "estimator_step_velocity_error": step,
+            "estimator_velocity_rmse": {"forward": rmse, "lateral": rmse},
+        }
+        case = {"name": f"{group}, seed {seed}", "group": group, "velocity": 0.15}
+        t = np.arange(21.0, 40.0)
+        return {"case": case, "ok": True, "summary": summary, "t_step": t, "v_step": 0.15 + 0 * t}
+
+    results = [
+        record("nominal", 0, 0.001, 0.005, -0.002),
+        record("nominal", 1, -0.003, 0.007, 0.004),
+        record("noisy", 0, 0.02, 0.05, 0.3, fell=True),
+        record("noisy", 1, 0.04, 0.09, 0.02),
+    ]
+    study = Study(
+        "sweep", "t", ("estimator", "velocity"), (), tuple(r["case"] for r in results), tmp_path
+    )
+    write_results_table(study, results, tmp_path)
+    lines = (tmp_path / "results.md").read_text().splitlines()
+    assert "| nominal | 0.0020 ± 0.0010 | 0.0060 ± 0.0010 | 0.0030 ± 0.0010 |" in lines
+    assert "| noisy | 0.0300 ± 0.0100 | 0.0700 ± 0.0200 | 0.0200 |" in lines
+    write_figures(study, results, tmp_path)
+    for name in ("sweep.png", "sweep.svg", "sweep_velocity.png"):
+        assert (tmp_path / name).stat().st_size > 1000
 
 
 def test_every_committed_study_file_loads():
