@@ -140,6 +140,16 @@ regulator = ["none", "foot-placement"]
     (tmp_path / "dask" / "results.json").write_text(json.dumps(records))
     count, differences = compare_sweeps(tmp_path / "local", tmp_path / "dask")
     assert count == 2 and len(differences) == 1 and "v_step differs" in differences[0]
+    # a partial rerun (one case) against the full run: the missing case is a difference,
+    # unless only the common cases are compared
+    records = json.loads((tmp_path / "local" / "results.json").read_text())
+    (tmp_path / "partial").mkdir()
+    (tmp_path / "partial" / "results.json").write_text(json.dumps(records[:1]))
+    count, differences = compare_sweeps(tmp_path / "partial", tmp_path / "local")
+    assert count == 1 and differences == [
+        f"only in {tmp_path / 'local'}: {records[1]['case']['name']}"
+    ]
+    assert compare_sweeps(tmp_path / "partial", tmp_path / "local", common_only=True) == (1, [])
     # a rerun finds every finished case and runs none of them again
     stamp = {p: p.stat().st_mtime_ns for p in (tmp_path / "local").rglob("log.npz")}
     again = run_study(study, tmp_path / "local", executor=ExecutorChoice(jobs=2))
@@ -263,7 +273,7 @@ def test_seeds_table_counts_falls_and_reports_only_walking_runs(tmp_path):
     study = Study("s", "t", ("velocity",), (), tuple(r["case"] for r in results), tmp_path / "s")
     write_results_table(study, results, tmp_path)
     row = [x for x in (tmp_path / "results.md").read_text().splitlines() if x.startswith("| x |")]
-    assert row == ["| x | 3 | 1 | +0.0030 ± 0.0010 | 0.0030 ± 0.0010 | 1.0 ± 0.0000 (2/2) |"]
+    assert row == ["| x | 3 | 1 | +0.0030 ± 0.0010 | 0.0030 ± 0.0010 | 1.0 ± 0.0 (2/2) |"]
     fell_row = next(x for x in (tmp_path / "results.md").read_text().splitlines() if "seed 1" in x)
     assert "0.5" not in fell_row  # a fall shows no steady-state error
 

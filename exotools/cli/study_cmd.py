@@ -33,6 +33,11 @@ def register(subparsers) -> None:
         "compare", help="check that two runs of a study agree case by case (timing aside)"
     )
     compare.add_argument("folders", nargs=2, metavar="DIR")
+    compare.add_argument(
+        "--common",
+        action="store_true",
+        help="compare only the cases both folders hold (a partial rerun against a full run)",
+    )
     compare.set_defaults(run=run_compare)
     publish = sub.add_parser(
         "publish", help="copy study folders' results, tables and figures (no logs) into results/"
@@ -162,7 +167,10 @@ def run_compare(args: argparse.Namespace) -> int:
     """Exit 0 when both folders hold the same cases with identical results and logs."""
     from exotools.studies.compare import compare_sweeps
 
-    count, differences = compare_sweeps(*args.folders)
+    count, differences = compare_sweeps(*args.folders, common_only=args.common)
+    if count == 0:
+        print("no case is in both folders: nothing to compare")
+        return 1
     for line in differences:
         print(line)
     if differences:

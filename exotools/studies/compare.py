@@ -30,13 +30,20 @@ def _summary(record: dict) -> dict:
     return summary
 
 
-def compare_sweeps(folder_a: str | Path, folder_b: str | Path) -> tuple[int, list[str]]:
-    """(number of cases compared, one line per difference) between two study output folders."""
+def compare_sweeps(
+    folder_a: str | Path, folder_b: str | Path, common_only: bool = False
+) -> tuple[int, list[str]]:
+    """(number of cases compared, one line per difference) between two study output folders.
+
+    A case in only one folder is a difference, unless `common_only` (a partial rerun: some
+    cases of a study run again, compared with the full run)."""
     from exotools.studies.study import case_folder
 
     a, b = _load(folder_a), _load(folder_b)
-    differences = [f"only in {folder_a}: {n}" for n in sorted(set(a) - set(b))]
-    differences += [f"only in {folder_b}: {n}" for n in sorted(set(b) - set(a))]
+    differences = []
+    if not common_only:
+        differences += [f"only in {folder_a}: {n}" for n in sorted(set(a) - set(b))]
+        differences += [f"only in {folder_b}: {n}" for n in sorted(set(b) - set(a))]
     common = sorted(set(a) & set(b))
     for name in common:
         ra, rb = a[name], b[name]

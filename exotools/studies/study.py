@@ -641,7 +641,7 @@ def _spread(values: list[float], fmt: str) -> str:
     if not values:
         return "–"
     mean, half = float(np.mean(values)), (max(values) - min(values)) / 2
-    return f"{mean:{fmt}} ± {half:.4f}" if len(values) > 1 else f"{mean:{fmt}}"
+    return f"{mean:{fmt}} ± {half:{fmt.lstrip('+')}}" if len(values) > 1 else f"{mean:{fmt}}"
 
 
 def _seeds_table(results: list[dict]) -> list[str]:
