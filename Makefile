@@ -7,7 +7,7 @@ BIN := $(VENV)/bin
 OUT ?= out
 
 # the paper's section IV studies (studies/claims.toml judges their claims)
-PAPER_STUDIES := pelvis_mass com_offset other_model_gait pushes speeds baselines
+PAPER_STUDIES := pelvis_mass com_offset other_model_gait pushes speeds baselines baselines_variants
 
 .PHONY: demo talos reproduce browser test lint format install clean
 
