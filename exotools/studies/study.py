@@ -597,7 +597,7 @@ def _estimator_figure(study: Study, results: list[dict], out_dir: Path, plt) -> 
         if fell:
             bottom.annotate(
                 f"fell {fell}/{len(runs)}",
-                (x, 0.0),
+                (x, 1e-4),
                 textcoords="offset points",
                 xytext=(0, 6),
                 ha="center",
@@ -609,10 +609,11 @@ def _estimator_figure(study: Study, results: list[dict], out_dir: Path, plt) -> 
         (bottom, 0.01, "0.01 band"),
     ):
         ax.axhline(band, color="k", ls="--", lw=0.8, label=text)
-        ax.set_yscale("symlog", linthresh=1e-3)
+        ax.set_yscale("log")  # errors are magnitudes; a zero would sit at the axis' floor
+        ax.set_ylim(bottom=1e-4)
         ax.legend(fontsize=8)
     top.set(ylabel="estimator forward-velocity error [m/s]", title=study.title)
-    bottom.set(ylabel="regulated speed [m/s]")
+    bottom.set(ylabel="regulated speed: |steady-state error| [m/s]")
     bottom.set_xticks(range(len(groups)), list(groups), rotation=20, ha="right", fontsize=8)
     stem = study.name if study.figures[0] == "estimator" else f"{study.name}_estimator"
     for ext in ("png", "svg"):
