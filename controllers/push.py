@@ -57,7 +57,7 @@ def pelvis_push_source(
     start and end times, summed where they overlap, so the whole run needs no Python per step.
     """
     floating = plant.GetBodyByName(body)
-    if not floating.is_floating():
+    if not floating.is_floating_base_body():
         raise ValueError(f"the push needs a floating body, and {body!r} is not one")
     translational = floating.floating_velocities_start_in_v() + 3
     times = sorted({0.0, *(t for p in pushes for t in (p.start, p.start + p.duration))})
