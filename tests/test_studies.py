@@ -253,23 +253,31 @@ def test_envelope_cases_are_seeded_and_aggregated(tmp_path):
     assert "| adaptive | 3 | 3 | 100% |" in (tmp_path / "envelope.md").read_text()
 
 
+def _seeded_record(group: str, seed: int, fell: bool, error: float, **summary_extra) -> dict:
+    """A finished run's record as run_case returns it: one seed of `group`, forward regulator on
+    at 20 s, steady step averages at the target."""
+    summary = {
+        "fell": fell,
+        "fell_at_s": 12.0 if fell else None,
+        "steady_state_error": error,
+        "regulator_on_at_s": 20.0,
+        "velocity_rms_error_after_regulator_on": abs(error),
+        **summary_extra,
+    }
+    case = {"name": f"{group}, seed {seed}", "group": group, "velocity": 0.15}
+    t = np.arange(21.0, 40.0)
+    return {"case": case, "ok": True, "summary": summary, "t_step": t, "v_step": 0.15 + 0 * t}
+
+
 def test_seeds_table_counts_falls_and_reports_only_walking_runs(tmp_path):
     """Falls count, and report no error; figures are mean ± half range over the walkers."""
     from exotools.studies.study import Study, write_results_table
 
-    def record(seed, fell, error):
-        summary = {
-            "fell": fell,
-            "fell_at_s": 12.0 if fell else None,
-            "steady_state_error": error,
-            "regulator_on_at_s": 20.0,
-            "velocity_rms_error_after_regulator_on": abs(error),
-        }
-        case = {"name": f"x, seed {seed}", "group": "x", "velocity": 0.15}
-        t = np.arange(21.0, 40.0)
-        return {"case": case, "ok": True, "summary": summary, "t_step": t, "v_step": 0.15 + 0 * t}
-
-    results = [record(0, False, 0.002), record(1, True, 0.5), record(2, False, 0.004)]
+    results = [
+        _seeded_record("x", 0, False, 0.002),
+        _seeded_record("x", 1, True, 0.5),
+        _seeded_record("x", 2, False, 0.004),
+    ]
     study = Study("s", "t", ("velocity",), (), tuple(r["case"] for r in results), tmp_path / "s")
     write_results_table(study, results, tmp_path)
     row = [x for x in (tmp_path / "results.md").read_text().splitlines() if x.startswith("| x |")]
@@ -284,18 +292,14 @@ def test_the_estimator_table_and_figure_report_each_case_over_its_seeds(tmp_path
     from exotools.studies.study import Study, write_figures, write_results_table
 
     def record(group, seed, step, rmse, error, fell=False):
-        summary = {
-            "fell": fell,
-            "fell_at_s": 30.0 if fell else None,
-            "steady_state_error": error,
-            "regulator_on_at_s": 20.0,
-            "velocity_rms_error_after_regulator_on": abs(error),
-            "estimator_step_velocity_error": step,
-            "estimator_velocity_rmse": {"forward": rmse, "lateral": rmse},
-        }
-        case = {"name": f"{group}, seed {seed}", "group": group, "velocity": 0.15}
-        t = np.arange(21.0, 40.0)
-        return {"case": case, "ok": True, "summary": summary, "t_step": t, "v_step": 0.15 + 0 * t}
+        return _seeded_record(
+            group,
+            seed,
+            fell,
+            error,
+            estimator_step_velocity_error=step,
+            estimator_velocity_rmse={"forward": rmse, "lateral": rmse},
+        )
 
     results = [
         record("nominal", 0, 0.001, 0.005, -0.002),
