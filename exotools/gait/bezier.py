@@ -46,13 +46,6 @@ class BezierEvaluator:
         return self._dcoeffs @ basis
 
 
-def interpolate_rows(x: np.ndarray, rows: np.ndarray, at: float) -> np.ndarray:
-    """Piecewise-linear interpolation of the rows of a table sampled at ascending x."""
-    i = int(np.clip(np.searchsorted(x, at, side="right") - 1, 0, len(x) - 2))
-    s = (at - x[i]) / (x[i + 1] - x[i])
-    return (1.0 - s) * rows[i] + s * rows[i + 1]
-
-
 def evaluate(coeffs: np.ndarray, tau: np.ndarray | float) -> np.ndarray:
     """Outputs at phase τ: coeffs (n_outputs, M+1) -> (len(tau), n_outputs)."""
     return bernstein(coeffs.shape[1] - 1, tau) @ coeffs.T
