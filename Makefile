@@ -6,8 +6,10 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 OUT ?= out
 
-# the paper's section IV studies (studies/claims.toml judges their claims)
-PAPER_STUDIES := pelvis_mass com_offset other_model_gait pushes speeds baselines baselines_variants
+# the studies of docs/reproduction.md: the paper's section IV (studies/claims.toml judges their
+# claims), the IMU sweep and the ablations of the controller's additions
+PAPER_STUDIES := pelvis_mass com_offset other_model_gait pushes speeds baselines baselines_variants \
+	imu_sweep ablation_speed ablations
 
 .PHONY: demo talos reproduce browser test lint format install clean
 

@@ -319,6 +319,34 @@ def test_the_estimator_table_and_figure_report_each_case_over_its_seeds(tmp_path
         assert (tmp_path / name).stat().st_size > 1000
 
 
+def test_render_redraws_a_finished_folder_and_refuses_another_study(tmp_path):
+    """`study render` draws the outcome figure and the table from results.json alone; a folder
+    that holds other cases is one clear error that writes nothing."""
+    from exotools.provenance import strict_json
+    from exotools.studies.study import Study, render_study
+
+    results = [
+        _seeded_record("walks", 0, False, 0.002),
+        _seeded_record("walks", 1, False, -0.004),
+        _seeded_record("falls", 0, True, 0.0),
+        _seeded_record("falls", 1, False, 0.03),
+    ]
+    for r in results:
+        r["t_step"], r["v_step"] = r["t_step"].tolist(), r["v_step"].tolist()
+    (tmp_path / "results.json").write_text(strict_json(results))
+    cases = tuple(r["case"] for r in results)
+    study = Study("abl", "t", ("outcome", "velocity"), (), cases, tmp_path / "abl.toml")
+    assert len(render_study(study, tmp_path)) == 4
+    for name in ("abl.png", "abl.svg", "abl_velocity.png", "results.md"):
+        assert (tmp_path / name).stat().st_size > 500
+    assert "| falls | 2 | 1 | +0.0300 |" in (tmp_path / "results.md").read_text()
+    other = dataclasses.replace(study, cases=cases[:3])
+    before = (tmp_path / "results.md").read_text()
+    with pytest.raises(ExotoolsError, match="not in the study"):
+        render_study(other, tmp_path)
+    assert (tmp_path / "results.md").read_text() == before
+
+
 def test_every_committed_study_file_loads():
     """A study file that no longer parses is found here, not when a user runs it."""
     from pathlib import Path

@@ -1,4 +1,4 @@
-"""`exotools study run|report`: the paper's experiments from one command each."""
+"""`exotools study ...`: the paper's experiments from one command each, and their results."""
 
 from __future__ import annotations
 
@@ -17,7 +17,9 @@ from exotools.errors import ExotoolsError
 def register(subparsers) -> None:
     """Add the `study` command."""
     study = subparsers.add_parser("study", help="run studies (TOML files of simulation cases)")
-    sub = study.add_subparsers(dest="study_command", required=True, metavar="{run,compare,report}")
+    sub = study.add_subparsers(
+        dest="study_command", required=True, metavar="{run,compare,render,publish,page,report}"
+    )
     run = sub.add_parser("run", help="run every case of a study, then write figures and results.md")
     run.add_argument("study", metavar="STUDY.toml")
     add_executor_options(run, "cases in parallel")
@@ -52,6 +54,12 @@ def register(subparsers) -> None:
     page.add_argument("--results", default="results", metavar="DIR")
     page.add_argument("--page", default="docs/reproduction.md", metavar="PAGE.md")
     page.set_defaults(run=run_page)
+    render = sub.add_parser(
+        "render", help="redraw a finished study's figures and results.md from its results.json"
+    )
+    render.add_argument("study", metavar="STUDY.toml")
+    render.add_argument("--out", required=True, metavar="DIR", help="the study's folder")
+    render.set_defaults(run=run_render)
     report = sub.add_parser("report", help="gather study folders into one self-contained HTML")
     report.add_argument("folders", nargs="+", metavar="DIR")
     report.add_argument("-o", "--output", required=True, metavar="REPORT.html")
@@ -177,6 +185,15 @@ def run_compare(args: argparse.Namespace) -> int:
         print(f"{len(differences)} differences over {count} common cases")
         return 1
     print(f"{count} cases: identical results and logs (wall-clock timing aside)")
+    return 0
+
+
+def run_render(args: argparse.Namespace) -> int:
+    """Redraw a study folder's figures and table with the current code, from its results."""
+    from exotools.studies.study import load_study, render_study
+
+    results = render_study(load_study(args.study), Path(args.out))
+    print(f"{args.out}: figures and results.md redrawn from {len(results)} runs")
     return 0
 
 

@@ -74,8 +74,9 @@ STUDY_KEYS = {
 FILE_KEYS = {"study", "case", "grid", "random"}
 #: the longest run a study case may ask for (s)
 MAX_DURATION_S = 3600.0
-#: the figures a study can draw: step-averaged forward velocity, or its running RMS error
-FIGURES = {"velocity", "rms", "estimator"}
+#: the figures a study can draw: step-averaged forward velocity, its running RMS error, the
+#: estimator's errors per case, or each case's outcome per seed (error, settle time, falls)
+FIGURES = {"velocity", "rms", "estimator", "outcome"}
 # a [random] table (exotools.studies.envelope) adds seeded Monte-Carlo scenarios, each run with every
 # regulator, and makes the study an envelope study
 
@@ -467,6 +468,26 @@ def run_study(
     return results
 
 
+def render_study(study: Study, out_dir: Path) -> list[dict]:
+    """Rewrite a finished study folder's figures and results.md from its results.json, with
+    no simulation: a figure or table changed after the run, drawn on the same runs."""
+    results = load_results(out_dir)
+    expected = {c["name"] for c in study.cases}
+    held = {r["case"]["name"] for r in results}
+    if held != expected:
+        missing, extra = sorted(expected - held), sorted(held - expected)
+        raise ExotoolsError(
+            f"{out_dir} does not hold exactly the cases of {study.source}"
+            f" (missing: {missing[:3]}, not in the study: {extra[:3]}); run the study first"
+        )
+    if study.envelope:
+        write_envelope(results, out_dir, study.title)
+    else:
+        write_figures(study, results, out_dir)
+    write_results_table(study, results, out_dir)
+    return results
+
+
 def _groups(results: list[dict]) -> dict[str, list[dict]]:
     """Runs by case over seeds (the case's own name when it has no seeds)."""
     groups: dict[str, list[dict]] = {}
@@ -489,8 +510,13 @@ def write_figures(study: Study, results: list[dict], out_dir: Path) -> None:
     import matplotlib.pyplot as plt
 
     for kind in study.figures:
-        if kind == "estimator":
-            _estimator_figure(study, results, out_dir, plt)
+        if kind in ("estimator", "outcome"):
+            draw = _estimator_figure if kind == "estimator" else _outcome_figure
+            fig = draw(study, results, plt)
+            stem = study.name if kind == study.figures[0] else f"{study.name}_{kind}"
+            for ext in ("png", "svg"):
+                fig.savefig(out_dir / f"{stem}.{ext}", dpi=120)
+            plt.close(fig)
             continue
         fig, ax = plt.subplots(figsize=(10, 5.5), constrained_layout=True)
         marked_on, marked_push = set(), set()
@@ -564,7 +590,7 @@ def _estimator_figures(runs: list[dict]) -> dict[str, list[float]]:
     return out
 
 
-def _estimator_figure(study: Study, results: list[dict], out_dir: Path, plt) -> None:
+def _estimator_figure(study: Study, results: list[dict], plt):
     """Per case (x axis): the estimator's forward-velocity errors and the regulated speed's
     |steady-state error|, each seed a point, falls counted: where estimation stops being good
     enough for the regulators."""
@@ -615,10 +641,73 @@ def _estimator_figure(study: Study, results: list[dict], out_dir: Path, plt) -> 
     top.set(ylabel="estimator forward-velocity error [m/s]", title=study.title)
     bottom.set(ylabel="regulated speed: |steady-state error| [m/s]")
     bottom.set_xticks(range(len(groups)), list(groups), rotation=20, ha="right", fontsize=8)
-    stem = study.name if study.figures[0] == "estimator" else f"{study.name}_estimator"
-    for ext in ("png", "svg"):
-        fig.savefig(out_dir / f"{stem}.{ext}", dpi=120)
-    plt.close(fig)
+    return fig
+
+
+def _spread_rows(y: float, n: int) -> np.ndarray:
+    """n points' heights about row y, a little apart, so that equal values stay countable."""
+    return y + 0.09 * (np.arange(n) - (n - 1) / 2)
+
+
+def _outcome_figure(study: Study, results: list[dict], plt):
+    """Per case (a row): each seed's steady-state error and settle time against the 0.01 m/s
+    band and the 20 s of the paper's claims, and its falls: many cases over seeds at a glance,
+    where their velocity traces would overlap."""
+    groups = _groups([r for r in results if r["ok"]])
+    fig, (left, right) = plt.subplots(
+        1,
+        2,
+        figsize=(11, 1.6 + 0.42 * len(groups)),
+        sharey=True,
+        constrained_layout=True,
+        gridspec_kw={"width_ratios": (3, 2)},
+    )
+    widest = 0.012
+    for y, runs in enumerate(groups.values()):
+        figures = [_case_figures(r) for r in runs]
+        walked = [f for f in figures if not f["fell"]]
+        errors = [f["error"] for f in walked]
+        widest = max([widest, *(abs(e) for e in errors)])
+        left.plot(errors, _spread_rows(y, len(errors)), "o", color="tab:blue", ms=5, alpha=0.7)
+        falls = sorted(f["fell_at"] for f in figures if f["fell"])
+        if falls:
+            times = ", ".join(f"{t:.1f}" for t in falls)
+            left.annotate(
+                f"fell {len(falls)}/{len(runs)} at {times} s",
+                (0.99, y),
+                xycoords=("axes fraction", "data"),
+                ha="right",
+                va="center",
+                color="tab:red",
+                fontsize=8,
+            )
+        if runs[0]["summary"].get("regulator_on_at_s") is None:
+            continue  # no forward regulator: nothing settles
+        settles = [f["settle"] for f in walked if f["settle"] is not None]
+        right.plot(settles, _spread_rows(y, len(settles)), "o", color="tab:green", ms=5, alpha=0.7)
+        never = len(walked) - len(settles)
+        if never:
+            right.annotate(
+                f"{never} never settled",
+                (0.99, y),
+                xycoords=("axes fraction", "data"),
+                ha="right",
+                va="center",
+                color="tab:orange",
+                fontsize=8,
+            )
+    left.axvspan(-0.01, 0.01, color="tab:green", alpha=0.1, lw=0, label="0.01 m/s band")
+    left.axvline(0.0, color="k", lw=0.6)
+    left.set_xlim(-2.2 * widest, 2.2 * widest)  # room on the right for the falls' text
+    left.set(xlabel="steady-state error, each seed that walked [m/s]", title=study.title)
+    left.legend(fontsize=8, loc="lower left")
+    right.axvline(20.0, color="k", ls="--", lw=0.8)
+    right.annotate(" 20 s", (20.0, 0.99), xycoords=("data", "axes fraction"), va="top", fontsize=8)
+    right.set(xlabel="settle time after switch-on, each seed [s]")
+    right.set_xlim(left=0.0)
+    left.set_yticks(range(len(groups)), list(groups), fontsize=8)
+    left.invert_yaxis()
+    return fig
 
 
 def _case_figures(r: dict) -> dict:
