@@ -649,6 +649,19 @@ def _spread_rows(y: float, n: int) -> np.ndarray:
     return y + 0.09 * (np.arange(n) - (n - 1) / 2)
 
 
+def _row_note(ax, y: float, text: str, color: str) -> None:
+    """A note at the right end of row y."""
+    ax.annotate(
+        text,
+        (0.99, y),
+        xycoords=("axes fraction", "data"),
+        ha="right",
+        va="center",
+        color=color,
+        fontsize=8,
+    )
+
+
 def _outcome_figure(study: Study, results: list[dict], plt):
     """Per case (a row): each seed's steady-state error and settle time against the 0.01 m/s
     band and the 20 s of the paper's claims, and its falls: many cases over seeds at a glance,
@@ -672,30 +685,14 @@ def _outcome_figure(study: Study, results: list[dict], plt):
         falls = sorted(f["fell_at"] for f in figures if f["fell"])
         if falls:
             times = ", ".join(f"{t:.1f}" for t in falls)
-            left.annotate(
-                f"fell {len(falls)}/{len(runs)} at {times} s",
-                (0.99, y),
-                xycoords=("axes fraction", "data"),
-                ha="right",
-                va="center",
-                color="tab:red",
-                fontsize=8,
-            )
+            _row_note(left, y, f"fell {len(falls)}/{len(runs)} at {times} s", "tab:red")
         if runs[0]["summary"].get("regulator_on_at_s") is None:
             continue  # no forward regulator: nothing settles
         settles = [f["settle"] for f in walked if f["settle"] is not None]
         right.plot(settles, _spread_rows(y, len(settles)), "o", color="tab:green", ms=5, alpha=0.7)
         never = len(walked) - len(settles)
         if never:
-            right.annotate(
-                f"{never} never settled",
-                (0.99, y),
-                xycoords=("axes fraction", "data"),
-                ha="right",
-                va="center",
-                color="tab:orange",
-                fontsize=8,
-            )
+            _row_note(right, y, f"{never} never settled", "tab:orange")
     left.axvspan(-0.01, 0.01, color="tab:green", alpha=0.1, lw=0, label="0.01 m/s band")
     left.axvline(0.0, color="k", lw=0.6)
     left.set_xlim(-2.2 * widest, 2.2 * widest)  # room on the right for the falls' text
