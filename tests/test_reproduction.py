@@ -49,6 +49,8 @@ def test_a_claim_is_reproduced_only_when_every_seed_does_what_the_paper_says():
     assert judge(claim("misses"), [run(s, 0.125) for s in range(5)])[1] == "reproduced"
     assert judge(claim("fails"), one_fell)[1] == "partly"
     assert judge(claim("walks"), one_fell)[1] == "partly"
+    one_walked = [run(0, 0.148), *(run(s, 0.148, fell=True) for s in range(1, 5))]
+    assert "1/5 walk, error +0.0020, fell at 30.0 s" in judge(claim("walks"), one_walked)[0]
 
 
 def test_converging_late_is_not_converging():

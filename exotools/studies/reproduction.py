@@ -184,7 +184,9 @@ def _case_figures(runs: list[dict]) -> str:
     text = f"{len(walked)}/{len(runs)} walk"
     errors = [r["summary"]["steady_state_error"] for r in walked]
     errors = [e for e in errors if e is not None and math.isfinite(e)]
-    if errors:
+    if len(errors) == 1:
+        text += f", error {errors[0]:+.4f}"
+    elif errors:
         half = (max(errors) - min(errors)) / 2
         text += f", error {np.mean(errors):+.4f} ± {half:.4f}"
     falls = [r["summary"]["fell_at_s"] for r in runs if r["ok"] and r["summary"]["fell"]]

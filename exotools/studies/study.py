@@ -693,17 +693,19 @@ def _outcome_figure(study: Study, results: list[dict], plt):
         never = len(walked) - len(settles)
         if never:
             _row_note(right, y, f"{never} never settled", "tab:orange")
-    left.axvspan(-0.01, 0.01, color="tab:green", alpha=0.1, lw=0, label="0.01 m/s band")
+    left.axvspan(-0.01, 0.01, color="tab:green", alpha=0.1, lw=0)
+    left.annotate(
+        "±0.01 m/s", (-0.01, 0.99), xycoords=("data", "axes fraction"), va="top", fontsize=8
+    )
     left.axvline(0.0, color="k", lw=0.6)
     left.set_xlim(-2.2 * widest, 2.2 * widest)  # room on the right for the falls' text
+    left.set_ylim(len(groups) - 0.5, -0.7)  # top to bottom in the study's order
     left.set(xlabel="steady-state error, each seed that walked [m/s]", title=study.title)
-    left.legend(fontsize=8, loc="lower left")
     right.axvline(20.0, color="k", ls="--", lw=0.8)
     right.annotate(" 20 s", (20.0, 0.99), xycoords=("data", "axes fraction"), va="top", fontsize=8)
     right.set(xlabel="settle time after switch-on, each seed [s]")
     right.set_xlim(left=0.0)
     left.set_yticks(range(len(groups)), list(groups), fontsize=8)
-    left.invert_yaxis()
     return fig
 
 
