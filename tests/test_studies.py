@@ -133,23 +133,23 @@ regulator = ["none", "foot-placement"]
     local = run_study(study, tmp_path / "local", executor=ExecutorChoice(jobs=2))
     dask = run_study(study, tmp_path / "dask", executor=ExecutorChoice(dask_local=2))
     assert all(r["ok"] for r in local + dask)
-    assert compare_sweeps(tmp_path / "local", tmp_path / "dask") == (2, [])
+    assert compare_sweeps(tmp_path / "local", tmp_path / "dask") == (2, [], 2)
     # the comparison does see a changed result
     records = json.loads((tmp_path / "dask" / "results.json").read_text())
     records[0]["v_step"][-1] += 1e-12
     (tmp_path / "dask" / "results.json").write_text(json.dumps(records))
-    count, differences = compare_sweeps(tmp_path / "local", tmp_path / "dask")
+    count, differences, _ = compare_sweeps(tmp_path / "local", tmp_path / "dask")
     assert count == 2 and len(differences) == 1 and "v_step differs" in differences[0]
     # a partial rerun (one case) against the full run: the missing case is a difference,
     # unless only the common cases are compared
     records = json.loads((tmp_path / "local" / "results.json").read_text())
     (tmp_path / "partial").mkdir()
     (tmp_path / "partial" / "results.json").write_text(json.dumps(records[:1]))
-    count, differences = compare_sweeps(tmp_path / "partial", tmp_path / "local")
+    count, differences, _ = compare_sweeps(tmp_path / "partial", tmp_path / "local")
     assert count == 1 and differences == [
         f"only in {tmp_path / 'local'}: {records[1]['case']['name']}"
     ]
-    assert compare_sweeps(tmp_path / "partial", tmp_path / "local", common_only=True) == (1, [])
+    assert compare_sweeps(tmp_path / "partial", tmp_path / "local", common_only=True) == (1, [], 0)
     # a rerun finds every finished case and runs none of them again
     stamp = {p: p.stat().st_mtime_ns for p in (tmp_path / "local").rglob("log.npz")}
     again = run_study(study, tmp_path / "local", executor=ExecutorChoice(jobs=2))
@@ -214,7 +214,7 @@ regulator = ["none", "foot-placement"]
     assert sorted(killed) == sorted(c["name"] for c in study.cases)  # each case once
     assert all(r["ok"] for r in dask), [r.get("error") for r in dask if not r["ok"]]
     run_study(study, tmp_path / "local", executor=ExecutorChoice(jobs=2))
-    assert compare_sweeps(tmp_path / "local", tmp_path / "dask") == (4, [])
+    assert compare_sweeps(tmp_path / "local", tmp_path / "dask") == (4, [], 4)
 
 
 def test_envelope_cases_are_seeded_and_aggregated(tmp_path):

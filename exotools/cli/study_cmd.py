@@ -175,7 +175,7 @@ def run_compare(args: argparse.Namespace) -> int:
     """Exit 0 when both folders hold the same cases with identical results and logs."""
     from exotools.studies.compare import compare_sweeps
 
-    count, differences = compare_sweeps(*args.folders, common_only=args.common)
+    count, differences, logs = compare_sweeps(*args.folders, common_only=args.common)
     if count == 0:
         print("no case is in both folders: nothing to compare")
         return 1
@@ -184,7 +184,13 @@ def run_compare(args: argparse.Namespace) -> int:
     if differences:
         print(f"{len(differences)} differences over {count} common cases")
         return 1
-    print(f"{count} cases: identical results and logs (wall-clock timing aside)")
+    if logs == count:
+        print(f"{count} cases: identical results and logs (wall-clock timing aside)")
+    else:
+        print(
+            f"{count} cases: identical results (wall-clock timing aside); logs compared for "
+            f"{logs} of them, the others have no log.npz in both folders"
+        )
     return 0
 
 

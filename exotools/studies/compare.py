@@ -8,6 +8,7 @@ bit-identical logs. Wall-clock figures are the only thing allowed to differ.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -30,10 +31,19 @@ def _summary(record: dict) -> dict:
     return summary
 
 
+class Comparison(NamedTuple):
+    """What `compare_sweeps` found."""
+
+    cases: int  #: cases in both folders, compared
+    differences: list[str]  #: one line per difference
+    logs: int  #: of those cases, how many had a log.npz in both folders to compare bit by bit
+
+
 def compare_sweeps(
     folder_a: str | Path, folder_b: str | Path, common_only: bool = False
-) -> tuple[int, list[str]]:
-    """(number of cases compared, one line per difference) between two study output folders.
+) -> Comparison:
+    """Compare two study output folders case by case: records, summaries and, where both hold
+    one, the logs.
 
     A case in only one folder is a difference, unless `common_only` (a partial rerun: some
     cases of a study run again, compared with the full run)."""
@@ -45,6 +55,7 @@ def compare_sweeps(
         differences += [f"only in {folder_a}: {n}" for n in sorted(set(a) - set(b))]
         differences += [f"only in {folder_b}: {n}" for n in sorted(set(b) - set(a))]
     common = sorted(set(a) & set(b))
+    logs_compared = 0
     for name in common:
         ra, rb = a[name], b[name]
         for key in RECORD_KEYS:
@@ -56,6 +67,7 @@ def compare_sweeps(
             differences.append(f"{name}: summary differs ({', '.join(keys)})")
         logs = [Path(f) / case_folder(name) / "log.npz" for f in (folder_a, folder_b)]
         if all(p.exists() for p in logs):
+            logs_compared += 1
             with (
                 np.load(logs[0], allow_pickle=False) as la,
                 np.load(logs[1], allow_pickle=False) as lb,
@@ -64,4 +76,4 @@ def compare_sweeps(
                     not np.array_equal(la[k], lb[k]) for k in la.files
                 ):
                     differences.append(f"{name}: log.npz differs")
-    return len(common), differences
+    return Comparison(len(common), differences, logs_compared)
