@@ -21,7 +21,8 @@ class AdaptiveRegulator(FootPlacementRegulator):
     x̄_x = [v_x, pitch, e_x, 1] and x̄_y = [v_y, roll, e_y, 1], each normalised by fixed scales.
     V̂ is drawn once from a seeded normal distribution and never learned; Ŵ (one vector per
     direction) starts at zero, or at saved weights, and learns once per step by the delta rule
-    ΔŴ_i = −γ E_i h_i with E_i the mid-step velocity error. Ŵ is its own discrete-state group,
+    ΔŴ_i = −γ (E_i h_i + σ Ŵ_i) with E_i the mid-step velocity error and σ the leakage (0 in the
+    paper; σ > 0 is the σ-modification, which bounds Ŵ). Ŵ is its own discrete-state group,
     so a run is reproducible and can be restarted from a context. The forward network learns
     only once the forward regulator is on.
     """
@@ -49,6 +50,7 @@ class AdaptiveRegulator(FootPlacementRegulator):
         self._V = rng.normal(size=(2, 4, n))  # direction, input, neuron
         self._k = np.array([network.k_x, network.k_y])
         self._gamma = network.learning_rate
+        self._leakage = network.leakage
         self._scale = np.array(
             [network.velocity_scale, network.angle_scale, network.error_scale, 1.0]
         )
@@ -74,7 +76,7 @@ class AdaptiveRegulator(FootPlacementRegulator):
             if not learning[i]:
                 continue
             h = self.hidden(i, velocity, angle, error[i])
-            W[i] -= self._gamma * error[i] * h
+            W[i] -= self._gamma * (error[i] * h + self._leakage * W[i])
             psi[i] = self._k[i] * W[i] @ h
         discrete_state.get_mutable_vector(self._weights).SetFromVector(W.ravel())
         return psi

@@ -165,6 +165,7 @@ class AdaptiveConfig:
     neurons: int
     seed: int
     learning_rate: float
+    leakage: float
     k_x: float
     k_y: float
     velocity_scale: float
@@ -176,6 +177,11 @@ class AdaptiveConfig:
         _require(self.neurons > 0, f"{where}.neurons must be > 0")
         _require(self.seed >= 0, f"{where}.seed must be >= 0")
         _require(self.learning_rate >= 0.0, f"{where}.learning_rate must be >= 0")
+        _require(self.leakage >= 0.0, f"{where}.leakage must be >= 0")
+        _require(
+            self.learning_rate * self.leakage < 1.0,
+            f"{where}: learning_rate * leakage must be < 1 (each step keeps 1 - their product of Ŵ)",
+        )
         for name in ("velocity_scale", "angle_scale", "error_scale"):
             _require(getattr(self, name) > 0.0, f"{where}.{name} must be > 0")
 

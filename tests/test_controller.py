@@ -301,6 +301,38 @@ def test_adaptive_delta_rule(library):
     assert info.psi_x != 0.0 and info.w_x > 0.0
 
 
+def test_adaptive_leakage_pulls_the_weights_back(library):
+    """With leakage σ the step's update is −γ (E h + σ Ŵ): saved weights shrink by γσ of
+    themselves even where there is no error (the lateral network here), the paper's rule aside."""
+    gains = load_gains().replace(
+        "foot_placement",
+        forward_on_at_s=0.0,
+        lateral_on_at_s=0.0,
+        stance_offset="hold",
+        heading_gain=0.0,
+        speed_gain=0.0,
+    )
+    network = dataclasses.replace(gains.adaptive, leakage=50.0)
+    start = np.random.default_rng(0).normal(scale=1e-3, size=(2, network.neurons))
+    regulator = AdaptiveRegulator(
+        joint_names=library.joint_names,
+        gains=gains.foot_placement,
+        network=network,
+        control_period=DT,
+        initial_weights=start,
+    )
+    simulator, context = walk_steps(regulator, 1, lambda tau, swing: 0.14)
+    before = regulator.weights(context)
+    regulator.phase_port.FixValue(context, [2.0, 0.0, 1, 1.0])
+    simulator.AdvanceTo(context.get_time() + DT)
+    after = regulator.weights(context)
+    gamma = network.learning_rate
+    for i, (v, error) in enumerate(((0.14, 0.01), (0.0, 0.0))):
+        h = regulator.hidden(i, v, 0.0, error)
+        np.testing.assert_allclose(after[i] - before[i], -gamma * (error * h + 50.0 * before[i]))
+    np.testing.assert_allclose(after[1], (1.0 - gamma * 50.0) * before[1])
+
+
 # ---------------------------------------------------------------------- gains and commands
 @pytest.mark.parametrize(
     ("text", "message"),
@@ -312,6 +344,8 @@ def test_adaptive_delta_rule(library):
         ("[pd]\nfeedforward = 1\n", "pd.feedforward must be true or false"),
         ("[foot_placement]\nkp_x = '0.3'\n", "foot_placement.kp_x must be a number"),
         ("[contact]\non_fraction = 0.01\n", "off_fraction < on_fraction"),
+        ("[adaptive]\nleakage = -1.0\n", "adaptive.leakage must be >= 0"),
+        ("[adaptive]\nleakage = 1e5\n", "learning_rate \\* leakage must be < 1"),
     ],
 )
 def test_bad_gains_fail_at_load_naming_the_key(tmp_path, text, message):
