@@ -7,9 +7,9 @@ BIN := $(VENV)/bin
 OUT ?= out
 
 # the studies of docs/reproduction.md: the paper's section IV (studies/claims.toml judges their
-# claims), the IMU sweep and the ablations of the controller's additions
+# claims), the IMU sweep, the ablations of the controller's additions and the leakage diagnostic
 PAPER_STUDIES := pelvis_mass com_offset other_model_gait pushes speeds baselines baselines_variants \
-	imu_sweep ablation_speed ablations
+	imu_sweep ablation_speed ablations adaptive_falls
 
 .PHONY: demo talos reproduce browser test lint format install clean
 
