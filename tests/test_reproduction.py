@@ -151,3 +151,19 @@ def test_an_empty_block_is_filled():
     assert (
         replace_block(page, "studies", "x") == "<!-- begin studies -->\nx\n<!-- end studies -->\n"
     )
+
+
+def test_a_study_section_keeps_its_tables_under_the_study_heading(tmp_path):
+    """A results.md's own headings after the seeds table (the estimator's) sit below the page's
+    ### study heading, so they do not end the 'The studies' section."""
+    from exotools.studies.reproduction import studies_section
+
+    folder = tmp_path / "results" / "sweep"
+    folder.mkdir(parents=True)
+    (folder / "results.md").write_text(
+        "# A sweep\n\n| run |\n\n## Over seeds\n\n| case |\n\n## Estimator\n\n| est |\n"
+    )
+    text = studies_section(["sweep"], tmp_path / "results", tmp_path / "docs" / "page.md")
+    assert text.splitlines()[0] == "### A sweep"
+    assert "#### Estimator" in text.splitlines() and "## Estimator" not in text.splitlines()
+    assert "| case |" in text and "| est |" in text

@@ -255,11 +255,13 @@ def verdict_table(claims: list[Claim], results_dir: Path) -> str:
 
 
 def _seeds_section(results_md: str) -> str:
-    """The 'Over seeds' table of a study's results.md."""
+    """The 'Over seeds' table of a study's results.md, and what follows it, its headings moved
+    below the page's study heading (### )."""
     marker = "## Over seeds"
     if marker not in results_md:
         return "\n".join(line for line in results_md.splitlines() if line.startswith("|"))
-    return results_md.split(marker, 1)[1].strip()
+    tail = results_md.split(marker, 1)[1].strip()
+    return "\n".join("##" + line if line.startswith("## ") else line for line in tail.splitlines())
 
 
 def studies_section(studies: list[str], results_dir: Path, page: Path) -> str:
