@@ -76,7 +76,9 @@ class AdaptiveRegulator(FootPlacementRegulator):
             if not learning[i]:
                 continue
             h = self.hidden(i, velocity, angle, error[i])
-            W[i] -= self._gamma * (error[i] * h + self._leakage * W[i])
+            leak = self._gamma * self._leakage * W[i]  # zero without leakage: the paper's rule,
+            W[i] -= self._gamma * error[i] * h  # bit for bit as the committed runs used it
+            W[i] -= leak
             psi[i] = self._k[i] * W[i] @ h
         discrete_state.get_mutable_vector(self._weights).SetFromVector(W.ravel())
         return psi
