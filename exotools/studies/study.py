@@ -460,12 +460,17 @@ def run_study(
     order = {c["name"]: i for i, c in enumerate(study.cases)}
     results.sort(key=lambda r: order[r["case"]["name"]])
     atomic_write_text(out_dir / "results.json", strict_json(results))
+    write_outputs(study, results, out_dir)
+    return results
+
+
+def write_outputs(study: Study, results: list[dict], out_dir: Path) -> None:
+    """A study folder's figures (or envelope) and results.md, from its run records."""
     if study.envelope:
         write_envelope(results, out_dir, study.title)
     else:
         write_figures(study, results, out_dir)
     write_results_table(study, results, out_dir)
-    return results
 
 
 def render_study(study: Study, out_dir: Path) -> list[dict]:
@@ -480,11 +485,7 @@ def render_study(study: Study, out_dir: Path) -> list[dict]:
             f"{out_dir} does not hold exactly the cases of {study.source}"
             f" (missing: {missing[:3]}, not in the study: {extra[:3]}); run the study first"
         )
-    if study.envelope:
-        write_envelope(results, out_dir, study.title)
-    else:
-        write_figures(study, results, out_dir)
-    write_results_table(study, results, out_dir)
+    write_outputs(study, results, out_dir)
     return results
 
 
