@@ -19,7 +19,7 @@ from exotools.errors import ExotoolsError
 def register(subparsers) -> None:
     """Add the `gait` command and its sub-commands."""
     gait = subparsers.add_parser("gait", help="gait optimization and gait libraries")
-    sub = gait.add_subparsers(dest="gait_command", required=True, metavar="{build,check,show,plot}")
+    sub = gait.add_subparsers(dest="gait_command", required=True)
 
     build = sub.add_parser("build", help="optimize gaits over a range of velocities into a library")
     add_model_options(build)

@@ -11,7 +11,7 @@ from exotools.cli.common import add_model_options, model_selection_from
 def register(subparsers) -> None:
     """Add the `model` command and its sub-commands."""
     model = subparsers.add_parser("model", help="build the lumped human + exoskeleton model")
-    sub = model.add_subparsers(dest="model_command", required=True, metavar="{build,show}")
+    sub = model.add_subparsers(dest="model_command", required=True)
     build = sub.add_parser("build", help="write the model's URDF")
     add_model_options(build)
     build.add_argument("-o", "--output", required=True, metavar="FILE.urdf")

@@ -17,9 +17,7 @@ from exotools.errors import ExotoolsError
 def register(subparsers) -> None:
     """Add the `study` command."""
     study = subparsers.add_parser("study", help="run studies (TOML files of simulation cases)")
-    sub = study.add_subparsers(
-        dest="study_command", required=True, metavar="{run,compare,render,publish,page,report}"
-    )
+    sub = study.add_subparsers(dest="study_command", required=True)
     run = sub.add_parser("run", help="run every case of a study, then write figures and results.md")
     run.add_argument("study", metavar="STUDY.toml")
     add_executor_options(run, "cases in parallel")
