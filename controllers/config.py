@@ -61,12 +61,17 @@ class ServoConfig:
     `servo = "plant"` runs it as Drake's PD-controlled actuators (implicit in SAP, saturated at
     the effort limits); `"explicit"` computes it in the controller once per control step.
     `feedforward` adds the gait's optimized torque u_ff (the paper's PD has none).
+
+    `rates` is what q̇_d is: `"curve"`, the phase derivative of the virtual constraints over
+    the domain's duration (the paper's); `"knots"`, the optimized joint rates at the gait's
+    knots, linear between them (the rates the gait was solved with, continuous at lift-off).
     """
 
     kp: JointGains
     kd: JointGains
     servo: Literal["plant", "explicit"]
     feedforward: bool
+    rates: Literal["curve", "knots"]
 
     def check(self, where: str) -> None:
         """Both gain sets are non-negative."""
@@ -368,6 +373,7 @@ ADDITIONS = {
     "torso balance": ("balance", "torso_gain", 0.0),
     "swing-foot balance": ("balance", "swing_foot_gain", 0.0),
     "feedforward": ("pd", "feedforward", False),
+    "knot-rate reference": ("pd", "rates", "curve"),
     "leakage": ("adaptive", "leakage", 0.0),
 }
 #: `paper`: the paper's controller and nothing else; `extended`: the gains as the files give them

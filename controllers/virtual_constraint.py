@@ -38,6 +38,7 @@ class _Domain:
     duration: float
     basis: BezierEvaluator  # its rows: q_d, then dq_d/dt (dq_d/dτ / duration, degree-elevated)
     tau_knots: list[float]
+    joint_rate_knots: np.ndarray
     pelvis_velocity_knots: np.ndarray
     pelvis_rp_knots: np.ndarray
     torque_knots: np.ndarray
@@ -60,6 +61,7 @@ class _Domain:
             duration=domain.duration,
             basis=BezierEvaluator(np.vstack([coeffs, elevated])),
             tau_knots=[float(t) for t in domain.tau_knots],
+            joint_rate_knots=np.asarray(domain.joint_rate_knots, dtype=float),
             pelvis_velocity_knots=np.asarray(domain.pelvis_velocity_knots, dtype=float),
             pelvis_rp_knots=np.asarray(domain.pelvis_rp_knots, dtype=float),
             torque_knots=np.asarray(domain.torque_knots, dtype=float),
@@ -124,7 +126,9 @@ class VirtualConstraintController(LeafSystem):
     """The joint servo's targets q_d(τ) + δq, q̇_d(τ) on the gait's virtual constraints.
 
     q_d(τ) are the Bezier virtual constraints of the library's gait for the commanded
-    velocity, with τ = (t − t_start)/T of the current domain. The domain switches when τ ≥ 1, or
+    velocity, with τ = (t − t_start)/T of the current domain; q̇_d(τ) is their rate
+    (`servo.rates = "curve"`) or the gait's optimized joint rates at its knots, linear between
+    them (`"knots"`). The domain switches when τ ≥ 1, or
     from single to double support when the swing sole touches down after
     `scheduling.early_touchdown_after_tau`. The gait follows the `commanded_velocity` input: a
     new domain starts on the gait for the velocity commanded at that instant.
@@ -182,6 +186,7 @@ class VirtualConstraintController(LeafSystem):
             0.0 if len(d.stance) == 2 else (-1.0 if d.stance == ("left",) else 1.0) for d in domains
         ]
         self._servo = servo
+        self._rates_from_knots = servo.rates == "knots"
         self._kp = servo.kp.for_joints(names)
         self._kd = servo.kd.for_joints(names)
         self._limit = np.asarray(effort_limit, float)
@@ -300,7 +305,10 @@ class VirtualConstraintController(LeafSystem):
     def _desired_at(self, mode, dom: _Domain, tau: float) -> tuple[np.ndarray, np.ndarray]:
         if not mode[_WALKING]:
             return dom.basis.value(0.0)[: self._n], np.zeros(self._n)
-        both = dom.basis.value(min(max(tau, 0.0), 1.0))
+        clipped = min(max(tau, 0.0), 1.0)
+        both = dom.basis.value(clipped)
+        if self._rates_from_knots:
+            return both[: self._n], dom.interpolate(dom.joint_rate_knots, clipped)
         return both[: self._n], both[self._n :]
 
     def _balance_offsets(self, dom: _Domain, tau: float, orientation) -> np.ndarray:

@@ -127,6 +127,45 @@ def test_desired_state_carries_the_offset_on_its_joint_only(library):
     np.testing.assert_array_equal(controller.torque_port.Eval(context), np.zeros(n))
 
 
+@pytest.mark.parametrize("rates", ["curve", "knots"])
+def test_the_rate_reference_is_the_curve_s_or_the_optimized_knots(library, rates):
+    """At a knot of the first domain, q̇_d is the Bezier curve's rate y'(τ)/T ("curve") or
+    the optimizer's joint rate there ("knots"); halfway to the next knot, "knots" is the mean
+    of the two."""
+    from exotools.gait.bezier import derivative_coefficients, evaluate
+
+    controller = make_controller(library, rates=rates)
+    simulator = Simulator(controller)
+    context = simulator.get_mutable_context()
+    fixed_inputs(controller, context)
+    gait = library.gait_at(0.15).domains[0]
+    t = np.asarray(gait.knots["t"]) - gait.knots["t"][0]
+    knot_rates = np.asarray(gait.knots["v"])[:, 6:]
+    simulator.AdvanceTo(t[1])
+    _, qd_d = controller.desired(context)
+    curve = evaluate(derivative_coefficients(np.asarray(gait.bezier)), t[1] / gait.duration)[0]
+    expected = knot_rates[1] if rates == "knots" else curve / gait.duration
+    np.testing.assert_allclose(qd_d, expected, atol=1e-9)
+    assert np.max(np.abs(curve / gait.duration - knot_rates[1])) > 1e-4  # the two differ
+    simulator.AdvanceTo(0.5 * (t[1] + t[2]))
+    if rates == "knots":
+        np.testing.assert_allclose(
+            controller.desired(context)[1], 0.5 * (knot_rates[1] + knot_rates[2]), atol=1e-9
+        )
+
+
+def test_the_optimized_joint_rates_are_continuous_at_lift_off(library):
+    """What "knots" tracks has no jump where the physical velocity has none: the last knot of
+    a double support and the first of the next single support hold the same joint rates."""
+    gait = library.gait_at(0.15)
+    for d, dom in enumerate(gait.domains):
+        after = gait.domains[(d + 1) % len(gait.domains)]
+        if len(dom.stance) == 2 and len(after.stance) == 1:
+            np.testing.assert_allclose(
+                np.asarray(dom.knots["v"])[-1, 6:], np.asarray(after.knots["v"])[0, 6:], atol=1e-6
+            )
+
+
 def test_a_start_from_rest_stands_until_the_command_reaches_the_library(library):
     controller = make_controller(library, start="rest", velocity=0.0)
     simulator = Simulator(controller)

@@ -29,7 +29,7 @@ def test_the_paper_profile_has_every_addition_off(library_file):
 
 @pytest.mark.parametrize("section, key, off", list(ADDITIONS.values()))
 def test_an_addition_switched_on_under_the_paper_profile_is_refused(section, key, off):
-    on = True if isinstance(off, bool) else 0.5
+    on = {bool: True, str: "knots"}.get(type(off), 0.5)
     with pytest.raises(ExotoolsError, match=f"{section}.{key}.*profile 'extended'"):
         with_profile(load_gains(), "paper", {section: {key: on}})
     with pytest.raises(ExotoolsError, match="profile 'extended'"):

@@ -120,6 +120,7 @@ class Gait:
                     np.asarray(d.bezier),
                     (t - t[0]) / d.duration,
                     np.asarray(d.knots["u"]),
+                    np.asarray(d.knots["v"])[:, 6:],
                     _pelvis_roll_pitch(d),
                     _pelvis_velocity(d),
                 )
@@ -139,8 +140,8 @@ class Gait:
 
 @dataclass(frozen=True)
 class DomainReference:
-    """What a controller needs of one domain: stance, duration, Bezier coefficients, and the
-    optimized joint torques at the knots' phases (for feedforward)."""
+    """What a controller needs of one domain: stance, duration, Bezier coefficients, and at the
+    knots' phases the optimized joint torques (for feedforward) and joint rates."""
 
     name: str
     stance: tuple[str, ...]
@@ -148,6 +149,7 @@ class DomainReference:
     bezier: np.ndarray
     tau_knots: np.ndarray
     torque_knots: np.ndarray
+    joint_rate_knots: np.ndarray
     pelvis_rp_knots: np.ndarray  # pelvis roll and pitch at the knots
     pelvis_velocity_knots: np.ndarray  # pelvis linear velocity (heading frame) at the knots
 
