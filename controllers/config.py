@@ -236,7 +236,8 @@ def _at(where: str, name: str) -> str:
 
 @dataclass(frozen=True)
 class ImuSettings:
-    """The pelvis IMU (controllers/imu.py): white noise per sample, bias random walk per √s,
+    """The pelvis IMU (controllers/imu.py): white noise per sample at 1 kHz (the same density
+    at another sample rate), bias random walk per √s,
     the spread of the seeded initial bias, and the sensor's range."""
 
     gyro_std: float

@@ -27,6 +27,10 @@ from pydrake.systems.sensors import Accelerometer, Gyroscope
 from controllers.config import ImuSettings
 
 
+#: the sample period the white-noise levels of `ImuSettings` are given for
+IMU_RATE_PERIOD_S = 1e-3
+
+
 @dataclass(frozen=True)
 class PelvisImu:
     """The IMU's output ports: `imu` = [ω, a] (sensor frame, noisy) and `bias` (its biases)."""
@@ -45,7 +49,8 @@ def add_pelvis_imu(
     """Wire the gyroscope and accelerometer to the plant's body ports (their AddToDiagram is
     not bound in Python) and the seeded noise behind them.
 
-    noise: standard deviations per sample (`gyro_std`, `accel_std`) and per √s (`gyro_bias_walk`,
+    noise: standard deviations per sample at 1 kHz (`gyro_std`, `accel_std`; at another
+    `period` scaled by √(1 ms / period), the same noise density) and per √s (`gyro_bias_walk`,
     `accel_bias_walk`); `initial_bias` (6) is the biases' value at t = 0.
     """
     body = plant.GetBodyByName("pelvis")
@@ -70,7 +75,9 @@ def add_pelvis_imu(
     )
     split = builder.AddNamedSystem("imu_noise_split", Demultiplexer([6, 6]))
     builder.Connect(white.get_output_port(), split.get_input_port())
-    sigma = np.concatenate([np.full(3, noise.gyro_std), np.full(3, noise.accel_std)])
+    # the levels are per sample at 1 kHz: another period keeps the noise density
+    per_sample = np.sqrt(IMU_RATE_PERIOD_S / period)
+    sigma = np.concatenate([np.full(3, noise.gyro_std), np.full(3, noise.accel_std)]) * per_sample
     walk = np.concatenate(
         [np.full(3, noise.gyro_bias_walk), np.full(3, noise.accel_bias_walk)]
     ) * np.sqrt(period)

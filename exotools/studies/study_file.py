@@ -33,6 +33,7 @@ from exotools.typed_config import read_toml
 
 #: every key of a Scenario, which a case or the [study] table may give
 SCENARIO_KEYS = frozenset(f.name for f in fields(Scenario))
+DEFAULT_TIME_STEP_S = next(f.default for f in fields(Scenario) if f.name == "time_step_s")
 #: a case's keys besides its scenario's
 CASE_ONLY_KEYS = frozenset({"name", "group", "push_magnitude_n"})
 #: the [study] table's keys besides the Scenario keys every case takes
@@ -80,6 +81,8 @@ def _case_name(case: dict, own_seed: bool = False) -> str:
     for key, label in (("imu_noise_scale", "IMU noise"), ("imu_bias_scale", "IMU bias")):
         if case.get(key, 1.0) != 1.0:
             parts.append(f"{label} x{case[key]:g}")
+    if case.get("time_step_s", DEFAULT_TIME_STEP_S) != DEFAULT_TIME_STEP_S:
+        parts.append(f"step {case['time_step_s'] * 1e3:g} ms")
     if own_seed:
         parts.append(f"seed {case['seed']}")
     return ", ".join(parts)
