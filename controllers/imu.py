@@ -26,7 +26,6 @@ from pydrake.systems.sensors import Accelerometer, Gyroscope
 
 from controllers.config import ImuSettings
 
-
 #: the sample period the white-noise levels of `ImuSettings` are given for
 IMU_RATE_PERIOD_S = 1e-3
 
