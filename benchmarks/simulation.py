@@ -12,9 +12,13 @@ Prints the real-time factor of a walk from rest at 0.15 m/s (`--duration` s, pla
 
 then the time per tick of each Python system in run 3's diagram: its periodic update called on
 a context taken from the middle of that run (so the filter has contacts, the regulator a
-phase). Targets (issue 14; docs/simulation.md, "Performance"): real-time factor >= 5 with the
-InEKF and the adaptive regulator, >= 8 on ground truth; the EKF update <= 60 us, the controller
-<= 30 us.
+phase); and the floor a Python system sets: run 1 again with 1 and with 4 Python systems whose
+periodic update at every tick reads the plant's state and does nothing else (run 3 has four
+such systems: the sole sensors, the controller, the EKF and the regulator).
+
+Targets (issue 25; docs/simulation.md, "Performance"): the closed loop at most 1.15x the plant
+alone on ground truth and 1.3x with the InEKF and the adaptive regulator; a real-time factor
+>= 5 with the InEKF; the EKF update <= 60 us, the controller <= 30 us.
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ import time
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
@@ -38,9 +42,32 @@ from exotools.simulation.run import initial_state, run_simulation
 VELOCITY = 0.15
 
 
-def plant_alone(library: GaitLibrary, times: np.ndarray, desired: np.ndarray, duration: float):
-    """Real-time factor of the plant and servo replaying `desired` (a zero-order hold), and the
-    final Drake state it reaches."""
+class IdlePythonSystem(LeafSystem):
+    """A Python system that reads the plant's state at every tick and does nothing with it:
+    what a Python system in the loop costs before it computes anything."""
+
+    def __init__(self, size: int, period: float):
+        """One input (the plant's state), one discrete state, one periodic update."""
+        super().__init__()
+        self.state_port = self.DeclareVectorInputPort("plant_state", size)
+        self._kept = self.DeclareDiscreteState(1)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+
+    def _update(self, context, discrete_state) -> EventStatus:
+        value = self.state_port.Eval(context)[0]
+        discrete_state.get_mutable_vector(self._kept).SetAtIndex(0, value)
+        return EventStatus.Succeeded()
+
+
+def plant_alone(
+    library: GaitLibrary,
+    times: np.ndarray,
+    desired: np.ndarray,
+    duration: float,
+    idle_python_systems: int = 0,
+):
+    """Real-time factor of the plant and servo replaying `desired` (a zero-order hold), with
+    `idle_python_systems` IdlePythonSystems beside it, and the final Drake state it reaches."""
     urdf = library.model["urdf"]
     builder = DiagramBuilder()
     run = SimulationConfig(velocity=VELOCITY, start="orbit")
@@ -52,6 +79,9 @@ def plant_alone(library: GaitLibrary, times: np.ndarray, desired: np.ndarray, du
     builder.Connect(source.get_output_port(), plant.get_desired_state_input_port(instance))
     zero = builder.AddSystem(ConstantVectorSource(np.zeros(plant.num_actuators())))
     builder.Connect(zero.get_output_port(), plant.get_actuation_input_port())
+    for _ in range(idle_python_systems):
+        idle = builder.AddSystem(IdlePythonSystem(plant.num_multibody_states(), run.time_step))
+        builder.Connect(plant.get_state_output_port(), idle.state_port)
     diagram = builder.Build()
     simulator = Simulator(diagram)
     plant_context = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
@@ -87,16 +117,12 @@ def per_tick(library: GaitLibrary, duration: float, repeat: int = 2000) -> dict[
         state = system.AllocateDiscreteVariables()
         return lambda: callback(sub, state)
 
-    encoders = sim.diagram.GetSubsystemByName("encoders")
-    enc_context = encoders.GetMyContextFromRoot(context)
-    enc_output = encoders.joint_state_port.Allocate()
     contact = sim.diagram.GetSubsystemByName("contact_sensor")
     calls = {
         "invariant EKF update": update(sim.estimator, sim.estimator._update),
         "controller tick": update(sim.controller, sim.controller._schedule),
         "adaptive regulator tick": update(sim.regulator, sim.regulator._update),
         "sole force sensor tick": update(contact, contact._update),
-        "encoders": lambda: encoders._calc(enc_context, enc_output.get_mutable_value()),
     }
     timings = {}
     for name, fn in calls.items():
@@ -134,17 +160,28 @@ def main() -> None:
     times, desired = truth.logs["desired_state"]
     factor, final = plant_alone(library, times, desired, args.duration)
     replayed = np.max(np.abs(final - truth.logs["plant_state"][1][-1]))
+    idle = {k: plant_alone(library, times, desired, args.duration, k)[0] for k in (1, 4)}
     print(f"walk from rest at {VELOCITY} m/s, {args.duration:g} s, plant at 1 kHz:")
     print(
         f"  plant and servo alone (replay)    real-time factor {factor:5.2f}"
         f"  (state off the closed loop's by {replayed:.1e} at the end)"
     )
-    for label, target in (("ground truth + foot-placement", 8), ("InEKF + adaptive", 5)):
+    for label, ratio, rtf in (
+        ("ground truth + foot-placement", 1.15, None),
+        ("InEKF + adaptive", 1.3, 5),
+    ):
         s = runs[label].summary
+        target = f"target <= {ratio}x" + (f", real-time factor >= {rtf}" if rtf else "")
         print(
             f"  {label:<33} real-time factor {s['real_time_factor']:5.2f}"
             f"  ({factor / s['real_time_factor']:.2f}x slower than the plant alone; "
-            f"target >= {target}; fell: {s['fell']})"
+            f"{target}; fell: {s['fell']})"
+        )
+    for k, rtf in idle.items():
+        print(
+            f"  the replay + {k} idle Python system{'s' if k > 1 else ' '}  real-time factor "
+            f"{rtf:5.2f}  ({factor / rtf:.2f}x the plant alone; "
+            f"{(1 / rtf - 1 / factor) / k * 1e6 / 1e3:.1f} us per system per tick)"
         )
     timings = per_tick(library, min(args.duration, 10.0))
     print("per tick (1 ms), each Python system's own work, warm:")
@@ -153,9 +190,16 @@ def main() -> None:
         target = f"  target <= {targets[name]} us" if name in targets else ""
         print(f"  {name:<26} {seconds * 1e6:6.1f} us{target}")
     loop = 1e3 / runs["InEKF + adaptive"].summary["real_time_factor"]
+    plant_tick = 1e3 / factor
+    idle_tick = (1e3 / idle[4] - plant_tick) / 4
+    floor = (plant_tick + 4 * idle_tick + sum(timings.values()) * 1e6) / plant_tick
     print(
         f"  sum {sum(timings.values()) * 1e6:.0f} us of the {loop:.0f} us a closed-loop tick "
-        f"takes with the InEKF (the plant alone: {1e3 / factor:.0f} us)"
+        f"takes with the InEKF (the plant alone: {plant_tick:.0f} us)"
+    )
+    print(
+        f"floor with the InEKF: the plant, four idle Python systems and the systems' own work "
+        f"= {floor:.2f}x the plant alone (target 1.3x)"
     )
 
 

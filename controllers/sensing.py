@@ -6,19 +6,31 @@ import numpy as np
 import pinocchio as pin
 from pydrake.common.value import AbstractValue
 from pydrake.multibody.plant import ContactResults, MultibodyPlant
-from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
+from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, EventStatus, LeafSystem
+from pydrake.systems.primitives import (
+    Adder,
+    ConstantVectorSource,
+    MatrixGain,
+    Multiplexer,
+    WrapToSystem,
+)
 
 from exotools.constants import SIDES
 from exotools.conventions import StateConverter
 
 
-class JointEncoders(LeafSystem):
+class JointEncoders(Diagram):
     """Joint angles and rates (file joint order) as the device's encoders read them: output
     `joint_state` (q then q̇).
 
-    Angles carry white noise of `angle_std` and are quantized at `resolution` rad; rates carry
-    white noise of `rate_std`. The noise comes in on `white` (2n unit Gaussian samples per tick,
-    e.g. from a seeded Drake RandomSource); with all three at zero the readings are exact.
+    Angles carry white noise of `angle_std` and are quantized at `resolution` rad (to the
+    nearest step); rates carry white noise of `rate_std`. The noise comes in on `white` (2n unit
+    Gaussian samples per tick, e.g. from a seeded Drake RandomSource); with all three at zero
+    the readings are exact.
+
+    Built of Drake primitives, so a tick runs no Python: a selection matrix, the noise gain and
+    an adder, and for the quantization round(x / r) r = a − wrap(a), with a = x + r/2 and wrap
+    Drake's WrapToSystem onto [0, r).
     """
 
     def __init__(
@@ -37,24 +49,50 @@ class JointEncoders(LeafSystem):
         ):
             if not (np.isfinite(value) and value >= 0.0):
                 raise ValueError(f"encoders: {name} must be finite and >= 0, got {value!r}")
-        self._indices = converter.joint_state_indices()
         n = converter.nv - 6
-        self._sigma = np.concatenate([np.full(n, angle_std), np.full(n, rate_std)])
-        self._resolution = resolution
-        self._n = n
-        self.plant_state_port = self.DeclareVectorInputPort(
-            "plant_state", converter.nq + converter.nv
-        )
-        self.white_port = self.DeclareVectorInputPort("white", 2 * n)
-        self.joint_state_port = self.DeclareVectorOutputPort("joint_state", 2 * n, self._calc)
+        size = converter.nq + converter.nv
+        select = np.zeros((2 * n, size))
+        select[np.arange(2 * n), converter.joint_state_indices()] = 1.0
+        sigma = np.concatenate([np.full(n, angle_std), np.full(n, rate_std)])
 
-    def _calc(self, context, output: BasicVector) -> None:
-        reading = self.plant_state_port.Eval(context)[self._indices]
-        if self._sigma.any():
-            reading += self._sigma * self.white_port.Eval(context)
-        if self._resolution > 0.0:
-            reading[: self._n] = np.round(reading[: self._n] / self._resolution) * self._resolution
-        output.SetFromVector(reading)
+        builder = DiagramBuilder()
+        reading = builder.AddNamedSystem("select", MatrixGain(select))
+        noise = builder.AddNamedSystem("noise", MatrixGain(np.diag(sigma)))
+        noisy = builder.AddNamedSystem("noisy", Adder(2, 2 * n))
+        builder.Connect(reading.get_output_port(), noisy.get_input_port(0))
+        builder.Connect(noise.get_output_port(), noisy.get_input_port(1))
+        out = noisy.get_output_port()
+        if resolution > 0.0:
+            half = builder.AddNamedSystem(
+                "half_step",
+                ConstantVectorSource(np.concatenate([np.full(n, resolution / 2), np.zeros(n)])),
+            )
+            shifted = builder.AddNamedSystem("shifted", Adder(2, 2 * n))
+            builder.Connect(out, shifted.get_input_port(0))
+            builder.Connect(half.get_output_port(), shifted.get_input_port(1))
+            wrap = builder.AddNamedSystem("wrap", WrapToSystem(2 * n))
+            for i in range(n):
+                wrap.set_interval(i, 0.0, resolution)
+            builder.Connect(shifted.get_output_port(), wrap.get_input_port())
+            # angles: a − wrap(a); rates: wrap passes them through, so add back the reading
+            both = builder.AddNamedSystem("stacked", Multiplexer([2 * n, 2 * n, 2 * n]))
+            builder.Connect(shifted.get_output_port(), both.get_input_port(0))
+            builder.Connect(wrap.get_output_port(), both.get_input_port(1))
+            builder.Connect(out, both.get_input_port(2))
+            rates = np.diag(np.concatenate([np.zeros(n), np.ones(n)]))
+            eye = np.eye(2 * n)
+            quantized = builder.AddNamedSystem(
+                "quantized", MatrixGain(np.hstack([eye, -eye, rates]))
+            )
+            builder.Connect(both.get_output_port(), quantized.get_input_port())
+            out = quantized.get_output_port()
+        builder.ExportInput(reading.get_input_port(), "plant_state")
+        builder.ExportInput(noise.get_input_port(), "white")
+        builder.ExportOutput(out, "joint_state")
+        builder.BuildInto(self)
+        self.plant_state_port = self.GetInputPort("plant_state")
+        self.white_port = self.GetInputPort("white")
+        self.joint_state_port = self.GetOutputPort("joint_state")
 
 
 class PelvisTruth(LeafSystem):

@@ -52,6 +52,13 @@ def test_encoders_quantize_the_angles_and_add_their_noise(library):
     np.testing.assert_allclose(angles / resolution, np.round(angles / resolution), atol=1e-9)
     assert np.max(np.abs(angles - q[7:])) <= resolution / 2 + 1e-12
     np.testing.assert_allclose(reading[12:], v[6:] + 0.5 * white[12:])
+    # with angle noise: the nearest step to the noisy angle, as np.round has it
+    noisy = JointEncoders(converter, angle_std=0.01, resolution=resolution, rate_std=0.5)
+    context = noisy.CreateDefaultContext()
+    noisy.plant_state_port.FixValue(context, converter.x_to_drake(q, v))
+    noisy.white_port.FixValue(context, white)
+    expected = np.round((q[7:] + 0.01 * white[:12]) / resolution) * resolution
+    np.testing.assert_allclose(noisy.joint_state_port.Eval(context)[:12], expected, atol=1e-12)
     with pytest.raises(ValueError, match="angle_std"):
         JointEncoders(converter, angle_std=float("nan"))
 

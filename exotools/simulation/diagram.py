@@ -16,13 +16,7 @@ from pydrake.multibody.plant import (
 )
 from pydrake.multibody.tree import PdControllerGains
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import (
-    Adder,
-    ConstantVectorSource,
-    LogVectorOutput,
-    RandomSource,
-    VectorLogSink,
-)
+from pydrake.systems.primitives import Adder, ConstantVectorSource, RandomSource
 
 from controllers.config import (
     ControllerGains,
@@ -48,6 +42,7 @@ from exotools.simulation.device import (
     ground_properties,
     set_sole_contact,
 )
+from exotools.simulation.signal_log import SignalLog
 
 REGULATORS = ("none", "lateral", "foot-placement", "adaptive")
 ESTIMATORS = ("inekf", "ground-truth")
@@ -113,7 +108,7 @@ class Simulation:
     controller: VirtualConstraintController
     regulator: FootPlacementRegulator | None
     estimator: object | None
-    logs: dict[str, VectorLogSink]
+    logs: SignalLog
     meshcat: object | None
     visualizer: object | None
     gains: ControllerGains
@@ -399,7 +394,7 @@ def _add_logs(builder, plant, sensors, controller, estimator, imu, regulator, co
         )
     if regulator is not None:
         sources.update(regulator=regulator.regulator_port, joint_offsets=regulator.offsets_port)
-    return {name: LogVectorOutput(port, builder, period) for name, port in sources.items()}
+    return SignalLog.add_to(builder, sources, period)
 
 
 def _add_visualizer(builder, scene_graph, schedule: VelocitySchedule, config: SimulationConfig):

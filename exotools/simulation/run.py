@@ -98,10 +98,7 @@ def run_simulation(
             on_progress(t)
             reported = t
     wall = time.perf_counter() - start
-    logs = {}
-    for name, sink in sim.logs.items():
-        log = sink.FindLog(context)
-        logs[name] = (np.array(log.sample_times()), np.array(log.data()).T)
+    logs = sim.logs.read(context)
     recording = None
     if sim.visualizer is not None:
         sim.visualizer.StopRecording()
