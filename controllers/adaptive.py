@@ -33,7 +33,7 @@ class AdaptiveRegulator(FootPlacementRegulator):
         joint_names: Sequence[str],
         gains: FootPlacementConfig,
         network: AdaptiveConfig,
-        control_period: float,
+        sample_period: float,
         initial_weights: np.ndarray | None = None,
     ):
         """Draw V̂, declare Ŵ as discrete state."""
@@ -44,7 +44,7 @@ class AdaptiveRegulator(FootPlacementRegulator):
         if not np.all(np.isfinite(weights)):
             raise ValueError("adaptive weights must be finite")
         self._neurons = n
-        super().__init__(joint_names=joint_names, gains=gains, control_period=control_period)
+        super().__init__(joint_names=joint_names, gains=gains, sample_period=sample_period)
         self._weights = self.DeclareDiscreteState(weights.ravel())
         rng = np.random.default_rng(network.seed)
         self._V = rng.normal(size=(2, 4, n))  # direction, input, neuron

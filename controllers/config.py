@@ -147,10 +147,13 @@ class FootPlacementConfig:
     max_heading_offset: float
     speed_gain: float
     max_speed_offset: float
+    sample_period_s: float
 
     def check(self, where: str) -> None:
-        """The window is a phase interval; the clips are positive."""
+        """The window is a phase interval; the clips are positive; the sampling period is at
+        most 0.1 s (0: every control tick)."""
         require(0.0 < self.mid_step_window <= 1.0, f"{where}.mid_step_window must be in (0, 1]")
+        require(0.0 <= self.sample_period_s <= 0.1, f"{where}.sample_period_s must be in [0, 0.1]")
         require(self.max_offset > 0.0, f"{where}.max_offset must be > 0")
         require(self.max_heading_offset > 0.0, f"{where}.max_heading_offset must be > 0")
         require(self.max_speed_offset > 0.0, f"{where}.max_speed_offset must be > 0")

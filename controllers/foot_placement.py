@@ -14,7 +14,11 @@ reference (the gait's lateral mid-step velocity alternates with the stance side)
 
 During each single support the swing hip's offsets move from the values they held to the new
 ones along a smooth step, and in double support they are held, so the desired trajectories
-never jump. The stance hip either keeps its offset (`stance_offset = "hold"`) or returns to its
+never jump. The regulator does not compute that blend at every tick: it publishes, per domain,
+an offset plan (the offsets at the domain's start and at its end, `OffsetPlan`), and the
+controller blends it with its own phase. So the regulator's Python runs only at its sampling
+period (`sample_period_s`, coarser than the control tick): it samples the mid-step velocity
+and, when it sees a new domain, does the step's work and publishes the new plan. The stance hip either keeps its offset (`stance_offset = "hold"`) or returns to its
 nominal trajectory over that single support (`"release"`); with `"both"` the new sagittal
 offset goes on both hips, so that left and right never differ. The forward part switches on at
 `forward_on_at_s`, the lateral part at `lateral_on_at_s`.
@@ -35,17 +39,22 @@ from pydrake.common.containers import namedview
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from controllers.config import FootPlacementConfig
-from controllers.virtual_constraint import Phase
+from controllers.virtual_constraint import (
+    Phase,
+    constant_plan,
+    offset_plan,
+    plan_applies,
+    plan_offsets,
+)
 from exotools.constants import SIDES, smoothstep
 
 #: Hip offsets of both legs: sagittal (x) and frontal (y, positive moves the sole to the left).
 SideOffsets = namedview("SideOffsets", ["left_x", "right_x", "left_y", "right_y"])
-#: What the regulator remembers between control ticks.
+#: What the regulator remembers between its samples.
 StepMemory = namedview(
     "StepMemory",
     [
-        "last_domain",  # domain at the previous tick (−1 before the first)
-        "last_tau",
+        "last_domain",  # domain at the previous sample (−1 before the first)
         "swing",  # swing side of the single support in progress (+1 left, −1 right, 0 none)
         "last_swing",  # swing side of the last single support that ended
         "step",  # steps measured so far
@@ -108,9 +117,10 @@ class FootPlacementRegulator(LeafSystem):
         *,
         joint_names: Sequence[str],
         gains: FootPlacementConfig,
-        control_period: float,
+        sample_period: float,
     ):
-        """Declare ports and the discrete state."""
+        """Declare ports and the discrete state; the regulator samples every `sample_period`
+        s (the control tick, or a multiple of it)."""
         super().__init__()
         names = list(joint_names)
         self._gains = gains
@@ -140,12 +150,18 @@ class FootPlacementRegulator(LeafSystem):
         memory = np.zeros(len(StepMemory.get_fields()))
         StepMemory(memory).last_domain = -1.0
         self._memory = self.DeclareDiscreteState(memory)
-        self.DeclarePeriodicDiscreteUpdateEvent(control_period, 0.0, self._update)
+        self.DeclarePeriodicDiscreteUpdateEvent(sample_period, 0.0, self._update)
 
-        # δq now, computed at each tick: a state output port, so the controller's reading it
-        # every tick runs no Python
-        self._offsets = self.DeclareDiscreteState(self._n)
-        self.offsets_port = self.DeclareStateOutputPort("joint_offsets", self._offsets)
+        # the plan of the domain in progress: a state output port, so the controller's reading
+        # it every tick runs no Python
+        self._plan = self.DeclareDiscreteState(constant_plan(np.zeros(self._n)))
+        self.plan_port = self.DeclareStateOutputPort("offset_plan", self._plan)
+        self.offsets_port = self.DeclareVectorOutputPort(
+            "joint_offsets",
+            self._n,
+            self._calc_offsets,
+            prerequisites_of_calc={self.xd_ticket(), self.phase_port.ticket()},
+        )
         self.command_offset_port = self.DeclareStateOutputPort("command_offset", self._speed)
         self.regulator_port = self.DeclareVectorOutputPort(
             "regulator",
@@ -173,9 +189,9 @@ class FootPlacementRegulator(LeafSystem):
         return context.get_discrete_state(index).get_value()
 
     def _update(self, context, discrete_state) -> EventStatus:
-        domain, tau, _, swing = self.phase_port.Eval(context)
+        phase = Phase(self.phase_port.Eval(context))
+        domain, tau, swing = phase.domain, phase.tau, phase.swing
         mem = discrete_state.get_mutable_vector(self._memory).get_mutable_value()
-        held = discrete_state.get_mutable_vector(self._held).get_mutable_value()
         speed = self._gains.speed_gain != 0.0
         in_window = swing != 0.0 and self._window[0] <= tau <= self._window[1]
         if speed or in_window:
@@ -195,29 +211,37 @@ class FootPlacementRegulator(LeafSystem):
             mem[_M["sum_ref_x"]] += ref[0]
             mem[_M["sum_ref_y"]] += ref[1]
             mem[_M["samples"]] += 1.0
-        if domain != mem[_M["last_domain"]]:
+        if domain != mem[_M["last_domain"]]:  # a new domain: the step's work, a new plan
+            held = discrete_state.get_mutable_vector(self._held).get_mutable_value()
             memory = StepMemory(mem)
-            if memory.swing != 0.0:  # a single support just ended: hold where the blend got to
-                held[:] = self._blend(context, memory.last_tau)
+            if memory.swing != 0.0:  # a single support ended: hold where the controller left it
+                held[:] = self._blend(context, phase.end_tau)
                 memory.last_swing = memory.swing
                 memory.swing = 0.0
             if swing != 0.0 and memory.last_domain >= 0:  # lift-off: a new step
                 self._new_step(context, discrete_state, memory, held, swing)
             memory.last_domain = domain
-        mem[_M["last_tau"]] = tau
-        hips = self._hips(
-            tau,
-            mem[_M["swing"]],
-            held,
-            discrete_state.get_vector(self._blend_from).get_value(),
-            discrete_state.get_vector(self._blend_to).get_value(),
-        )
-        turn = self._turns(
-            tau, swing, mem[_M["last_swing"]], discrete_state.get_vector(self._turn).get_value()
-        )
-        offsets = discrete_state.get_mutable_vector(self._offsets).get_mutable_value()
-        self._fill_joint_offsets(offsets, hips, turn)
+            self._publish_plan(discrete_state, phase, memory)
         return EventStatus.Succeeded()
+
+    def _publish_plan(self, discrete_state, phase: Phase, memory: StepMemory) -> None:
+        """The offsets at the start and at the end of the domain `phase` is in."""
+        held = discrete_state.get_vector(self._held).get_value()
+        if memory.swing != 0.0:  # a single support: the hips blend toward the step's goal
+            hips = (
+                discrete_state.get_vector(self._blend_from).get_value(),
+                discrete_state.get_vector(self._blend_to).get_value(),
+            )
+        else:
+            hips = (held, held)
+        turn = discrete_state.get_vector(self._turn).get_value()
+        turns = self._turn_ends(phase.swing, memory.last_swing, turn)
+        start, end = np.zeros(self._n), np.zeros(self._n)
+        self._fill_joint_offsets(start, hips[0], turns[0])
+        self._fill_joint_offsets(end, hips[1], turns[1])
+        discrete_state.get_mutable_vector(self._plan).SetFromVector(
+            offset_plan(phase.domain, phase.steps, start, end)
+        )
 
     def _heading_velocity(self, context) -> np.ndarray:
         """The pelvis velocity (x forward, y left) in the pelvis's heading frame."""
@@ -295,17 +319,18 @@ class FootPlacementRegulator(LeafSystem):
         return np.array(held, dtype=float)
 
     @staticmethod
-    def _turns(tau: float, swing: float, last_swing: float, turn) -> tuple[float, float]:
-        """Transverse offsets of the left and right hip: in over the leg's swing, held through
-        the double support after it, out over its stance."""
-        ramp = smoothstep(tau)
-        out = [0.0, 0.0]
+    def _turn_ends(swing: float, last_swing: float, turn) -> tuple[tuple, tuple]:
+        """Transverse offsets of the left and right hip at the start and at the end of the
+        domain: in over the leg's swing, held through the double support after it, out over
+        its stance."""
+        start, end = [0.0, 0.0], [0.0, 0.0]
         for i, side in enumerate((1.0, -1.0)):
             if swing == side:
-                out[i] = turn[i] * ramp
+                end[i] = turn[i]
             elif last_swing == side:
-                out[i] = turn[i] * (1.0 - ramp) if swing == -side else turn[i]
-        return out[0], out[1]
+                start[i] = turn[i]
+                end[i] = 0.0 if swing == -side else turn[i]
+        return tuple(start), tuple(end)
 
     def _fill_joint_offsets(self, out: np.ndarray, hips: np.ndarray, turn) -> None:
         left_x, right_x, left_y, right_y = hips
@@ -334,6 +359,14 @@ class FootPlacementRegulator(LeafSystem):
                 self._vector(context, self._blend_to),
             )
         )
+
+    def _calc_offsets(self, context, output: BasicVector) -> None:
+        """δq at the phase input's τ: the plan's blend when it is the phase's domain's plan,
+        else where the last plan ended (what the controller holds until the next plan)."""
+        phase = Phase(self.phase_port.Eval(context))
+        plan = self._vector(context, self._plan)
+        tau = phase.tau if plan_applies(plan, phase.domain, phase.steps) else phase.end_tau
+        output.SetFromVector(plan_offsets(plan, tau))
 
     def _calc_info(self, context, output: BasicVector) -> None:
         memory = StepMemory(self._vector(context, self._memory))

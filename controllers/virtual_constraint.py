@@ -13,22 +13,48 @@ from pydrake.common.containers import namedview
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from controllers.config import BalanceConfig, SchedulingConfig, ServoConfig
-from exotools.constants import SIDES
+from exotools.constants import SIDES, smoothstep
 from exotools.gait.bezier import BezierEvaluator, derivative_coefficients
 from exotools.gait.library import GaitLibrary, GaitReference, VelocityClampedWarning
 
 #: The `phase` output: domain index, τ in [0, 1], single supports completed, swing side
-#: (+1 left, −1 right, 0 none).
-Phase = namedview("Phase", ["domain", "tau", "steps", "swing"])
+#: (+1 left, −1 right, 0 none), and the τ at which the previous domain ended (1 on the clock,
+#: less at an early touchdown).
+Phase = namedview("Phase", ["domain", "tau", "steps", "swing", "end_tau"])
 #: The controller's discrete state: current domain and its start time, single supports done,
-#: whether it walks yet (a start from rest stands until the command reaches the library), and
-#: the velocity of the gait it walks.
-Mode = namedview("Mode", ["domain", "start_time", "steps", "walking", "gait_velocity"])
+#: whether it walks yet (a start from rest stands until the command reaches the library), the
+#: velocity of the gait it walks, and the τ at which the previous domain ended.
+Mode = namedview("Mode", ["domain", "start_time", "steps", "walking", "gait_velocity", "end_tau"])
+
+
+# An offset plan, what the `offset_plan` input carries: [domain, steps, δq at the domain's
+# start (n), δq at its end (n)]. The controller blends the two along smoothstep(τ) while it is
+# in that domain after that many single supports; domain −1 plans every domain (constant δq).
+def offset_plan(domain: float, steps: float, start, end) -> np.ndarray:
+    """The plan of one domain: δq from `start` to `end` over it."""
+    return np.concatenate([[domain, steps], start, end])
+
+
+def constant_plan(offsets) -> np.ndarray:
+    """A plan that holds `offsets` in every domain."""
+    return offset_plan(-1.0, -1.0, offsets, offsets)
+
+
+def plan_applies(plan: np.ndarray, domain: float, steps: float) -> bool:
+    """Whether `plan` is the plan of that domain after that many single supports."""
+    return plan[0] < 0.0 or (plan[0] == domain and plan[1] == steps)
+
+
+def plan_offsets(plan: np.ndarray, tau: float) -> np.ndarray:
+    """δq of `plan` at phase τ."""
+    n = (len(plan) - 2) // 2
+    start, end = plan[2 : 2 + n], plan[2 + n :]
+    return start + (end - start) * smoothstep(tau)
 
 
 _ZERO3 = np.zeros(3)
 # the fields of Mode, by index, for the per-tick code
-_DOMAIN, _START, _STEPS, _WALKING, _GAIT_VELOCITY = range(5)
+_DOMAIN, _START, _STEPS, _WALKING, _GAIT_VELOCITY, _END_TAU = range(6)
 
 
 @dataclass(frozen=True)
@@ -150,9 +176,12 @@ class VirtualConstraintController(LeafSystem):
     are discrete state behind state output ports, held between ticks.
 
     Input ports: `joint_state` (q, q̇ of the joints, `joint_names` order), `contact` (left,
-    right flags), `joint_offsets` (δq), `pelvis_orientation` (roll, pitch; read only with
-    balance gains), `commanded_velocity` (m/s). Output ports: `torque` and `desired_state`
-    (the plant's actuation order), `phase` (a `Phase`) and `reference_velocity` (the gait's
+    right flags), `offset_plan` (δq over the domain, see `offset_plan`: a regulator's, or a
+    `constant_plan`), `pelvis_orientation` (roll, pitch; read only with balance gains),
+    `commanded_velocity` (m/s). A plan applies while the controller is in the domain it names;
+    until the next one arrives, the controller holds the δq it last applied. Output ports:
+    `torque` and `desired_state` (the plant's actuation order), `phase` (a `Phase`),
+    `joint_offsets` (the δq applied, `joint_names` order) and `reference_velocity` (the gait's
     pelvis velocity in the world frame at the current phase, zero while standing: what the
     regulators compare the measured velocity with).
     """
@@ -206,7 +235,7 @@ class VirtualConstraintController(LeafSystem):
 
         self.joint_state_port = self.DeclareVectorInputPort("joint_state", 2 * n)
         self.contact_port = self.DeclareVectorInputPort("contact", 2)
-        self.offsets_port = self.DeclareVectorInputPort("joint_offsets", n)
+        self.offset_plan_port = self.DeclareVectorInputPort("offset_plan", 2 + 2 * n)
         self.pelvis_orientation_port = self.DeclareVectorInputPort("pelvis_orientation", 2)
         self.command_port = self.DeclareVectorInputPort("commanded_velocity", 1)
 
@@ -215,7 +244,9 @@ class VirtualConstraintController(LeafSystem):
         initial.domain = 0 if start == "orbit" else len(domains) - 1
         initial.walking = 1.0 if start == "orbit" else 0.0
         initial.gait_velocity = self._gaits.clamp(initial_velocity)
+        initial.end_tau = 1.0
         self._mode = self.DeclareDiscreteState(values)
+        self._applied = self.DeclareDiscreteState(n)
         # What the outputs hold: computed once per tick for the next tick's time, as a
         # sampled-data controller does, so reading them (the plant reads the desired state
         # every step) runs no Python.
@@ -229,6 +260,7 @@ class VirtualConstraintController(LeafSystem):
 
         self.desired_state_port = self.DeclareStateOutputPort("desired_state", self._desired_state)
         self.phase_port = self.DeclareStateOutputPort("phase", self._phase_out)
+        self.joint_offsets_port = self.DeclareStateOutputPort("joint_offsets", self._applied)
         self.reference_velocity_port = self.DeclareStateOutputPort(
             "reference_velocity", self._reference
         )
@@ -281,12 +313,19 @@ class VirtualConstraintController(LeafSystem):
                 touched = self.contact_port.Eval(context)[0 if swing > 0 else 1] > 0.5
             if tau >= 1.0 or touched:
                 new[_DOMAIN] = (d + 1) % len(self._swing)
+                new[_END_TAU] = min(max(tau, 0.0), 1.0)
                 new[_START] = now
                 new[_STEPS] = old[_STEPS] + (1.0 if swing != 0.0 else 0.0)
                 new[_GAIT_VELOCITY] = self._gaits.clamp(command, warn=True)
         orientation = self.pelvis_orientation_port.Eval(context) if self._uses_balance else None
+        plan = self.offset_plan_port.Eval(context)
+        if plan_applies(plan, new[_DOMAIN], new[_STEPS]):
+            offsets = plan_offsets(plan, min(max(self._tau(new, now + self._period), 0.0), 1.0))
+            discrete_state.get_mutable_vector(self._applied).SetFromVector(offsets)
+        else:  # the next domain's plan is not there yet: hold
+            offsets = context.get_discrete_state(self._applied).get_value()
         desired, phase, reference, feedforward = self._evaluate(
-            new, now + self._period, self.offsets_port.Eval(context), orientation
+            new, now + self._period, offsets, orientation
         )
         discrete_state.get_mutable_vector(self._desired_state).SetFromVector(desired)
         discrete_state.get_mutable_vector(self._phase_out).SetFromVector(phase)
@@ -338,7 +377,8 @@ class VirtualConstraintController(LeafSystem):
         if self._uses_balance:
             q_t += self._balance_offsets(dom, tau, orientation)
         walking = bool(mode[_WALKING])
-        phase = np.array([d, clipped, mode[_STEPS], self._swing[d] if walking else 0.0])
+        swing = self._swing[d] if walking else 0.0
+        phase = np.array([d, clipped, mode[_STEPS], swing, mode[_END_TAU]])
         reference = dom.interpolate(dom.pelvis_velocity_knots, clipped) if walking else _ZERO3
         feedforward = None
         if self._servo.feedforward:
@@ -350,7 +390,14 @@ class VirtualConstraintController(LeafSystem):
         """Every output's value for mode `m` at `time`: the servo's targets q_d + δq (+ balance)
         and q̇_d in actuation order, the phase, the gait's pelvis velocity (world frame; zero
         while standing) and its feedforward torques (linear between knots)."""
-        values = [mode.domain, mode.start_time, mode.steps, mode.walking, mode.gait_velocity]
+        values = [
+            mode.domain,
+            mode.start_time,
+            mode.steps,
+            mode.walking,
+            mode.gait_velocity,
+            mode.end_tau,
+        ]
         desired, phase, reference, feedforward = self._evaluate(
             values, time, np.asarray(offsets, dtype=float), orientation
         )

@@ -13,7 +13,7 @@ from controllers.adaptive import AdaptiveRegulator
 from controllers.config import load_gains
 from controllers.foot_placement import FootPlacementRegulator, RegulatorInfo
 from controllers.velocity_command import VelocitySchedule
-from controllers.virtual_constraint import Phase, VirtualConstraintController
+from controllers.virtual_constraint import Phase, VirtualConstraintController, constant_plan
 from exotools.errors import ExotoolsError
 
 DT = 1e-3
@@ -39,10 +39,12 @@ def make_controller(library, start="orbit", velocity=0.15, **servo):
 
 
 def fixed_inputs(controller, context, contact=(1.0, 0.0), command=0.15, offsets=None):
-    n = controller.offsets_port.size()
+    n = controller.joint_state_port.size() // 2
     controller.joint_state_port.FixValue(context, np.zeros(2 * n))
     controller.contact_port.FixValue(context, list(contact))
-    controller.offsets_port.FixValue(context, np.zeros(n) if offsets is None else offsets)
+    controller.offset_plan_port.FixValue(
+        context, constant_plan(np.zeros(n) if offsets is None else offsets)
+    )
     controller.pelvis_orientation_port.FixValue(context, np.zeros(2))
     controller.command_port.FixValue(context, [command])
 
@@ -228,10 +230,10 @@ def make_regulator(library, kind=FootPlacementRegulator, **foot):
             joint_names=library.joint_names,
             gains=gains.foot_placement,
             network=gains.adaptive,
-            control_period=DT,
+            sample_period=DT,
         ), gains
     return kind(
-        joint_names=library.joint_names, gains=gains.foot_placement, control_period=DT
+        joint_names=library.joint_names, gains=gains.foot_placement, sample_period=DT
     ), gains
 
 
@@ -251,14 +253,14 @@ def walk_steps(regulator, steps, velocity_at, reference=0.15, lateral=0.0, yaw=0
         swing = -1.0 if k % 2 == 0 else 1.0
         domain = 0.0 if swing < 0 else 2.0
         for tau in np.linspace(0.0, 1.0, 101):
-            regulator.phase_port.FixValue(context, [domain, tau, k, swing])
+            regulator.phase_port.FixValue(context, [domain, tau, k, swing, 1.0])
             forward = velocity_at(tau, swing)
             world = [c * forward - s * lateral, s * forward + c * lateral, 0.0]
             regulator.velocity_port.FixValue(context, world)
             t += DT
             simulator.AdvanceTo(t)
         for _ in range(20):  # double support
-            regulator.phase_port.FixValue(context, [domain + 1.0, 0.5, k + 1, 0.0])
+            regulator.phase_port.FixValue(context, [domain + 1.0, 0.5, k + 1, 0.0, 1.0])
             t += DT
             simulator.AdvanceTo(t)
     return simulator, context
@@ -274,14 +276,14 @@ def test_heuristic_offset_from_the_mid_step_velocity_on_the_swing_hip(library):
 
     # one single support (swing right) done; the next one (swing left) has just begun
     simulator, context = walk_steps(regulator, 1, velocity)
-    regulator.phase_port.FixValue(context, [2.0, 0.0, 1, 1.0])
+    regulator.phase_port.FixValue(context, [2.0, 0.0, 1, 1.0, 1.0])
     simulator.AdvanceTo(context.get_time() + DT)
     info = RegulatorInfo(regulator.regulator_port.Eval(context))
     assert info.v_x == pytest.approx(0.12)
     assert info.dq_x == pytest.approx(gains.foot_placement.kp_x * 0.03)
     # at the end of that single support the swing hip holds the whole offset, others none
     # (the output holds what the last tick computed)
-    regulator.phase_port.FixValue(context, [2.0, 1.0, 1, 1.0])
+    regulator.phase_port.FixValue(context, [2.0, 1.0, 1, 1.0, 1.0])
     simulator.AdvanceTo(context.get_time() + DT)
     offsets = regulator.offsets_port.Eval(context)
     names = library.joint_names
@@ -289,7 +291,7 @@ def test_heuristic_offset_from_the_mid_step_velocity_on_the_swing_hip(library):
     assert offsets[left] == pytest.approx(info.dq_x)
     assert np.count_nonzero(offsets) == 1
     # and the blend starts where the hip was: no jump at lift-off
-    regulator.phase_port.FixValue(context, [2.0, 0.0, 1, 1.0])
+    regulator.phase_port.FixValue(context, [2.0, 0.0, 1, 1.0, 1.0])
     simulator.AdvanceTo(context.get_time() + DT)
     assert regulator.offsets_port.Eval(context)[left] == pytest.approx(0.0)
 
@@ -306,7 +308,7 @@ def test_lateral_offset_goes_on_the_swing_hip_frontal_joint(library):
     regulator.velocity_port.FixValue(context, [0.15, -0.02, 0.0])
     t = 0.0
     for domain, tau, swing in ((0, 0.5, -1.0), (1, 0.5, 0.0), (2, 0.0, 1.0), (2, 1.0, 1.0)):
-        regulator.phase_port.FixValue(context, [domain, tau, 0, swing])
+        regulator.phase_port.FixValue(context, [domain, tau, 0, swing, 1.0])
         for _ in range(10):
             t += DT
             simulator.AdvanceTo(t)
@@ -331,7 +333,7 @@ def test_adaptive_delta_rule(library):
     simulator, context = walk_steps(regulator, 1, lambda tau, swing: 0.14)
     before = regulator.weights(context)
     assert np.all(before == 0.0)
-    regulator.phase_port.FixValue(context, [2.0, 0.0, 1, 1.0])
+    regulator.phase_port.FixValue(context, [2.0, 0.0, 1, 1.0, 1.0])
     simulator.AdvanceTo(context.get_time() + DT)
     after = regulator.weights(context)
     info = RegulatorInfo(regulator.regulator_port.Eval(context))
@@ -361,12 +363,12 @@ def test_adaptive_leakage_pulls_the_weights_back(library):
         joint_names=library.joint_names,
         gains=gains.foot_placement,
         network=network,
-        control_period=DT,
+        sample_period=DT,
         initial_weights=start,
     )
     simulator, context = walk_steps(regulator, 1, lambda tau, swing: 0.14)
     before = regulator.weights(context)
-    regulator.phase_port.FixValue(context, [2.0, 0.0, 1, 1.0])
+    regulator.phase_port.FixValue(context, [2.0, 0.0, 1, 1.0, 1.0])
     simulator.AdvanceTo(context.get_time() + DT)
     after = regulator.weights(context)
     gamma = network.learning_rate
@@ -449,7 +451,7 @@ def test_a_robot_on_its_gait_reads_no_error(library):
     for domain, swing in ((0, -1.0), (1, 0.0), (2, 1.0), (3, 0.0), (0, -1.0)):
         for tau in np.linspace(0.0, 1.0, 51):
             gait_speed = [0.15 - 0.05 * np.sin(np.pi * tau), 0.02 * swing, 0.0]
-            regulator.phase_port.FixValue(context, [domain, tau, 0, swing])
+            regulator.phase_port.FixValue(context, [domain, tau, 0, swing, 1.0])
             regulator.reference_port.FixValue(context, gait_speed)
             regulator.velocity_port.FixValue(context, gait_speed)
             t += DT
@@ -467,7 +469,7 @@ def test_a_stride_average_cancels_a_left_right_alternation(library, average_step
     simulator, context = walk_steps(
         regulator, 3, lambda tau, swing: 0.15 + 0.01 * swing, reference=0.15
     )
-    regulator.phase_port.FixValue(context, [0.0, 0.0, 3, -1.0])  # the fourth lift-off
+    regulator.phase_port.FixValue(context, [0.0, 0.0, 3, -1.0, 1.0])  # the fourth lift-off
     simulator.AdvanceTo(context.get_time() + DT)
     info = RegulatorInfo(regulator.regulator_port.Eval(context))
     assert (abs(info.dq_x) > 1e-6) == offset_expected
@@ -476,7 +478,7 @@ def test_a_stride_average_cancels_a_left_right_alternation(library, average_step
 def test_both_hips_get_the_same_sagittal_offset_when_asked(library):
     regulator, gains = make_regulator(library, stance_offset="both", kd_x=0.0, kd_y=0.0)
     simulator, context = walk_steps(regulator, 1, lambda tau, swing: 0.12)
-    regulator.phase_port.FixValue(context, [2.0, 1.0, 1, 1.0])
+    regulator.phase_port.FixValue(context, [2.0, 1.0, 1, 1.0, 1.0])
     simulator.AdvanceTo(context.get_time() + DT)  # the lift-off of the left leg
     hips = regulator.hip_offsets(context)
     assert hips.left_x == hips.right_x == pytest.approx(gains.foot_placement.kp_x * 0.03)
@@ -504,17 +506,17 @@ def test_heading_term_turns_the_landing_foot_back_and_returns_over_its_stance(li
     left = library.joint_names.index("left_hip_transverse")
     right = library.joint_names.index("right_hip_transverse")
     t = context.get_time()
-    for phase in ([2.0, 0.0, 1, 1.0], [2.0, 1.0, 1, 1.0], [3.0, 0.5, 2, 0.0]):
+    for phase in ([2.0, 0.0, 1, 1.0, 1.0], [2.0, 1.0, 1, 1.0, 1.0], [3.0, 0.5, 2, 0.0, 1.0]):
         regulator.phase_port.FixValue(context, phase)
         t += DT
         simulator.AdvanceTo(t)
     turn = -0.5 * 0.1  # the left hip's axis is +z
     assert regulator.offsets_port.Eval(context)[left] == pytest.approx(turn)  # held in DS
-    regulator.phase_port.FixValue(context, [0.0, 0.5, 2, -1.0])  # the right leg swings
+    regulator.phase_port.FixValue(context, [0.0, 0.5, 2, -1.0, 1.0])  # the right leg swings
     t += DT
     simulator.AdvanceTo(t)
     assert regulator.offsets_port.Eval(context)[left] == pytest.approx(turn * 0.5)  # returning
-    regulator.phase_port.FixValue(context, [0.0, 1.0, 2, -1.0])
+    regulator.phase_port.FixValue(context, [0.0, 1.0, 2, -1.0, 1.0])
     simulator.AdvanceTo(t + DT)
     offsets = regulator.offsets_port.Eval(context)
     assert offsets[left] == pytest.approx(0.0, abs=1e-12)

@@ -381,7 +381,11 @@ def test_fixed_joint_offsets_reach_the_controller_and_need_no_regulator(library)
     )
     sim = build_simulation(library, library.model["urdf"], config)
     context = sim.diagram.CreateDefaultContext()
-    offsets = sim.controller.offsets_port.Eval(sim.controller.GetMyContextFromRoot(context))
+    from controllers.virtual_constraint import plan_offsets
+
+    plan = sim.controller.offset_plan_port.Eval(sim.controller.GetMyContextFromRoot(context))
+    assert plan[0] == -1.0  # one plan for every domain
+    offsets = plan_offsets(plan, 0.5)
     expected = np.zeros(12)
     expected[library.joint_names.index("left_hip_sagittal")] = 0.05
     np.testing.assert_array_equal(offsets, expected)

@@ -29,7 +29,7 @@ from controllers.foot_placement import FootPlacementRegulator
 from controllers.push import Push, pelvis_push_source
 from controllers.sensing import JointEncoders, PelvisTruth, SoleContactSensor
 from controllers.velocity_command import VelocitySchedule
-from controllers.virtual_constraint import VirtualConstraintController
+from controllers.virtual_constraint import VirtualConstraintController, constant_plan
 from exotools.constants import GRAVITY
 from exotools.conventions import StateConverter
 from exotools.gait.library import GaitLibrary
@@ -163,9 +163,10 @@ def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) 
     regulator = _add_regulator(builder, library.joint_names, gains, config)
     if regulator is None:
         fixed = builder.AddNamedSystem(
-            "no_regulator", ConstantVectorSource(_fixed_offsets(library.joint_names, config))
+            "no_regulator",
+            ConstantVectorSource(constant_plan(_fixed_offsets(library.joint_names, config))),
         )
-        builder.Connect(fixed.get_output_port(), controller.offsets_port)
+        builder.Connect(fixed.get_output_port(), controller.offset_plan_port)
         builder.Connect(command.get_output_port(), controller.command_port)
     else:
         # the controller walks the commanded speed plus the regulator's gait-speed offset
@@ -179,7 +180,7 @@ def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) 
         builder.Connect(torso_source, regulator.torso_port)
         builder.Connect(controller.reference_velocity_port, regulator.reference_port)
         builder.Connect(yaw_source, regulator.yaw_port)
-        builder.Connect(regulator.offsets_port, controller.offsets_port)
+        builder.Connect(regulator.plan_port, controller.offset_plan_port)
 
     forces = [add_joint_friction(builder, plant, config.plant)]
     if config.pushes:
@@ -353,6 +354,9 @@ def _add_regulator(builder, joint_names, gains: ControllerGains, config: Simulat
     if config.regulator == "lateral":
         # no forward part at all: neither the hip-sagittal offsets nor the gait-speed term
         foot = gains.replace("foot_placement", kp_x=0.0, kd_x=0.0, speed_gain=0.0).foot_placement
+    # a whole number of control ticks, at least one
+    ticks = max(1, round(foot.sample_period_s / config.time_step))
+    sample_period = ticks * config.time_step
     if config.regulator == "adaptive":
         from controllers.adaptive import AdaptiveRegulator
 
@@ -360,12 +364,12 @@ def _add_regulator(builder, joint_names, gains: ControllerGains, config: Simulat
             joint_names=joint_names,
             gains=foot,
             network=gains.adaptive,
-            control_period=config.time_step,
+            sample_period=sample_period,
             initial_weights=config.adaptive_weights,
         )
     else:
         system = FootPlacementRegulator(
-            joint_names=joint_names, gains=foot, control_period=config.time_step
+            joint_names=joint_names, gains=foot, sample_period=sample_period
         )
     return builder.AddNamedSystem("regulator", system)
 
@@ -393,7 +397,9 @@ def _add_logs(builder, plant, sensors, controller, estimator, imu, regulator, co
             imu_bias=imu.bias_port,
         )
     if regulator is not None:
-        sources.update(regulator=regulator.regulator_port, joint_offsets=regulator.offsets_port)
+        sources.update(
+            regulator=regulator.regulator_port, joint_offsets=controller.joint_offsets_port
+        )
     return SignalLog.add_to(builder, sources, period)
 
 
