@@ -12,9 +12,10 @@ Prints the real-time factor of a walk from rest at 0.15 m/s (`--duration` s, pla
 
 then the time per tick of each Python system in run 3's diagram: its periodic update called on
 a context taken from the middle of that run (so the filter has contacts, the regulator a
-phase); and the floor a Python system sets: run 1 again with 1 and with 4 Python systems whose
-periodic update at every tick reads the plant's state and does nothing else (run 3 has four
-such systems: the sole sensors, the controller, the EKF and the regulator).
+phase); and the floor a Python system sets: run 1 again with 1 and with 3 Python systems whose
+periodic update at every tick reads the plant's state and does nothing else (run 3 has three
+such systems: the sole sensors, the controller and the EKF; the regulator samples every
+`sample_period_s`, 10 ms).
 
 Targets (issue 25; docs/simulation.md, "Performance"): the closed loop at most 1.15x the plant
 alone on ground truth and 1.3x with the InEKF and the adaptive regulator; a real-time factor
@@ -33,6 +34,7 @@ from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
+from controllers.config import load_gains
 from exotools.conventions import StateConverter
 from exotools.gait.library import GaitLibrary
 from exotools.model.loaders import load_pinocchio
@@ -160,7 +162,7 @@ def main() -> None:
     times, desired = truth.logs["desired_state"]
     factor, final = plant_alone(library, times, desired, args.duration)
     replayed = np.max(np.abs(final - truth.logs["plant_state"][1][-1]))
-    idle = {k: plant_alone(library, times, desired, args.duration, k)[0] for k in (1, 4)}
+    idle = {k: plant_alone(library, times, desired, args.duration, k)[0] for k in (1, 3)}
     print(f"walk from rest at {VELOCITY} m/s, {args.duration:g} s, plant at 1 kHz:")
     print(
         f"  plant and servo alone (replay)    real-time factor {factor:5.2f}"
@@ -184,22 +186,24 @@ def main() -> None:
             f"{(1 / rtf - 1 / factor) / k * 1e6 / 1e3:.1f} us per system per tick)"
         )
     timings = per_tick(library, min(args.duration, 10.0))
-    print("per tick (1 ms), each Python system's own work, warm:")
+    print("each Python system's own work per update, warm (the regulator's every 10 ms):")
     targets = {"invariant EKF update": 60, "controller tick": 30}
     for name, seconds in timings.items():
         target = f"  target <= {targets[name]} us" if name in targets else ""
         print(f"  {name:<26} {seconds * 1e6:6.1f} us{target}")
     loop = 1e3 / runs["InEKF + adaptive"].summary["real_time_factor"]
     plant_tick = 1e3 / factor
-    idle_tick = (1e3 / idle[4] - plant_tick) / 4
-    floor = (plant_tick + 4 * idle_tick + sum(timings.values()) * 1e6) / plant_tick
+    idle_tick = (1e3 / idle[3] - plant_tick) / 3
+    ticks_per_sample = load_gains().foot_placement.sample_period_s / 1e-3
+    own = sum(timings.values()) - timings["adaptive regulator tick"] * (1 - 1 / ticks_per_sample)
+    floor = (plant_tick + 3 * idle_tick + own * 1e6) / plant_tick
     print(
-        f"  sum {sum(timings.values()) * 1e6:.0f} us of the {loop:.0f} us a closed-loop tick "
+        f"  per tick {own * 1e6:.0f} us of the {loop:.0f} us a closed-loop tick "
         f"takes with the InEKF (the plant alone: {plant_tick:.0f} us)"
     )
     print(
-        f"floor with the InEKF: the plant, four idle Python systems and the systems' own work "
-        f"= {floor:.2f}x the plant alone (target 1.3x)"
+        f"floor with the InEKF: the plant, three idle Python systems and the systems' own work "
+        f"per tick = {floor:.2f}x the plant alone (target 1.3x)"
     )
 
 
