@@ -7,9 +7,11 @@ BIN := $(VENV)/bin
 OUT ?= out
 
 # the studies of docs/reproduction.md: the paper's section IV (studies/claims.toml judges their
-# claims), the IMU sweep, the ablations of the controller's additions and the leakage diagnostic
-PAPER_STUDIES := pelvis_mass com_offset other_model_gait pushes speeds baselines baselines_variants \
-	imu_sweep ablation_speed ablations adaptive_falls
+# claims), on the paper profile and the default device
+PAPER_STUDIES := speeds pelvis_mass com_offset other_model_gait pushes
+# what the nominal library is made of: it is rebuilt whenever one of them changed
+GAIT_SOURCES := $(wildcard gait_opt/*.py gait_opt/*.toml exotools/gait/*.py exotools/model/*.py) \
+	models/atalante.toml models/patient.toml
 
 .PHONY: demo talos reproduce browser test lint format install clean
 
@@ -41,18 +43,22 @@ talos: install
 		--velocity 0.15 --duration 30 --regulator adaptive --profile extended --html \
 		--out $(OUT)/talos_walk
 
-# the nominal library every study walks (docs/gait_optimization.md)
-$(OUT)/library.json: | install
+# the nominal library every study walks (docs/gait_optimization.md), rebuilt from scratch when
+# the code or options that make it changed (its created_by names the commit that built it)
+$(OUT)/library.json: $(GAIT_SOURCES) | install
 	mkdir -p $(OUT)
+	rm -f $@
 	$(BIN)/exotools gait build --velocities 0.05:0.25:0.025 --jobs 2 -o $@
 
 # every paper study (resumable: finished cases are kept), then results/ and docs/reproduction.md
 reproduce: install $(OUT)/library.json
+	date -u +"reproduce started %FT%TZ at commit $$(git rev-parse --short HEAD)" > $(OUT)/reproduce.log
 	for s in $(PAPER_STUDIES); do \
 		$(BIN)/exotools study run studies/$$s.toml --jobs 2 --out $(OUT)/reproduce/$$s || exit 1; \
 	done
 	$(BIN)/exotools study publish $(addprefix $(OUT)/reproduce/,$(PAPER_STUDIES)) --results results
 	$(BIN)/exotools study page studies/claims.toml --results results --page docs/reproduction.md
+	date -u +"reproduce finished %FT%TZ" >> $(OUT)/reproduce.log
 
 # the browser tests open every HTML export in headless Chromium: as root (CI), install Debian's
 # package when it is missing; otherwise they skip, unless CI=true (then they fail)

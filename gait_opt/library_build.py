@@ -13,6 +13,7 @@ from dataclasses import replace
 import numpy as np
 import pinocchio as pin
 
+from exotools import __version__
 from exotools.gait.library import (
     MAX_VELOCITY_M_S,
     GaitLibrary,
@@ -22,6 +23,7 @@ from exotools.gait.library import (
 )
 from exotools.model.loaders import load_pinocchio
 from exotools.model.selection import ModelSelection
+from exotools.provenance import commit_id
 from gait_opt.build import GaitOutcome, solve_gait, trajectory_of
 
 #: the most gaits one `gait build` solves (a default gait takes about 10 s)
@@ -29,7 +31,8 @@ MAX_GAITS = 200
 
 
 def new_library(model: ModelSelection, options: dict) -> GaitLibrary:
-    """An empty library for `model`, recording the options it will be built with.
+    """An empty library for `model`, recording the options it will be built with and the
+    commit of the code that builds it (`created_by`).
 
     Its contact record is checked against the library's limits here, before any solve, so
     that no build ends in a file that would not load.
@@ -43,6 +46,7 @@ def new_library(model: ModelSelection, options: dict) -> GaitLibrary:
         joint_names=list(load_pinocchio(model.urdf).names[2:]),
         contact=model.contact,
         options=options,
+        created_by=f"exotools {__version__}, commit {commit_id()}",
     )
 
 

@@ -9,18 +9,26 @@ import numpy as np
 import pytest
 
 from exotools.errors import ExotoolsError
-from exotools.studies.reproduction import Claim, judge, load_claims, publish, replace_block
+from exotools.studies.reproduction import (
+    Claim,
+    Criteria,
+    judge,
+    load_claims,
+    publish,
+    replace_block,
+)
 from exotools.studies.study_file import load_study
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run(seed, final, fell=False, before=0.14, group="c"):
-    """A 50 s record: step velocity `before` until 20 s, then `final` (the steady state)."""
+def run(seed, final, fell=False, before=0.14, group="c", alternate=0.0):
+    """A 50 s record: step velocity `before` until 20 s, then `final` (the steady state), each
+    step `alternate` faster or slower than the last (a left/right alternation)."""
     t = np.arange(0.5, 50.0, 0.5)
-    v = np.where(t < 20.0, before, final)
+    v = np.where(t < 20.0, before, final) + alternate * (-1.0) ** np.arange(len(t))
     return {
-        "case": {"name": f"{group}, seed {seed}", "group": group, "velocity": 0.15},
+        "case": {"name": f"{group}, seed {seed}", "group": group, "velocity": 0.15, "seed": seed},
         "ok": True,
         "summary": {
             "fell": fell,
@@ -34,23 +42,50 @@ def run(seed, final, fell=False, before=0.14, group="c"):
 
 
 def claim(expect, **kw):
-    return Claim(text="t", study="s", cases=("c",), expect=expect, **kw)
+    baseline = ("b",) if expect in ("brings_to_target", "keeps_error", "rms_below_baseline") else ()
+    return Claim(text="t", study="s", cases=("c",), expect=expect, baseline_cases=baseline, **kw)
+
+
+def baselines(final, fell=False):
+    return [run(s, final, fell=fell, group="b") for s in range(5)]
 
 
 def test_a_claim_is_reproduced_only_when_every_seed_does_what_the_paper_says():
+    slow = baselines(0.13)  # without a forward regulator: 0.02 m/s slow
     good = [run(s, 0.148) for s in range(5)]
-    assert judge(claim("converges"), good)[1] == "reproduced"
+    assert judge(claim("brings_to_target"), good + slow)[1] == "reproduced (5 of 5)"
     one_fell = [*good[:4], run(4, 0.148, fell=True)]
-    figures, verdict = judge(claim("converges"), one_fell)
-    assert verdict == "partly"
-    assert "4/5 walk" in figures and "fell at 30.0" in figures and "(4/5 runs" in figures
-    assert judge(claim("converges"), [run(s, 0.125) for s in range(5)])[1] == "not reproduced"
-    # the same runs, read against the opposite claims
-    assert judge(claim("misses"), [run(s, 0.125) for s in range(5)])[1] == "reproduced"
-    assert judge(claim("fails"), one_fell)[1] == "partly"
-    assert judge(claim("walks"), one_fell)[1] == "partly"
-    one_walked = [run(0, 0.148), *(run(s, 0.148, fell=True) for s in range(1, 5))]
-    assert "1/5 walk, error +0.0020, fell at 30.0 s" in judge(claim("walks"), one_walked)[0]
+    figures, verdict = judge(claim("brings_to_target"), one_fell + slow)
+    assert verdict == "partly (4 of 5)"
+    assert "4/5 walk" in figures and "fell at 30.0" in figures and "against b: 5/5 walk" in figures
+    slowed = [run(s, 0.125) for s in range(5)]
+    assert judge(claim("brings_to_target"), slowed + slow)[1] == "not reproduced (0 of 5)"
+    # the same runs, read against the other claims: "fails" means falls, nothing else
+    assert judge(claim("misses"), slowed)[1] == "reproduced (5 of 5)"
+    assert judge(claim("fails"), one_fell)[1] == "partly (1 of 5)"
+    assert judge(claim("fails"), slowed)[1] == "not reproduced (0 of 5)"
+
+
+def test_inside_the_band_is_not_enough_when_the_baseline_is_inside_it_too():
+    """A regulator 0.002 m/s off where the run without it is 0.003 off has not brought the
+    speed anywhere: the comparative claim needs half the baseline's error."""
+    near = baselines(0.147)
+    assert judge(claim("brings_to_target"), [run(s, 0.148) for s in range(5)] + near)[1] == (
+        "not reproduced (0 of 5)"
+    )
+    fell = baselines(0.147, fell=True)  # against a baseline that falls, walking inside suffices
+    assert judge(claim("brings_to_target"), [run(s, 0.148) for s in range(5)] + fell)[1] == (
+        "reproduced (5 of 5)"
+    )
+
+
+def test_speeds_are_judged_on_stride_averages():
+    """Steps alternating ±0.012 m/s around 0.149: every step leaves the band, every stride
+    (two steps) is inside it, so the run has settled."""
+    alternating = [run(s, 0.149, alternate=0.012) for s in range(5)]
+    assert judge(claim("brings_to_target"), alternating + baselines(0.13))[1] == (
+        "reproduced (5 of 5)"
+    )
 
 
 def test_converging_late_is_not_converging():
@@ -59,17 +94,30 @@ def test_converging_late_is_not_converging():
     t = np.asarray(late["t_step"])
     late["v_step"] = np.where(t >= 45.0, 0.149, late["v_step"]).tolist()
     late["summary"]["steady_state_error"] = 0.001
-    assert judge(claim("converges"), [late])[1] == "not reproduced"
-    assert judge(claim("converges", settle_within_s=30.0), [late])[1] == "reproduced"
+    assert judge(claim("brings_to_target"), [late, *baselines(0.13)])[1].startswith("not")
+    lenient = Criteria(settle_within_s=30.0)
+    assert judge(claim("brings_to_target"), [late, *baselines(0.13)], lenient)[1].startswith(
+        "reproduced"
+    )
+
+
+def test_keeping_an_error_needs_the_other_regulator_to_remove_it():
+    heuristic = [run(s, 0.135) for s in range(5)]
+    adaptive_fixes = [run(s, 0.149, group="b") for s in range(5)]
+    assert judge(claim("keeps_error"), heuristic + adaptive_fixes)[1] == "reproduced (5 of 5)"
+    adaptive_also_off = [run(s, 0.135, group="b") for s in range(5)]
+    assert judge(claim("keeps_error"), heuristic + adaptive_also_off)[1].startswith("not")
 
 
 def test_a_claim_on_a_missing_case_is_an_error():
     with pytest.raises(ExotoolsError, match="no runs of case"):
-        judge(claim("walks"), [run(0, 0.15, group="other")])
+        judge(claim("misses"), [run(0, 0.15, group="other")])
+    with pytest.raises(ExotoolsError, match="no runs of baseline case"):
+        judge(claim("brings_to_target"), [run(0, 0.15)])
 
 
 def test_the_committed_claims_name_real_cases_of_their_studies():
-    studies, claims = load_claims(ROOT / "studies" / "claims.toml")
+    studies, claims, _ = load_claims(ROOT / "studies" / "claims.toml")
     groups = {
         name: {
             c.get("group", c["name"]) for c in load_study(ROOT / "studies" / f"{name}.toml").cases
@@ -77,7 +125,7 @@ def test_the_committed_claims_name_real_cases_of_their_studies():
         for name in studies
     }
     for c in claims:
-        for case in c.cases:
+        for case in (*c.cases, *c.baseline_cases):
             assert case in groups[c.study], (c.text, case)
 
 
@@ -85,15 +133,22 @@ def test_the_committed_claims_name_real_cases_of_their_studies():
     "text, message",
     [
         ('studies = ["s"]\n[[claim]]\ntext="t"\nstudy="s"\ncases=["c"]\nexpect="wins"\n', "expect"),
-        ('studies = ["s"]\n[[claim]]\ntext="t"\nstudy="s"\ncases=[]\nexpect="walks"\n', "cases"),
+        ('studies = ["s"]\n[[claim]]\ntext="t"\nstudy="s"\ncases=[]\nexpect="fails"\n', "cases"),
         (
-            'studies = ["x"]\n[[claim]]\ntext="t"\nstudy="s"\ncases=["c"]\nexpect="walks"\n',
+            'studies = ["x"]\n[[claim]]\ntext="t"\nstudy="s"\ncases=["c"]\nexpect="fails"\n',
             "not listed",
         ),
         (
-            'studies = ["s"]\n[[claim]]\ntext="t"\nstudy="s"\ncases=["c"]\nexpect="walks"\nband=nan\n',
-            "band",
+            'studies = ["s"]\n[criteria]\nband_m_s = nan\n[[claim]]\ntext="t"\nstudy="s"\n'
+            'cases=["c"]\nexpect="fails"\n',
+            "band_m_s",
         ),
+        (
+            'studies = ["s"]\n[[claim]]\ntext="t"\nstudy="s"\ncases=["c"]\n'
+            'expect="brings_to_target"\n',
+            "one baseline case per case",
+        ),
+        ('studies = ["s"]\n[criteria]\nbandwidth = 1\n', "unknown key 'bandwidth'"),
         ('studies = ["s"]\n[[clam]]\n', "unknown key 'clam'"),
     ],
 )
@@ -132,18 +187,17 @@ def test_page_blocks_are_replaced_and_a_missing_block_is_an_error():
 def test_rms_below_baseline_pairs_runs_by_seed():
     regulated = [run(s, 0.149) for s in range(3)]
     baseline = [run(s, 0.14, group="b") for s in range(3)]
-    c = Claim(text="t", study="s", cases=("c",), expect="rms_below_baseline",
-              baseline_study="b", baseline_cases=("b",))  # fmt: skip
-    figures, verdict = judge(c, regulated, baseline)
-    assert verdict == "reproduced" and "0.0010 against 0.0100" in figures
-    assert judge(c, [run(0, 0.13)], baseline)[1] == "not reproduced"
+    figures, verdict = judge(claim("rms_below_baseline"), regulated + baseline)
+    assert verdict == "reproduced (3 of 3)" and "RMS after 20 s 0.0012" in figures
+    assert "RMS after 20 s 0.0100" in figures
+    assert judge(claim("rms_below_baseline"), [run(0, 0.13), *baseline])[1].startswith("not")
 
 
 def test_a_claim_whose_study_is_not_published_says_so(tmp_path):
     from exotools.studies.reproduction import verdict_table
 
-    table = verdict_table([claim("walks")], tmp_path)
-    assert "**not run yet**" in table and "results/s/" in table
+    table = verdict_table([claim("misses", paper="the words")], tmp_path)
+    assert "**not run yet**" in table and "results/s/" in table and "“the words”" in table
 
 
 def test_an_empty_block_is_filled():

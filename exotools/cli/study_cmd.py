@@ -169,7 +169,7 @@ def run_page(args: argparse.Namespace) -> int:
     """Judge every claim on the committed results and rewrite the page's generated blocks."""
     from exotools.studies.reproduction import load_claims, write_page
 
-    studies, claims = load_claims(args.claims)
-    write_page(claims, studies, Path(args.results), Path(args.page))
+    studies, claims, criteria = load_claims(args.claims)
+    write_page(claims, studies, Path(args.results), Path(args.page), criteria)
     print(f"wrote {args.page}: {len(claims)} claims over {len(studies)} studies")
     return 0

@@ -1,18 +1,25 @@
 """The paper's claims judged on committed study results, and docs/reproduction.md's generated parts.
 
-A claims file (`studies/claims.toml`) lists each claim of the paper's section IV with the study
-and cases (rows of the studies' seeds tables) that test it and what the paper says happens:
+A claims file (`studies/claims.toml`) fixes the criteria (`[criteria]`: the speed band, the
+settling time, the improvement a comparative claim needs) before the runs, and lists each claim
+of the paper's section IV: its words (`paper`), the study and the cases (rows of the study's
+seeds table) that test it, what the paper says happens (`expect`) and, for the claims that
+compare, the case they compare with (`baseline_cases`, one per case, in the same study, run on
+the same seeds). Every speed is a stride average (two consecutive steps):
 
-- `converges`: every run walks and ends within `band` of the target, settled within
-  `settle_within_s` of the forward regulator's switch-on;
-- `misses`: every run walks and ends more than `band` from the target;
-- `fails`: every run falls or ends more than `band` from the target;
-- `walks`: every run walks;
-- `rms_below_baseline`: every run walks with a smaller RMS error after the switch-on time than
-  the same seed of its baseline case (`baseline_study`, `baseline_cases`, one per case).
+- `misses`: the run walks, its error (target minus the mean of its last 10 steps) outside the
+  band;
+- `brings_to_target`: the run walks, its error inside the band and settled (every later stride
+  average inside it) within `settle_within_s` of the forward regulator's switch-on, and its
+  |error| at most `improvement` times the baseline run's of the same seed (or that one fell);
+- `fails`: the run falls;
+- `keeps_error`: the run walks with its error outside the band, where the baseline run of the
+  same seed (the other regulator) walks inside it;
+- `rms_below_baseline`: the run walks, with a smaller RMS of its stride averages' error after the
+  switch-on than the baseline run of the same seed (or that one fell).
 
-A claim is *reproduced* when every run of every case does what the paper says, *partly* when
-some do, *not reproduced* when none do. `publish` copies a study's small result files into
+A claim is *reproduced* when every run does what the paper says, *partly (n of m)* when some do,
+*not reproduced* when none do. `publish` copies a study's small result files into
 `results/<study>/` (no logs), and `write_page` rewrites the marked blocks of the page from them.
 """
 
@@ -30,26 +37,28 @@ from exotools.atomic import atomic_write_text
 from exotools.errors import ExotoolsError
 from exotools.provenance import strict_json
 from exotools.studies.running import load_results
-from exotools.studies.tables import settle_time
+from exotools.studies.tables import settle_time, stride_averages
 from exotools.typed_config import read_toml
 
-EXPECTATIONS = ("converges", "misses", "fails", "walks", "rms_below_baseline")
-FILE_KEYS = {"studies", "claim"}
-CLAIM_KEYS = {
-    "text",
-    "study",
-    "cases",
-    "expect",
-    "band",
-    "settle_within_s",
-    "reason",
-    "baseline_study",
-    "baseline_cases",
-}
+EXPECTATIONS = ("misses", "brings_to_target", "fails", "keeps_error", "rms_below_baseline")
+#: the expectations judged against a baseline run of the same seed
+COMPARATIVE = ("brings_to_target", "keeps_error", "rms_below_baseline")
+FILE_KEYS = {"studies", "criteria", "claim"}
+CRITERIA_KEYS = {"band_m_s", "settle_within_s", "improvement"}
+CLAIM_KEYS = {"text", "paper", "study", "cases", "expect", "reason", "baseline_cases"}
 #: the forward regulator's switch-on time, for baselines that have none (the paper's 20 s)
 SWITCH_ON_S = 20.0
 #: the files of a study folder that `publish` commits: results, table, figures
 PUBLISHED = ("results.json", "results.md", "*.png", "*.svg")
+
+
+@dataclass(frozen=True)
+class Criteria:
+    """What the claims are judged by, fixed before the runs."""
+
+    band_m_s: float = 0.01
+    settle_within_s: float = 20.0
+    improvement: float = 0.5
 
 
 @dataclass(frozen=True)
@@ -60,21 +69,39 @@ class Claim:
     study: str
     cases: tuple[str, ...]
     expect: str
-    band: float = 0.01
-    settle_within_s: float = 20.0
+    paper: str = ""
     reason: str = ""
-    baseline_study: str = ""
     baseline_cases: tuple[str, ...] = ()
 
 
-def load_claims(path: str | Path) -> tuple[list[str], list[Claim]]:
-    """(the studies, in page order; the claims) of a claims file; errors name the file, the
-    claim and the key."""
+def _number(table: dict, key: str, where: str, default: float) -> float:
+    value = table.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
+        raise ExotoolsError(f"{where}: {key} must be a positive number")
+    if not math.isfinite(value):
+        raise ExotoolsError(f"{where}: {key} must be a positive number")
+    return float(value)
+
+
+def load_claims(path: str | Path) -> tuple[list[str], list[Claim], Criteria]:
+    """(the studies, in page order; the claims; the criteria) of a claims file; errors name
+    the file, the claim and the key."""
     path = Path(path)
     raw = read_toml(path, "claims file")
     unknown = set(raw) - FILE_KEYS
     if unknown:
         raise ExotoolsError(f"{path.name}: unknown key {sorted(unknown)[0]!r}")
+    table = raw.get("criteria", {})
+    if not isinstance(table, dict) or set(table) - CRITERIA_KEYS:
+        bad = sorted(set(table) - CRITERIA_KEYS) if isinstance(table, dict) else ["criteria"]
+        raise ExotoolsError(f"{path.name}: [criteria]: unknown key {bad[0]!r}")
+    defaults = Criteria()
+    criteria = Criteria(
+        **{
+            k: _number(table, k, f"{path.name}: [criteria]", getattr(defaults, k))
+            for k in CRITERIA_KEYS
+        }
+    )
     claims = []
     for i, table in enumerate(raw.get("claim", []), start=1):
         where = f"{path.name}: claim {i}"
@@ -86,31 +113,23 @@ def load_claims(path: str | Path) -> tuple[list[str], list[Claim]]:
                 raise ExotoolsError(f"{where}: missing key {key!r}")
         if table["expect"] not in EXPECTATIONS:
             raise ExotoolsError(f"{where}: expect must be one of {', '.join(EXPECTATIONS)}")
-        if table["expect"] == "rms_below_baseline" and (
-            not isinstance(table.get("baseline_study"), str)
-            or len(table.get("baseline_cases", [])) != len(table["cases"])
-        ):
-            raise ExotoolsError(
-                f"{where}: rms_below_baseline needs baseline_study and one baseline case per case"
-            )
         cases = table["cases"]
         if not (isinstance(cases, list) and cases and all(isinstance(c, str) for c in cases)):
             raise ExotoolsError(f"{where}: cases must be a non-empty list of case names")
-        for key in ("band", "settle_within_s"):
-            value = table.get(key, 1.0)
-            if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
-                raise ExotoolsError(f"{where}: {key} must be a positive number")
+        baseline = table.get("baseline_cases", [])
+        if table["expect"] in COMPARATIVE and (
+            not isinstance(baseline, list) or len(baseline) != len(cases)
+        ):
+            raise ExotoolsError(f"{where}: {table['expect']} needs one baseline case per case")
         claims.append(
             Claim(
                 text=str(table["text"]),
                 study=str(table["study"]),
                 cases=tuple(cases),
                 expect=table["expect"],
-                band=float(table.get("band", 0.01)),
-                settle_within_s=float(table.get("settle_within_s", 20.0)),
+                paper=str(table.get("paper", "")),
                 reason=str(table.get("reason", "")),
-                baseline_study=str(table.get("baseline_study", "")),
-                baseline_cases=tuple(table.get("baseline_cases", ())),
+                baseline_cases=tuple(baseline),
             )
         )
     if not claims:
@@ -119,74 +138,110 @@ def load_claims(path: str | Path) -> tuple[list[str], list[Claim]]:
     if not (isinstance(studies, list) and all(isinstance(s, str) for s in studies)):
         raise ExotoolsError(f"{path.name}: studies must be a list of study names")
     for claim in claims:
-        if claim.baseline_study and claim.baseline_study not in studies:
-            raise ExotoolsError(
-                f"{path.name}: claim {claim.text!r}: study {claim.baseline_study!r} is not listed in studies"
-            )
         if claim.study not in studies:
             raise ExotoolsError(
                 f"{path.name}: claim {claim.text!r}: study {claim.study!r} is not listed in studies"
             )
-    return studies, claims
+    return studies, claims, criteria
 
 
 def _runs_of(records: list[dict], case: str) -> list[dict]:
     return [r for r in records if r["case"].get("group", r["case"]["name"]) == case]
 
 
-def _run_meets(run: dict, claim: Claim) -> bool:
-    """Does one run do what the claim says?"""
-    if not run["ok"]:
-        return False
-    s = run["summary"]
-    fell = bool(s["fell"])
-    error = s.get("steady_state_error")
-    error = None if fell or error is None or not math.isfinite(error) else float(error)
-    if claim.expect == "walks":
-        return not fell
-    if claim.expect == "fails":
-        return fell or abs(error) > claim.band
-    if fell or error is None:
-        return False
-    if claim.expect == "misses":
-        return abs(error) > claim.band
-    on = s.get("regulator_on_at_s")
-    if on is None or abs(error) > claim.band:
-        return False
-    settle = settle_time(run["t_step"], run["v_step"], run["case"]["velocity"], on, claim.band)
-    return settle is not None and settle <= claim.settle_within_s
+def _walked(run: dict) -> bool:
+    return bool(run["ok"]) and not run["summary"]["fell"]
 
 
-def rms_after(run: dict, after: float = SWITCH_ON_S) -> float | None:
-    """RMS of the step velocities' error after `after` (None when the run fell or has none)."""
-    if not run["ok"] or run["summary"]["fell"]:
+def _error(run: dict) -> float | None:
+    """Target minus the mean of the last 10 steps (5 strides); None when the run fell."""
+    if not _walked(run):
         return None
-    t, v = np.asarray(run["t_step"]), np.asarray(run["v_step"])
+    error = run["summary"].get("steady_state_error")
+    return float(error) if error is not None and math.isfinite(error) else None
+
+
+def stride_rms_after(run: dict, after: float = SWITCH_ON_S) -> float | None:
+    """RMS of the stride averages' error after `after` (None when the run fell or has none)."""
+    if not _walked(run):
+        return None
+    t, v = stride_averages(run["t_step"], run["v_step"])
     errors = run["case"]["velocity"] - v[t >= after]
     return float(np.sqrt(np.mean(errors**2))) if len(errors) else None
 
 
-def _below_baseline(runs: list[dict], baseline: list[dict]) -> list[bool]:
-    """Per run: walked, and a smaller RMS after switch-on than the baseline's run of its seed."""
-    by_seed = {r["case"].get("seed"): rms_after(r) for r in baseline}
-    meets = []
-    for r in runs:
-        own, other = rms_after(r), by_seed.get(r["case"].get("seed"))
-        meets.append(own is not None and (other is None or own < other))
-    return meets
+def _settled(run: dict, criteria: Criteria) -> bool:
+    on = run["summary"].get("regulator_on_at_s")
+    if on is None:
+        return False
+    t, v = stride_averages(run["t_step"], run["v_step"])
+    settle = settle_time(t, v, run["case"]["velocity"], on, criteria.band_m_s)
+    return settle is not None and settle <= criteria.settle_within_s
 
 
-def _case_figures(runs: list[dict]) -> str:
-    """`n/N walk; error mean ± half-range` for one case over its seeds."""
-    walked = [r for r in runs if r["ok"] and not r["summary"]["fell"]]
+def run_meets(run: dict, claim: Claim, criteria: Criteria, baseline: dict | None = None) -> bool:
+    """Does one run do what the claim says (against the baseline run of its seed)?"""
+    band = criteria.band_m_s
+    if claim.expect == "fails":
+        return bool(run["ok"]) and bool(run["summary"]["fell"])
+    error = _error(run)
+    if error is None:
+        return False
+    if claim.expect == "misses":
+        return abs(error) > band
+    if claim.expect == "keeps_error":
+        other = _error(baseline) if baseline is not None else None
+        return abs(error) > band and other is not None and abs(other) <= band
+    if claim.expect == "rms_below_baseline":
+        own = stride_rms_after(run)
+        other = stride_rms_after(baseline) if baseline is not None else None
+        return own is not None and (other is None or own < other)
+    # brings_to_target
+    if abs(error) > band or not _settled(run, criteria):
+        return False
+    other = _error(baseline) if baseline is not None else None
+    return other is None or abs(error) <= criteria.improvement * abs(other)
+
+
+def criterion_text(claim: Claim, criteria: Criteria) -> str:
+    """The claim's criterion in words, with its numbers."""
+    band, base = f"{criteria.band_m_s:g} m/s", " of the same seed"
+    other = f" ({', '.join(claim.baseline_cases)})" if claim.baseline_cases else ""
+    return {
+        "misses": f"walks 50 s, stride-averaged error outside ±{band}",
+        "brings_to_target": (
+            f"walks, stride-averaged error within ±{band}, settled within "
+            f"{criteria.settle_within_s:g} s of the switch-on, and at most "
+            f"{criteria.improvement:g}× the error of the run without it{base}{other}"
+        ),
+        "fails": "falls",
+        "keeps_error": (
+            f"walks with a stride-averaged error outside ±{band} that the other regulator{base} "
+            f"brings inside{other}"
+        ),
+        "rms_below_baseline": (
+            f"walks, RMS of the stride averages' error after {SWITCH_ON_S:g} s below the run "
+            f"without it{base}{other}"
+        ),
+    }[claim.expect]
+
+
+def _spread(values: list[float], fmt: str) -> str:
+    if len(values) == 1:
+        return format(values[0], fmt)
+    half = (max(values) - min(values)) / 2
+    return f"{format(float(np.mean(values)), fmt)} ± {half:.4f}"
+
+
+def _case_figures(runs: list[dict], rms: bool = False) -> str:
+    """`n/N walk; error (or RMS) mean ± half-range; fell at` for one case over its seeds."""
+    walked = [r for r in runs if _walked(r)]
     text = f"{len(walked)}/{len(runs)} walk"
-    errors = [r["summary"]["steady_state_error"] for r in walked]
-    errors = [e for e in errors if e is not None and math.isfinite(e)]
-    if len(errors) == 1:
-        text += f", error {errors[0]:+.4f}"
-    elif errors:
-        half = (max(errors) - min(errors)) / 2
-        text += f", error {np.mean(errors):+.4f} ± {half:.4f}"
+    values = [x for x in map(stride_rms_after if rms else _error, walked) if x is not None]
+    if values:
+        text += (
+            f", {'RMS after 20 s' if rms else 'error'} {_spread(values, '.4f' if rms else '+.4f')}"
+        )
     falls = [r["summary"]["fell_at_s"] for r in runs if r["ok"] and r["summary"]["fell"]]
     if falls:
         span = (
@@ -198,57 +253,63 @@ def _case_figures(runs: list[dict]) -> str:
     return text
 
 
-def judge(claim: Claim, records: list[dict], baseline: list[dict] | None = None) -> tuple[str, str]:
-    """(our figures, verdict) of one claim on its study's records (and its baseline's)."""
+def judge(claim: Claim, records: list[dict], criteria: Criteria | None = None) -> tuple[str, str]:
+    """(our figures, verdict) of one claim on its study's records."""
+    criteria = criteria or Criteria()
     parts, met, total = [], 0, 0
     for i, case in enumerate(claim.cases):
         runs = _runs_of(records, case)
         if not runs:
             raise ExotoolsError(f"claim {claim.text!r}: no runs of case {case!r} in {claim.study}")
-        if claim.expect == "rms_below_baseline":
-            base = _runs_of(baseline or [], claim.baseline_cases[i])
+        base_by_seed: dict = {}
+        if claim.baseline_cases:
+            base = _runs_of(records, claim.baseline_cases[i])
             if not base:
                 raise ExotoolsError(
-                    f"claim {claim.text!r}: no baseline runs of {claim.baseline_cases[i]!r}"
+                    f"claim {claim.text!r}: no runs of baseline case {claim.baseline_cases[i]!r}"
                 )
-            meets = _below_baseline(runs, base)
-            ours = [x for x in map(rms_after, runs) if x is not None]
-            theirs = [x for x in map(rms_after, base) if x is not None]
-            parts.append(
-                f"{case}: RMS after 20 s {np.mean(ours):.4f} against {np.mean(theirs):.4f} "
-                f"without a forward regulator (means over the seeds that walked)"
-            )
-            met, total = met + sum(meets), total + len(meets)
-            continue
-        meets = [_run_meets(r, claim) for r in runs]
+            base_by_seed = {r["case"].get("seed"): r for r in base}
+        rms = claim.expect == "rms_below_baseline"
+        meets = [
+            run_meets(r, claim, criteria, base_by_seed.get(r["case"].get("seed"))) for r in runs
+        ]
         met, total = met + sum(meets), total + len(meets)
-        parts.append(f"{case}: {_case_figures(runs)}")
-    verdict = "reproduced" if met == total else "partly" if met else "not reproduced"
-    return f"{'; '.join(parts)} ({met}/{total} runs as the paper says)", verdict
+        text = f"{case}: {_case_figures(runs, rms)}"
+        if claim.baseline_cases:
+            text += f" (against {claim.baseline_cases[i]}: {_case_figures(base, rms)})"
+        parts.append(text)
+    if met == total:
+        verdict = f"reproduced ({met} of {total})"
+    else:
+        verdict = f"partly ({met} of {total})" if met else f"not reproduced (0 of {total})"
+    return "; ".join(parts), verdict
 
 
-def verdict_table(claims: list[Claim], results_dir: Path) -> str:
-    """The Markdown verdict table: the claim, our figures over seeds, the verdict, the reason."""
+def verdict_table(claims: list[Claim], results_dir: Path, criteria: Criteria | None = None) -> str:
+    """The Markdown verdict table: the claim and the paper's words, the criterion, our figures
+    over seeds, the verdict with its count, the measured reason."""
+    criteria = criteria or Criteria()
     cache: dict[str, list[dict]] = {}
     lines = [
-        "| claim of the paper | ours, over seeds | verdict | measured reason |",
-        "|---|---|---|---|",
+        "| claim | the paper's words | criterion, per run | ours, over seeds | verdict | measured reason |",
+        "|---|---|---|---|---|---|",
     ]
     for claim in claims:
-        needed = [s for s in (claim.study, claim.baseline_study) if s]
-        missing = [s for s in needed if not (results_dir / s / "results.json").exists()]
-        if missing:  # a study not run (or not published) yet: said, not guessed
+        words = f"“{claim.paper}”" if claim.paper else ""
+        criterion = criterion_text(claim, criteria)
+        if not (results_dir / claim.study / "results.json").exists():
             lines.append(
-                f"| {claim.text} | – | **not run yet** | `results/{missing[0]}/` is missing |"
+                f"| {claim.text} | {words} | {criterion} | – | **not run yet** | "
+                f"`results/{claim.study}/` is missing |"
             )
             continue
-        for study in needed:
-            if study not in cache:
-                cache[study] = load_results(results_dir / study)
-        baseline = cache.get(claim.baseline_study) if claim.baseline_study else None
-        figures, verdict = judge(claim, cache[claim.study], baseline)
-        reason = claim.reason if verdict != "reproduced" else ""
-        lines.append(f"| {claim.text} | {figures} | **{verdict}** | {reason} |")
+        if claim.study not in cache:
+            cache[claim.study] = load_results(results_dir / claim.study)
+        figures, verdict = judge(claim, cache[claim.study], criteria)
+        reason = "" if verdict.startswith("reproduced") else claim.reason
+        lines.append(
+            f"| {claim.text} | {words} | {criterion} | {figures} | **{verdict}** | {reason} |"
+        )
     return "\n".join(lines)
 
 
@@ -337,13 +398,19 @@ def _published_names(folder: Path) -> set[str]:
     return {path.name for pattern in PUBLISHED for path in folder.glob(pattern)}
 
 
-def write_page(claims: list[Claim], studies: list[str], results_dir: Path, page: Path) -> None:
+def write_page(
+    claims: list[Claim],
+    studies: list[str],
+    results_dir: Path,
+    page: Path,
+    criteria: Criteria | None = None,
+) -> None:
     """Regenerate the page's `verdicts` and `studies` blocks from results/."""
     page = page.resolve()
     try:
         text = page.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as e:
         raise ExotoolsError(f"cannot read {page}: {e}") from None
-    text = replace_block(text, "verdicts", verdict_table(claims, results_dir))
+    text = replace_block(text, "verdicts", verdict_table(claims, results_dir, criteria))
     text = replace_block(text, "studies", studies_section(studies, results_dir.resolve(), page))
     atomic_write_text(page, text)

@@ -35,6 +35,15 @@ def settle_time(
     return float(t_step[mask][first] - after)
 
 
+def stride_averages(t_step: np.ndarray, v_step: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Means of consecutive step velocities (one stride, a left and a right step, which
+    cancels the alternation of a two-step gait), each dated at its second step."""
+    t_step, v_step = np.asarray(t_step, float), np.asarray(v_step, float)
+    if len(v_step) < 2:
+        return t_step[:0], v_step[:0]
+    return t_step[1:], 0.5 * (v_step[1:] + v_step[:-1])
+
+
 def case_figures(r: dict) -> dict:
     """What a results row shows for one run; None where the figure does not apply."""
     s = r["summary"]
