@@ -168,6 +168,37 @@ def test_the_optimized_joint_rates_are_continuous_at_lift_off(library):
             )
 
 
+def test_an_offset_plan_is_blended_in_its_domain_and_held_until_the_next_one(library):
+    """A plan for domain 0 moves one joint's δq from 0 to 0.1 along the smooth step; in the
+    next domain, with no plan for it yet, the controller holds where it got to; a plan for that
+    domain (after one single support) then applies at once."""
+    from controllers.virtual_constraint import offset_plan
+
+    names = library.joint_names
+    n, joint = len(names), names.index("left_hip_sagittal")
+    end = np.zeros(n)
+    end[joint] = 0.1
+    controller = make_controller(library)
+    simulator = Simulator(controller)
+    context = simulator.get_mutable_context()
+    fixed_inputs(controller, context)
+    controller.offset_plan_port.FixValue(context, offset_plan(0, 0, np.zeros(n), end))
+    duration, double = (d.duration for d in library.at(0.15).domains[:2])
+    simulator.AdvanceTo(0.5 * duration)
+    applied = controller.joint_offsets_port.Eval(context)
+    # the last tick computed the outputs for its next tick, τ = 0.5 (the smooth step's middle)
+    assert applied[joint] == pytest.approx(0.05, abs=0.1 * 3 * DT / duration)
+    assert np.count_nonzero(applied) == 1
+    simulator.AdvanceTo(duration + 0.3 * double)
+    phase = Phase(controller.phase_port.Eval(context))
+    assert phase.domain == 1 and phase.end_tau == pytest.approx(1.0, abs=2 * DT / duration)
+    assert controller.joint_offsets_port.Eval(context)[joint] == pytest.approx(0.1, abs=1e-4)
+    held = np.full(n, 0.02)
+    controller.offset_plan_port.FixValue(context, offset_plan(1, 1, held, held))
+    simulator.AdvanceTo(duration + 0.6 * double)
+    np.testing.assert_allclose(controller.joint_offsets_port.Eval(context), held)
+
+
 def test_a_start_from_rest_stands_until_the_command_reaches_the_library(library):
     controller = make_controller(library, start="rest", velocity=0.0)
     simulator = Simulator(controller)
