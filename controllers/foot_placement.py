@@ -15,12 +15,14 @@ reference (the gait's lateral mid-step velocity alternates with the stance side)
 During each single support the swing hip's offsets move from the values they held to the new
 ones along a smooth step, and in double support they are held, so the desired trajectories
 never jump. The regulator does not compute that blend at every tick: it publishes, per domain,
-an offset plan (the offsets at the domain's start and at its end, `OffsetPlan`), and the
-controller blends it with its own phase. So the regulator's Python runs only at its sampling
-period (`sample_period_s`, coarser than the control tick): it samples the mid-step velocity
-and, when it sees a new domain, does the step's work and publishes the new plan. The stance hip either keeps its offset (`stance_offset = "hold"`) or returns to its
-nominal trajectory over that single support (`"release"`); with `"both"` the new sagittal
-offset goes on both hips, so that left and right never differ. The forward part switches on at
+an offset plan (the offsets at the domain's start and at its end, see
+`controllers.virtual_constraint.offset_plan`), and the controller blends it with its own
+phase. So the regulator's Python runs only at its sampling period (`sample_period_s`, coarser
+than the control tick): it samples the mid-step velocity and, when it sees a new domain, does
+the step's work and publishes the new plan. The stance hip either keeps its offset
+(`stance_offset = "hold"`) or returns to its nominal trajectory over that single support
+(`"release"`); with `"both"` the new sagittal offset goes on both hips, so that left and right
+never differ. The forward part switches on at
 `forward_on_at_s`, the lateral part at `lateral_on_at_s`.
 
 With `speed_gain` (not in the paper; 0 turns it off) the regulator also moves the gait the
