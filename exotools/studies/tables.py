@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
@@ -53,10 +52,11 @@ def case_figures(r: dict) -> dict:
     if s["fell"]:
         return out
     out["error"] = s["steady_state_error"]
-    if on is not None:
-        value = s.get("velocity_rms_error_after_regulator_on")
-        out["rms"] = value if value is not None and math.isfinite(value) else None
-        out["settle"] = settle_time(r["t_step"], r["v_step"], r["case"]["velocity"], on)
+    if on is not None:  # on stride averages, as the claims are judged
+        t, v = stride_averages(r["t_step"], r["v_step"])
+        errors = r["case"]["velocity"] - v[t >= on]
+        out["rms"] = float(np.sqrt(np.mean(errors**2))) if len(errors) else None
+        out["settle"] = settle_time(t, v, r["case"]["velocity"], on)
     return out
 
 
@@ -156,8 +156,9 @@ def write_results_table(study: Study, results: list[dict], out_dir: Path) -> Non
         f"# {study.title}",
         "",
         f"Study file: `{study.source}`. Steady-state error: target minus the mean velocity over the "
-        "last 10 steps. RMS error: over the steps after the forward regulator switches on. "
-        "Settle: seconds after it switches on until every later step average stays within 0.01 m/s. "
+        "last 10 steps. RMS error: of the stride averages (two consecutive steps) after the forward "
+        "regulator switches on. Settle: seconds after it switches on until every later stride "
+        "average stays within 0.01 m/s. "
         "Runs that fell, and runs without a forward regulator, show no such figures (–).",
         "",
         "| case | fell | fell at [s] | steady-state error [m/s] | RMS error after on [m/s] | settle [s] |",
