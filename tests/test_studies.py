@@ -260,7 +260,7 @@ def test_envelope_cases_are_seeded_and_aggregated(tmp_path):
 
 def _seeded_record(group: str, seed: int, fell: bool, error: float, **summary_extra) -> dict:
     """A finished run's record as run_case returns it: one seed of `group`, forward regulator on
-    at 20 s, steady step averages at the target."""
+    at 20 s, steady step averages `error` below the target."""
     summary = {
         "fell": fell,
         "fell_at_s": 12.0 if fell else None,
@@ -271,7 +271,13 @@ def _seeded_record(group: str, seed: int, fell: bool, error: float, **summary_ex
     }
     case = {"name": f"{group}, seed {seed}", "group": group, "velocity": 0.15}
     t = np.arange(21.0, 40.0)
-    return {"case": case, "ok": True, "summary": summary, "t_step": t, "v_step": 0.15 + 0 * t}
+    return {
+        "case": case,
+        "ok": True,
+        "summary": summary,
+        "t_step": t,
+        "v_step": 0.15 - error + 0 * t,
+    }
 
 
 def test_seeds_table_counts_falls_and_reports_only_walking_runs(tmp_path):
@@ -287,7 +293,8 @@ def test_seeds_table_counts_falls_and_reports_only_walking_runs(tmp_path):
     study = Study("s", "t", ("velocity",), (), tuple(r["case"] for r in results), tmp_path / "s")
     write_results_table(study, results, tmp_path)
     row = [x for x in (tmp_path / "results.md").read_text().splitlines() if x.startswith("| x |")]
-    assert row == ["| x | 3 | 1 | +0.0030 ± 0.0010 | 0.0030 ± 0.0010 | 1.0 ± 0.0 (2/2) |"]
+    # settled at the first stride average, dated at its second step (22 s)
+    assert row == ["| x | 3 | 1 | +0.0030 ± 0.0010 | 0.0030 ± 0.0010 | 2.0 ± 0.0 (2/2) |"]
     fell_row = next(x for x in (tmp_path / "results.md").read_text().splitlines() if "seed 1" in x)
     assert "0.5" not in fell_row  # a fall shows no steady-state error
 
