@@ -13,7 +13,7 @@ PAPER_STUDIES := speeds pelvis_mass com_offset other_model_gait pushes
 GAIT_SOURCES := $(wildcard gait_opt/*.py gait_opt/*.toml exotools/gait/*.py exotools/model/*.py) \
 	models/atalante.toml models/patient.toml
 
-.PHONY: demo talos reproduce browser test lint format install clean
+.PHONY: demo talos reproduce beside browser test lint format install clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -c 'import sys; sys.exit("exotools needs Python 3.11 or newer" if sys.version_info < (3, 11) else 0)'
@@ -59,6 +59,15 @@ reproduce: install $(OUT)/library.json
 	$(BIN)/exotools study publish $(addprefix $(OUT)/reproduce/,$(PAPER_STUDIES)) --results results
 	$(BIN)/exotools study page studies/claims.toml --results results --page docs/reproduction.md
 	date -u +"reproduce finished %FT%TZ" >> $(OUT)/reproduce.log
+
+# the paper's scenarios beside the paper's rows: the extended profile, and the rigid plant
+BESIDE_STUDIES := extended_profile rigid_plant
+beside: install $(OUT)/library.json
+	for s in $(BESIDE_STUDIES); do \
+		$(BIN)/exotools study run studies/$$s.toml --jobs 2 --out $(OUT)/reproduce/$$s || exit 1; \
+	done
+	$(BIN)/exotools study publish $(addprefix $(OUT)/reproduce/,$(BESIDE_STUDIES)) --results results
+	$(BIN)/exotools study page studies/claims.toml --results results --page docs/reproduction.md
 
 # the browser tests open every HTML export in headless Chromium: as root (CI), install Debian's
 # package when it is missing; otherwise they skip, unless CI=true (then they fail)

@@ -221,3 +221,22 @@ def test_a_study_section_keeps_its_tables_under_the_study_heading(tmp_path):
     assert text.splitlines()[0] == "### A sweep"
     assert "#### Estimator" in text.splitlines() and "## Estimator" not in text.splitlines()
     assert "| case |" in text and "| est |" in text
+
+
+def test_the_beside_table_puts_each_paper_row_next_to_the_same_row_of_the_other_setups(tmp_path):
+    """A paper case that fell beside the same case on the rigid plant that walked; a study not
+    published yet is a missing column, and none at all says so."""
+    from exotools.provenance import strict_json
+    from exotools.studies.reproduction import beside_table
+
+    results = tmp_path / "results"
+    assert "Not run yet" in beside_table(["s"], results)
+    for study, records in (
+        ("s", [run(k, 0.15, fell=True) for k in range(2)]),
+        ("rigid_plant", [run(k, 0.148) for k in range(2)]),
+    ):
+        (results / study).mkdir(parents=True)
+        (results / study / "results.json").write_text(strict_json(records))
+    table = beside_table(["s"], results).splitlines()
+    assert "rigid plant" in table[0] and "extended" not in table[0]
+    assert table[2] == "| c | 0/2 walk, fell at 30.0 s | 2/2 walk, error +0.0020 ± 0.0000 |"

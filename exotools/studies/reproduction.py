@@ -37,7 +37,7 @@ from exotools.atomic import atomic_write_text
 from exotools.errors import ExotoolsError
 from exotools.provenance import strict_json
 from exotools.studies.running import load_results
-from exotools.studies.tables import settle_time, stride_averages
+from exotools.studies.tables import groups, settle_time, stride_averages
 from exotools.typed_config import read_toml
 
 EXPECTATIONS = ("misses", "brings_to_target", "fails", "keeps_error", "rms_below_baseline")
@@ -313,6 +313,40 @@ def verdict_table(claims: list[Claim], results_dir: Path, criteria: Criteria | N
     return "\n".join(lines)
 
 
+#: the studies that run the paper's scenarios beside the paper rows, and what each changes
+BESIDE = (
+    ("extended_profile", "extended profile (the project's additions), device"),
+    ("rigid_plant", "paper profile, rigid plant (the optimizer's model)"),
+)
+
+
+def beside_table(studies: list[str], results_dir: Path) -> str:
+    """Every case of the paper's studies against the same case in each `BESIDE` study: falls,
+    and the stride-averaged error over the seeds that walked."""
+    columns = [(name, label) for name, label in BESIDE if (results_dir / name).exists()]
+    if not columns:
+        names = ", ".join(f"`results/{name}/`" for name, _ in BESIDE)
+        return f"Not run yet ({names} missing)."
+    beside = {name: groups(load_results(results_dir / name)) for name, _ in columns}
+    header = "| case | paper profile, device | " + " | ".join(label for _, label in columns) + " |"
+    lines = [header, "|---" * (2 + len(columns)) + "|"]
+    seen = set()
+    for study in studies:
+        if not (results_dir / study / "results.json").exists():
+            continue
+        for case, runs in groups(load_results(results_dir / study)).items():
+            if case in seen:  # the push study's no-push rows repeat the speeds study's
+                continue
+            seen.add(case)
+            cells = [_case_figures(runs)]
+            cells += [
+                _case_figures(beside[name][case]) if case in beside[name] else "–"
+                for name, _ in columns
+            ]
+            lines.append(f"| {case} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def _seeds_section(results_md: str) -> str:
     """The 'Over seeds' table of a study's results.md, and what follows it, its headings moved
     below the page's study heading (### )."""
@@ -405,7 +439,7 @@ def write_page(
     page: Path,
     criteria: Criteria | None = None,
 ) -> None:
-    """Regenerate the page's `verdicts` and `studies` blocks from results/."""
+    """Regenerate the page's `verdicts`, `studies` and `beside` blocks from results/."""
     page = page.resolve()
     try:
         text = page.read_text(encoding="utf-8")
@@ -413,4 +447,5 @@ def write_page(
         raise ExotoolsError(f"cannot read {page}: {e}") from None
     text = replace_block(text, "verdicts", verdict_table(claims, results_dir, criteria))
     text = replace_block(text, "studies", studies_section(studies, results_dir.resolve(), page))
+    text = replace_block(text, "beside", beside_table(studies, results_dir))
     atomic_write_text(page, text)
