@@ -37,7 +37,7 @@ from exotools.atomic import atomic_write_text
 from exotools.errors import ExotoolsError
 from exotools.provenance import strict_json
 from exotools.studies.running import load_results
-from exotools.studies.tables import groups, settle_time, stride_averages
+from exotools.studies.tables import groups, settle_time, stride_averages, stride_rms
 from exotools.typed_config import read_toml
 
 EXPECTATIONS = ("misses", "brings_to_target", "fails", "keeps_error", "rms_below_baseline")
@@ -76,9 +76,8 @@ class Claim:
 
 def _number(table: dict, key: str, where: str, default: float) -> float:
     value = table.get(key, default)
-    if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
-        raise ExotoolsError(f"{where}: {key} must be a positive number")
-    if not math.isfinite(value):
+    number = not isinstance(value, bool) and isinstance(value, int | float)
+    if not (number and math.isfinite(value) and value > 0):
         raise ExotoolsError(f"{where}: {key} must be a positive number")
     return float(value)
 
@@ -165,9 +164,7 @@ def stride_rms_after(run: dict, after: float = SWITCH_ON_S) -> float | None:
     """RMS of the stride averages' error after `after` (None when the run fell or has none)."""
     if not _walked(run):
         return None
-    t, v = stride_averages(run["t_step"], run["v_step"])
-    errors = run["case"]["velocity"] - v[t >= after]
-    return float(np.sqrt(np.mean(errors**2))) if len(errors) else None
+    return stride_rms(run["t_step"], run["v_step"], run["case"]["velocity"], after)
 
 
 def _settled(run: dict, criteria: Criteria) -> bool:

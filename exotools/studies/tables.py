@@ -43,6 +43,13 @@ def stride_averages(t_step: np.ndarray, v_step: np.ndarray) -> tuple[np.ndarray,
     return t_step[1:], 0.5 * (v_step[1:] + v_step[:-1])
 
 
+def stride_rms(t_step, v_step, target: float, after: float) -> float | None:
+    """RMS of the stride averages' error after `after` (None without a stride there)."""
+    t, v = stride_averages(t_step, v_step)
+    errors = target - v[t >= after]
+    return float(np.sqrt(np.mean(errors**2))) if len(errors) else None
+
+
 def case_figures(r: dict) -> dict:
     """What a results row shows for one run; None where the figure does not apply."""
     s = r["summary"]
@@ -53,10 +60,10 @@ def case_figures(r: dict) -> dict:
         return out
     out["error"] = s["steady_state_error"]
     if on is not None:  # on stride averages, as the claims are judged
-        t, v = stride_averages(r["t_step"], r["v_step"])
-        errors = r["case"]["velocity"] - v[t >= on]
-        out["rms"] = float(np.sqrt(np.mean(errors**2))) if len(errors) else None
-        out["settle"] = settle_time(t, v, r["case"]["velocity"], on)
+        out["rms"] = stride_rms(r["t_step"], r["v_step"], r["case"]["velocity"], on)
+        out["settle"] = settle_time(
+            *stride_averages(r["t_step"], r["v_step"]), r["case"]["velocity"], on
+        )
     return out
 
 
