@@ -85,6 +85,11 @@ StepMemory = namedview(
     ],
 )
 _M = {name: i for i, name in enumerate(StepMemory.get_fields())}  # its fields, by index
+#: What `section_memory` holds, in a double support: the hips' held offsets, the mean pelvis
+#: velocity over the last single support's window (the next lift-off's v[k]) and the v[k] before
+#: it (for Δ). The gait's own reference sums are left out: the controller's clock fixes them.
+SECTION_MEMORY = ("held_left_x", "held_right_x", "held_left_y", "held_right_y")
+SECTION_MEMORY += ("window_vx", "window_vy", "v_x", "v_y")
 #: The `regulator` output: the swing hip's new offsets, v[k], Ψ, step count, |Ŵ|.
 RegulatorInfo = namedview(
     "RegulatorInfo",
@@ -347,6 +352,38 @@ class FootPlacementRegulator(LeafSystem):
         start = self._vector(context, self._blend_from)
         goal = self._vector(context, self._blend_to)
         return start + (goal - start) * smoothstep(tau)
+
+    # -------------------------------------------------------------- a return map's section
+    def section_memory(self, context) -> np.ndarray:
+        """What the regulator carries through a double support (see SECTION_MEMORY)."""
+        memory = StepMemory(self._vector(context, self._memory))
+        if memory.swing != 0.0 or memory.samples == 0:
+            raise ValueError("the regulator's section memory is defined in a double support")
+        return np.concatenate(
+            [
+                self._vector(context, self._held),
+                [memory.sum_vx / memory.samples, memory.sum_vy / memory.samples],
+                [memory.vx, memory.vy],
+            ]
+        )
+
+    def set_section_memory(self, context, values) -> np.ndarray:
+        """Set the memory `section_memory` reads, and the double support's plan that holds
+        the new offsets; returns those joint offsets (`joint_names` order), which the
+        controller must hold too (VirtualConstraintController.set_joint_offsets)."""
+        values = np.asarray(values, dtype=float)
+        self.section_memory(context)  # the same checks
+        mem = context.get_mutable_discrete_state(self._memory).get_mutable_value()
+        memory = StepMemory(mem)
+        held = values[:4]
+        memory.sum_vx, memory.sum_vy = values[4:6] * memory.samples
+        memory.vx, memory.vy = values[6:8]
+        context.get_mutable_discrete_state(self._held).SetFromVector(held)
+        offsets = np.zeros(self._n)
+        self._fill_joint_offsets(offsets, held, self._vector(context, self._turn))
+        plan = context.get_mutable_discrete_state(self._plan).get_mutable_value()
+        plan[2:] = np.concatenate([offsets, offsets])
+        return offsets
 
     # -------------------------------------------------------------- outputs
     def hip_offsets(self, context) -> SideOffsets:

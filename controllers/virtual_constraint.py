@@ -334,6 +334,16 @@ class VirtualConstraintController(LeafSystem):
             discrete_state.get_mutable_vector(self._feedforward).SetFromVector(feedforward)
         return EventStatus.Succeeded()
 
+    def set_joint_offsets(self, context, offsets) -> None:
+        """Set the δq the controller holds, and the servo targets that carry it, as if it had
+        been applied at the last tick: for setting a state (a return map's perturbation of
+        the regulator's memory), not while simulating."""
+        offsets = np.asarray(offsets, dtype=float)
+        old = context.get_discrete_state(self._applied).get_value().copy()
+        context.get_mutable_discrete_state(self._applied).SetFromVector(offsets)
+        desired = context.get_mutable_discrete_state(self._desired_state).get_mutable_value()
+        desired[: self._n] += (offsets - old)[self._order]
+
     # ------------------------------------------------------------------ references
     def desired(self, context) -> tuple[np.ndarray, np.ndarray]:
         """q_d and q̇_d of the current gait at the context's time (q̇_d = 0 while standing)."""

@@ -1,9 +1,12 @@
 """exotools.stability: return-map multipliers against answers known in closed form."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy.linalg import expm
 
+from controllers.foot_placement import SECTION_MEMORY
 from exotools.errors import ExotoolsError
 from exotools.stability.reference_maps import LinearFlowMap, RimlessWheelMap
 from exotools.stability.return_map import linearize
@@ -45,3 +48,39 @@ def test_linearize_refuses_bad_perturbations_and_failed_returns():
         linearize(flow, np.zeros(2), (float("nan"),))
     with pytest.raises(ExotoolsError, match="NaN"):
         linearize(lambda s: np.full_like(s, np.nan), np.zeros(2), (1e-3,))
+
+
+# ---------------------------------------------------------------- the walking loop's section
+@pytest.fixture(scope="module")
+def walking_map(library_file):
+    """The test library's gait on the rigid plant with the lateral regulator, one stride
+    after its first section (rigid: the device does not walk the paper's 0.15 m/s gait)."""
+    from exotools.stability.walking_map import WalkingMap, WalkingMapSpec
+
+    spec = WalkingMapSpec(
+        str(library_file), 0.15, plant="rigid", regulator="lateral", warmup_strides=1
+    )
+    return WalkingMap(spec)
+
+
+def test_a_stride_from_the_stored_section_continues_the_simulation(walking_map, library_file):
+    from exotools.stability.walking_map import WalkingMap
+
+    z0 = walking_map.reduced()
+    z1 = walking_map.stride(z0)
+    continued = WalkingMap(dataclasses.replace(walking_map.spec, warmup_strides=2))
+    np.testing.assert_allclose(z1, continued.reduced(), atol=1e-9)
+    # the regulator's memory is part of the state: moving it moves the next stride
+    names = walking_map.coordinate_names
+    assert names[-8:] == [f"regulator_{m}" for m in SECTION_MEMORY]
+    k = names.index("regulator_held_left_y")
+    nudged = z0.copy()
+    nudged[k] += 0.01
+    assert np.max(np.abs(walking_map.stride(nudged) - z1)) > 1e-4
+
+
+def test_the_reduced_state_ignores_where_the_robot_stands_on_the_floor(walking_map):
+    z0 = walking_map.reduced()
+    here = walking_map.stride(z0)
+    elsewhere = walking_map.stride(z0, floor=(1.3, -0.4, 0.5))
+    np.testing.assert_allclose(elsewhere, here, atol=1e-6)

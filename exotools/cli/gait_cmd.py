@@ -48,12 +48,22 @@ def register(subparsers) -> None:
     show.set_defaults(run=run_show)
 
     plot = sub.add_parser(
-        "plot", help="joint angles, torques, wrenches and swing height of one gait"
+        "plot",
+        help="joint angles, torques, wrenches and swing height of one gait, or (--stability) "
+        "the largest return-map multiplier against velocity",
     )
     plot.add_argument("library", metavar="LIBRARY.json")
-    plot.add_argument("--velocity", type=float, required=True, metavar="V")
+    what = plot.add_mutually_exclusive_group(required=True)
+    what.add_argument("--velocity", type=float, metavar="V")
+    what.add_argument(
+        "--stability", action="store_true", help="the library's stability records, every gait"
+    )
     plot.add_argument("-o", "--output", required=True, metavar="GAIT.png")
     plot.set_defaults(run=run_plot)
+
+    from exotools.cli import gait_stability_cmd
+
+    gait_stability_cmd.register(sub)
 
 
 def run_build(args: argparse.Namespace) -> int:
@@ -115,9 +125,13 @@ def run_check(args: argparse.Namespace) -> int:
     if not library.gaits:
         raise ExotoolsError(f"{args.library}: the library holds no gaits")
     checks = check_library(library)
+    from exotools.cli.gait_stability_cmd import record_line
+
     for gait, c in zip(library.gaits, checks, strict=True):
         print(c.line())
         print(f"     solver: {_solver_record(gait.solver)}")
+        for record in gait.stability:
+            print(f"     stability: {record_line(gait.velocity, record)}")
     passed = sum(c.ok for c in checks)
     vs = library.velocities
     print(
@@ -184,6 +198,12 @@ def run_plot(args: argparse.Namespace) -> int:
 
     check_writable(args.output)
     library = GaitLibrary.load(args.library)
+    if args.stability:
+        from exotools.stability.plot import plot_stability
+
+        plot_stability(library, Path(args.output))
+        print(f"wrote {args.output}")
+        return 0
     gait = _stored_gait(library, args.velocity)
     plot_gait(library, gait, Path(args.output))
     print(f"wrote {args.output}")

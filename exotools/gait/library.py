@@ -106,6 +106,8 @@ class Gait:
     step_length: float
     solver: dict
     domains: list[Domain]
+    #: return-map stability records (exotools.gait.stability_record), one per closed loop
+    stability: list[dict] = field(default_factory=list)
 
     def reference(self) -> GaitReference:
         """What a controller needs of this gait."""
@@ -135,6 +137,7 @@ class Gait:
             "step_length": float(self.step_length),
             "solver": self.solver,
             "domains": [d.to_json() for d in self.domains],
+            **({"stability": self.stability} if self.stability else {}),
         }
 
 
@@ -573,10 +576,21 @@ def gait_from_json(raw: Any, index: int, nj: int) -> Gait:
                 f"{norms[bad[0]]:.6g}, not 1 (to {QUATERNION_NORM_TOLERANCE:g})"
             )
         domains.append(Domain(DOMAIN_NAMES[j], stance, duration, bezier, knots))
+    stability = raw.get("stability", [])
+    if not isinstance(stability, list):
+        raise GaitLibraryError(f"field '{where}.stability' must be a list")
+    from exotools.gait.stability_record import check_record
+
+    for k, record in enumerate(stability):
+        try:
+            check_record(record)
+        except ExotoolsError as e:
+            raise GaitLibraryError(f"{where}.stability[{k}]: {e}") from None
     return Gait(
         velocity=velocity,
         period=period,
         step_length=step_length,
         solver=solver,
         domains=domains,
+        stability=stability,
     )

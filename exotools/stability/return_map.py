@@ -126,15 +126,20 @@ def linearize(
         raise ExotoolsError(f"scales must be {n} positive numbers")
 
     middle = sizes[len(sizes) // 2] * scale
+    if newton_iterations > 0:
+        residual = _checked(step(z[None, :]), z[None, :])[0] - z
     for _ in range(newton_iterations):
-        image, jacobian = _jacobian_at(step, z, middle)
-        residual = image - z
         if np.max(np.abs(residual)) <= tolerance:
             break
+        _, jacobian = _jacobian_at(step, z, middle)
         try:
-            z = z - np.linalg.solve(jacobian - np.eye(n), residual)
+            candidate = z - np.linalg.solve(jacobian - np.eye(n), residual)
         except np.linalg.LinAlgError:
             break  # a multiplier at exactly 1: no isolated fixed point to move to
+        new_residual = _checked(step(candidate[None, :]), candidate[None, :])[0] - candidate
+        if np.max(np.abs(new_residual)) >= np.max(np.abs(residual)):
+            break  # no closer to a fixed point: keep the point we have
+        z, residual = candidate, new_residual
 
     batch = np.vstack([z[None, :]] + [central_difference_states(z, p * scale) for p in sizes])
     images = _checked(step(batch), batch)

@@ -1,0 +1,93 @@
+"""A gait's stability record in the library file: the return-map multipliers of one closed loop.
+
+`exotools gait stability` computes them (exotools.stability); a gait holds one record per loop
+(plant, profile, regulator, time step), under its "stability" list:
+
+    {"loop": {"plant": "device", "profile": "paper", "regulator": "none",
+              "estimator": "ground-truth", "time_step_s": 0.001},
+     "section": "mid double support after left touchdown",
+     "status": "periodic" | "falls",
+     "fell_at_s": null | seconds from the gait's orbit (status "falls"),
+     "coordinates": n, "multipliers": [[re, im], ...] largest modulus first,
+     "largest_modulus": ..., "accuracy": ..., "perturbation": ..., "residual": ...,
+     "commit": "..."}
+
+A "falls" record has no multipliers: the loop leaves the orbit's neighbourhood before a
+stride's map can be taken.
+"""
+
+from __future__ import annotations
+
+import math
+
+from exotools.errors import ExotoolsError
+
+STATUSES = ("periodic", "falls")
+LOOP_KEYS = {"plant": str, "profile": str, "regulator": str, "estimator": str, "time_step_s": float}
+#: the number fields of a periodic record, and their bounds
+NUMBERS = {
+    "largest_modulus": (0.0, 1e6),
+    "accuracy": (0.0, 1e6),
+    "perturbation": (0.0, 1.0),
+    "residual": (0.0, 1e6),
+}
+MAX_COORDINATES = 1000
+
+
+def _number(record: dict, key: str, low: float, high: float, optional: bool = False) -> None:
+    value = record.get(key)
+    if value is None and optional:
+        return
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ExotoolsError(f"'{key}' must be a finite number, got {value!r}")
+    if not low <= value <= high:
+        raise ExotoolsError(f"'{key}' = {value!r} is outside [{low:g}, {high:g}]")
+
+
+def check_record(record) -> None:
+    """Raise ExotoolsError unless `record` is a stability record (see the module docstring)."""
+    if not isinstance(record, dict):
+        raise ExotoolsError("a stability record is an object")
+    loop = record.get("loop")
+    if not isinstance(loop, dict) or set(loop) != set(LOOP_KEYS):
+        raise ExotoolsError(f"'loop' must be an object with the keys {sorted(LOOP_KEYS)}")
+    for key, kind in LOOP_KEYS.items():
+        ok = isinstance(loop[key], kind) or (kind is float and isinstance(loop[key], int))
+        if not ok or isinstance(loop[key], bool):
+            raise ExotoolsError(f"'loop.{key}' must be a {kind.__name__}")
+    _number(loop, "time_step_s", 1e-5, 1.0)
+    for key in ("section", "commit"):
+        if not isinstance(record.get(key), str):
+            raise ExotoolsError(f"'{key}' must be a string")
+    status = record.get("status")
+    if status not in STATUSES:
+        raise ExotoolsError(f"'status' must be one of {list(STATUSES)}, got {status!r}")
+    if status == "falls":
+        _number(record, "fell_at_s", 0.0, 1e6)
+        return
+    coordinates = record.get("coordinates")
+    if isinstance(coordinates, bool) or not isinstance(coordinates, int):
+        raise ExotoolsError("'coordinates' must be an integer")
+    if not 1 <= coordinates <= MAX_COORDINATES:
+        raise ExotoolsError(f"'coordinates' must be in [1, {MAX_COORDINATES}]")
+    multipliers = record.get("multipliers")
+    if not isinstance(multipliers, list) or len(multipliers) != coordinates:
+        raise ExotoolsError("'multipliers' must be a list of one [re, im] per coordinate")
+    for pair in multipliers:
+        if not (isinstance(pair, list) and len(pair) == 2):
+            raise ExotoolsError("each multiplier is a pair [re, im]")
+        for part in pair:
+            if isinstance(part, bool) or not isinstance(part, (int, float)):
+                raise ExotoolsError("a multiplier's parts must be numbers")
+            if not math.isfinite(part):
+                raise ExotoolsError("a multiplier's parts must be finite")
+    for key, (low, high) in NUMBERS.items():
+        _number(record, key, low, high, optional=key == "accuracy")
+    moduli = [math.hypot(*pair) for pair in multipliers]
+    if abs(max(moduli) - record["largest_modulus"]) > 1e-9 * max(1.0, max(moduli)):
+        raise ExotoolsError("'largest_modulus' is not the largest multiplier's modulus")
+
+
+def same_loop(a: dict, b: dict) -> bool:
+    """Whether two records are of the same closed loop (a new one replaces the old)."""
+    return a["loop"] == b["loop"]

@@ -1,0 +1,123 @@
+"""A gait library's stability records: each gait's walking return map, linearized.
+
+For each gait and closed loop (exotools.stability.walking_map): warm up from the gait's orbit
+to the section, take the fixed point and the multipliers there (exotools.stability.return_map),
+and write one record (exotools.gait.stability_record). The strides of one linearization are
+independent, so they run as cases of the executor (local processes or Dask).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from exotools.errors import ExotoolsError
+from exotools.executor import ExecutorChoice, run_all
+from exotools.stability.return_map import Linearization, linearize
+from exotools.stability.walking_map import LoopFellError, SectionState, WalkingMap, WalkingMapSpec
+
+SECTION = "mid double support after left touchdown"
+#: strides per case: enough to amortize building the loop in a worker (about 1 s)
+STRIDES_PER_CASE = 12
+
+
+@dataclass(frozen=True)
+class StabilityOptions:
+    """How a library's return maps are taken (defaults: the convergence check's choice,
+    docs/stability.md)."""
+
+    plant: str = "device"
+    regulator: str = "none"
+    time_step_s: float = 1e-3
+    perturbations: tuple[float, ...] = (3e-3, 1e-3, 3e-4)
+    warmup_strides: int = 4
+    newton_iterations: int = 1
+    tolerance: float = 1e-6
+
+
+def _strides(spec: WalkingMapSpec, section: SectionState, start: int, states: np.ndarray):
+    """One executor case: the images of `states` (rows from `start` of a batch)."""
+    loop = WalkingMap(spec, section)
+    return start, loop(states)
+
+
+class ParallelWalkingMap:
+    """A gait's batch map whose strides run as executor cases, each worker building the loop
+    once and starting every stride from the same section state."""
+
+    def __init__(self, loop: WalkingMap, choice: ExecutorChoice):
+        """The loop (already at its section) and where its strides run."""
+        self.loop, self.choice = loop, choice
+        self.strides_run = 0
+
+    def __call__(self, states: np.ndarray) -> np.ndarray:
+        """The images of `states`, in order."""
+        local = self.choice.jobs <= 1 and not (self.choice.scheduler or self.choice.dask_local)
+        if local or len(states) <= 2:  # a residual's stride is not worth a worker's start
+            images = self.loop(states)
+        else:
+            calls = [
+                (self.loop.spec, self.loop.section, k, states[k : k + STRIDES_PER_CASE])
+                for k in range(0, len(states), STRIDES_PER_CASE)
+            ]
+            images = np.empty_like(states)
+            for start, part in run_all(self.choice, _strides, calls):
+                images[start : start + len(part)] = part
+        self.strides_run += len(states)
+        return images
+
+
+def linearize_gait(
+    library: str,
+    velocity: float,
+    options: StabilityOptions,
+    choice: ExecutorChoice,
+) -> tuple[dict, Linearization | None]:
+    """The stability record of one gait (and its linearization, None when it falls)."""
+    from exotools.provenance import commit_id
+
+    spec = WalkingMapSpec(
+        library,
+        velocity,
+        plant=options.plant,
+        regulator=options.regulator,
+        time_step_s=options.time_step_s,
+        warmup_strides=options.warmup_strides,
+    )
+    record = {
+        "loop": {
+            "plant": options.plant,
+            "profile": "paper",
+            "regulator": options.regulator,
+            "estimator": "ground-truth",
+            "time_step_s": options.time_step_s,
+        },
+        "section": SECTION,
+        "commit": commit_id(),
+    }
+    try:
+        loop = WalkingMap(spec)
+    except LoopFellError as e:
+        return {**record, "status": "falls", "fell_at_s": round(e.at_s, 3)}, None
+    step = ParallelWalkingMap(loop, choice)
+    try:
+        result = linearize(
+            step,
+            loop.reduced(),
+            options.perturbations,
+            newton_iterations=options.newton_iterations,
+            tolerance=options.tolerance,
+        )
+    except ExotoolsError as e:
+        raise ExotoolsError(f"{velocity:g} m/s: {e}") from None
+    record.update(
+        status="periodic",
+        coordinates=len(result.fixed_point),
+        multipliers=[[float(m.real), float(m.imag)] for m in result.multipliers],
+        largest_modulus=result.largest_modulus,
+        accuracy=result.accuracy,
+        perturbation=result.perturbation,
+        residual=result.residual,
+    )
+    return record, result
