@@ -36,12 +36,19 @@ def register(sub) -> None:
     )
     stability.add_argument(
         "--perturbations",
-        default="3e-3,1e-3,3e-4",
+        default="1e-2,3e-3,1e-3",
         metavar="H[,H...]",
         help="finite-difference sizes, largest first; the convergence check keeps one",
     )
     stability.add_argument(
         "--warmup-strides", type=int, default=4, metavar="N", help="strides from the orbit"
+    )
+    stability.add_argument(
+        "--newton-iterations",
+        type=int,
+        default=1,
+        metavar="N",
+        help="Newton steps toward the fixed point when the warm-up has not reached it",
     )
     add_executor_options(stability, "parallel worker processes for the strides")
     stability.add_argument(
@@ -116,12 +123,15 @@ def run_stability(args: argparse.Namespace) -> int:
         raise ExotoolsError("--time-step must be in [1e-4, 1e-2] s")
     if not 0 <= args.warmup_strides <= 100:
         raise ExotoolsError("--warmup-strides must be in [0, 100]")
+    if not 0 <= args.newton_iterations <= 10:
+        raise ExotoolsError("--newton-iterations must be in [0, 10]")
     options = StabilityOptions(
         plant=args.plant,
         regulator=args.regulator,
         time_step_s=args.time_step,
         perturbations=_perturbations(args.perturbations),
         warmup_strides=args.warmup_strides,
+        newton_iterations=args.newton_iterations,
     )
     from exotools.simulation.device import load_plant
 

@@ -10,7 +10,10 @@
      "fell_at_s": null | seconds from the gait's orbit (status "falls"),
      "coordinates": n, "multipliers": [[re, im], ...] largest modulus first,
      "largest_modulus": ..., "accuracy": ..., "perturbation": ..., "residual": ...,
+     "decay": {"coordinate": "pelvis_vx", "kick": 0.05, "deviations": [...]},
      "commit": "..."}
+
+`decay` follows a kick at the fixed point stride by stride: |z_k − z*| after each stride.
 
 A "falls" record has no multipliers: the loop leaves the orbit's neighbourhood before a
 stride's map can be taken.
@@ -83,6 +86,17 @@ def check_record(record) -> None:
                 raise ExotoolsError("a multiplier's parts must be finite")
     for key, (low, high) in NUMBERS.items():
         _number(record, key, low, high, optional=key == "accuracy")
+    decay = record.get("decay")
+    if not isinstance(decay, dict) or set(decay) != {"coordinate", "kick", "deviations"}:
+        raise ExotoolsError("'decay' must be an object with coordinate, kick and deviations")
+    if not isinstance(decay["coordinate"], str):
+        raise ExotoolsError("'decay.coordinate' must be a string")
+    _number(decay, "kick", -1e3, 1e3)
+    deviations = decay["deviations"]
+    if not isinstance(deviations, list) or not 1 <= len(deviations) <= 100:
+        raise ExotoolsError("'decay.deviations' must be a list of 1 to 100 numbers")
+    for k in range(len(deviations)):
+        _number({"deviation": deviations[k]}, "deviation", 0.0, 1e6)
     moduli = [math.hypot(*pair) for pair in multipliers]
     if abs(max(moduli) - record["largest_modulus"]) > 1e-9 * max(1.0, max(moduli)):
         raise ExotoolsError("'largest_modulus' is not the largest multiplier's modulus")

@@ -18,6 +18,10 @@ from exotools.stability.return_map import Linearization, linearize
 from exotools.stability.walking_map import LoopFellError, SectionState, WalkingMap, WalkingMapSpec
 
 SECTION = "mid double support after left touchdown"
+#: the decay check: this forward-velocity kick (m/s) at the fixed point, followed stride by
+#: stride, against the largest multiplier's prediction
+DECAY_KICK_M_S = 0.05
+DECAY_STRIDES = 5
 #: strides per case: enough to amortize building the loop in a worker (about 1 s)
 STRIDES_PER_CASE = 12
 
@@ -30,7 +34,7 @@ class StabilityOptions:
     plant: str = "device"
     regulator: str = "none"
     time_step_s: float = 1e-3
-    perturbations: tuple[float, ...] = (3e-3, 1e-3, 3e-4)
+    perturbations: tuple[float, ...] = (1e-2, 3e-3, 1e-3)
     warmup_strides: int = 4
     newton_iterations: int = 1
     tolerance: float = 1e-6
@@ -106,12 +110,14 @@ def linearize_gait(
             step,
             loop.reduced(),
             options.perturbations,
+            scales=loop.scales,
             newton_iterations=options.newton_iterations,
             tolerance=options.tolerance,
         )
     except ExotoolsError as e:
         raise ExotoolsError(f"{velocity:g} m/s: {e}") from None
     record.update(
+        decay=decay_check(loop, result.fixed_point),
         status="periodic",
         coordinates=len(result.fixed_point),
         multipliers=[[float(m.real), float(m.imag)] for m in result.multipliers],
@@ -121,3 +127,21 @@ def linearize_gait(
         residual=result.residual,
     )
     return record, result
+
+
+def decay_check(loop: WalkingMap, fixed_point: np.ndarray) -> dict:
+    """A kick to the pelvis's forward velocity at the fixed point, followed for DECAY_STRIDES
+    strides: the deviation |z_k − z*| (∞-norm, scaled coordinates) after each. Its ratios
+    test the largest multiplier's prediction on a perturbation far larger than the
+    finite differences'."""
+    k = loop.coordinate_names.index("pelvis_vx")
+    scales = loop.scales
+    z = fixed_point.copy()
+    z[k] += DECAY_KICK_M_S
+    deviations = [float(np.max(np.abs(z - fixed_point) / scales))]
+    for _ in range(DECAY_STRIDES):
+        z = loop.stride(z)
+        if not np.all(np.isfinite(z)):
+            break  # it fell: the list ends there
+        deviations.append(float(np.max(np.abs(z - fixed_point) / scales)))
+    return {"coordinate": "pelvis_vx", "kick": DECAY_KICK_M_S, "deviations": deviations}

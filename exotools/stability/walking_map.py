@@ -42,6 +42,10 @@ MAX_PERIODS_PER_STRIDE = 2.0
 #: names of the plant's reduced coordinates, in order (joints and rates are appended)
 BASE_COORDINATES = ("pelvis_z", "pelvis_roll", "pelvis_pitch")
 BASE_RATES = ("pelvis_vx", "pelvis_vy", "pelvis_vz", "pelvis_wx", "pelvis_wy", "pelvis_wz")
+#: perturbation scale of the pelvis height, roll and pitch against the joints' (1): with the
+#: joints held, moving the pelvis moves both soles into or off the ground in double support,
+#: and a size that is small for a joint (1 cm) is a fall there
+PELVIS_POSE_SCALE = 0.1
 
 
 class LoopFellError(ExotoolsError):
@@ -217,6 +221,13 @@ class WalkingMap:
         if self.sim.regulator is not None:
             names += [f"regulator_{m}" for m in SECTION_MEMORY]
         return names
+
+    @property
+    def scales(self) -> np.ndarray:
+        """Each reduced coordinate's perturbation scale (PELVIS_POSE_SCALE, else 1)."""
+        scales = np.ones(len(self.coordinate_names))
+        scales[: len(BASE_COORDINATES)] = PELVIS_POSE_SCALE
+        return scales
 
     def _q_v(self) -> tuple[np.ndarray, np.ndarray]:
         x = self.sim.plant.GetPositionsAndVelocities(self._plant_context)

@@ -1,0 +1,86 @@
+"""Publish a library's stability records: results/stability/{stability.json, stability.md,
+stability.png}.
+
+    python -m exotools.stability.publish LIBRARY.json FOLDER
+
+The records are the library's own (exotools gait stability wrote them); the folder is written
+whole and atomically, so a failed publish leaves the old one.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from exotools.stability.plot import loop_label, plot_stability
+
+FILES = ("stability.json", "stability.md", "stability.png")
+
+
+def _cell(record: dict) -> str:
+    if record["status"] == "falls":
+        return f"falls at {record['fell_at_s']:.1f} s"
+    accuracy = record.get("accuracy")
+    pm = "" if accuracy is None else f" ± {accuracy:.1e}"
+    decay = record["decay"]["deviations"]
+    ratio = f"; kick ratio {decay[1] / decay[0]:.1e}" if len(decay) > 1 else "; kick falls"
+    return f"{record['largest_modulus']:.1e}{pm}{ratio}"
+
+
+def stability_table(library) -> str:
+    """A markdown table: one row per gait, one column per closed loop."""
+    loops = sorted({loop_label(r["loop"]) for g in library.gaits for r in g.stability})
+    lines = [
+        "| gait (m/s) | " + " | ".join(loops) + " |",
+        "|---|" + "---|" * len(loops),
+    ]
+    for gait in library.gaits:
+        by_loop = {loop_label(r["loop"]): r for r in gait.stability}
+        cells = [_cell(by_loop[k]) if k in by_loop else "–" for k in loops]
+        lines.append(f"| {gait.velocity:.3f} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def publish(library_path: str, folder: str | Path) -> Path:
+    """Write the records, their table and their figure into `folder`."""
+    from exotools.atomic_folder import check_replaceable, staging_folder, swap_in
+    from exotools.gait.library import GaitLibrary
+
+    library = GaitLibrary.load(library_path)
+    records = [
+        {"velocity": g.velocity, "records": g.stability} for g in library.gaits if g.stability
+    ]
+    commits = sorted({r["commit"] for g in library.gaits for r in g.stability})
+    table = stability_table(library)
+    header = (
+        "# Return-map stability of the library's gaits\n\n"
+        f"Computed by `exotools gait stability` at {', '.join(commits)}. Each cell: the largest "
+        "|multiplier| ± the convergence check's accuracy; the kick ratio is the deviation one "
+        "stride after a 0.05 m/s forward-velocity kick at the fixed point, over the kick.\n\n"
+    )
+
+    check_replaceable(folder, FILES)
+    staging = staging_folder(folder)
+    (staging / "stability.json").write_text(
+        json.dumps({"format": "exotools.stability", "version": 1, "gaits": records}, indent=1)
+        + "\n"
+    )
+    (staging / "stability.md").write_text(header + table)
+    plot_stability(library, staging / "stability.png")
+    swap_in(staging, folder)
+    return Path(folder)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The command line: LIBRARY.json FOLDER."""
+    args = sys.argv[1:] if argv is None else argv
+    if len(args) != 2:
+        print(__doc__, file=sys.stderr)
+        return 2
+    print(f"wrote {publish(args[0], args[1])}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
