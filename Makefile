@@ -13,7 +13,7 @@ PAPER_STUDIES := speeds pelvis_mass com_offset other_model_gait pushes
 GAIT_SOURCES := $(wildcard gait_opt/*.py gait_opt/*.toml exotools/gait/*.py exotools/model/*.py) \
 	models/atalante.toml models/patient.toml
 
-.PHONY: demo talos reproduce beside browser test lint format install clean
+.PHONY: demo talos reproduce beside stability browser test lint format install clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -c 'import sys; sys.exit("exotools needs Python 3.11 or newer" if sys.version_info < (3, 11) else 0)'
@@ -68,6 +68,17 @@ beside: install $(OUT)/library.json
 	done
 	$(BIN)/exotools study publish $(addprefix $(OUT)/reproduce/,$(BESIDE_STUDIES)) --results results
 	$(BIN)/exotools study page studies/claims.toml --results results --page docs/reproduction.md
+
+# each gait's return-map multipliers (docs/stability.md): the nominal device without and with
+# the lateral regulator, and the rigid plant, stored in a copy of the library; then
+# results/stability
+stability: install $(OUT)/library.json
+	$(BIN)/exotools gait stability $(OUT)/library.json --plant device --regulator none --jobs 2 \
+		-o $(OUT)/stability_library.json
+	$(BIN)/exotools gait stability $(OUT)/stability_library.json --plant rigid --jobs 2
+	$(BIN)/exotools gait stability $(OUT)/stability_library.json --plant device \
+		--regulator lateral --jobs 2
+	$(BIN)/python -m exotools.stability.publish $(OUT)/stability_library.json results/stability
 
 # the browser tests open every HTML export in headless Chromium: as root (CI), install Debian's
 # package when it is missing; otherwise they skip, unless CI=true (then they fail)

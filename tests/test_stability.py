@@ -10,6 +10,7 @@ from controllers.foot_placement import SECTION_MEMORY
 from exotools.errors import ExotoolsError
 from exotools.stability.reference_maps import LinearFlowMap, RimlessWheelMap
 from exotools.stability.return_map import linearize
+from tests.conftest import run_exotools
 
 
 def test_rimless_wheel_multiplier_is_cos2_2alpha_to_the_claimed_accuracy():
@@ -84,3 +85,93 @@ def test_the_reduced_state_ignores_where_the_robot_stands_on_the_floor(walking_m
     here = walking_map.stride(z0)
     elsewhere = walking_map.stride(z0, floor=(1.3, -0.4, 0.5))
     np.testing.assert_allclose(elsewhere, here, atol=1e-6)
+
+
+# ---------------------------------------------------------------- records, CLI, figure
+def _record(**changes) -> dict:
+    record = {
+        "loop": {
+            "plant": "device",
+            "plant_overrides": {},
+            "profile": "paper",
+            "regulator": "none",
+            "estimator": "ground-truth",
+            "time_step_s": 0.001,
+        },
+        "section": "mid double support after left touchdown",
+        "commit": "abc1234",
+        "status": "periodic",
+        "coordinates": 2,
+        "multipliers": [[0.3, 0.4], [0.1, 0.0]],
+        "largest_modulus": 0.5,
+        "accuracy": 0.01,
+        "perturbation": 0.003,
+        "residual": 1e-9,
+        "decay": {"coordinate": "pelvis_vx", "kick": 0.05, "deviations": [0.05, 0.02]},
+    }
+    record.update(changes)
+    return record
+
+
+def test_stability_records_are_checked_on_read(library_file, tmp_path):
+    from exotools.gait.library import GaitLibrary, GaitLibraryError
+    from exotools.gait.stability_record import check_record
+
+    check_record(_record())
+    check_record({**_record(), "status": "falls", "fell_at_s": 3.6})
+    for bad, message in (
+        (_record(largest_modulus=0.4), "largest multiplier"),
+        (_record(multipliers=[[float("nan"), 0.0], [0.1, 0.0]]), "finite"),
+        (_record(coordinates=3), "one \\[re, im\\] per coordinate"),
+        (_record(status="maybe"), "status"),
+        (_record(loop={"plant": "device"}), "loop"),
+        (_record(decay={"kick": 0.05}), "decay"),
+    ):
+        with pytest.raises(ExotoolsError, match=message):
+            check_record(bad)
+    library = GaitLibrary.load(library_file)
+    library.gaits[0].stability = [_record()]
+    path = library.save(tmp_path / "with_record.json")
+    assert GaitLibrary.load(path).gaits[0].stability == [_record()]
+    library.gaits[0].stability = [_record(largest_modulus=2.0)]
+    library.save(path)
+    with pytest.raises(GaitLibraryError, match=r"gaits\[0\]\.stability\[0\]"):
+        GaitLibrary.load(path)
+
+
+def test_gait_stability_command_stores_check_prints_and_plots(library_file, tmp_path):
+    from exotools.gait.library import GaitLibrary
+    from exotools.stability.publish import publish
+
+    out = tmp_path / "library.json"
+    common = ["gait", "stability", "--warmup-strides", "0", "--newton-iterations", "0"]
+    done = run_exotools(*common, str(library_file), "--plant", "device", "-o", str(out))
+    assert done.returncode == 0, done.stderr
+    assert "falls at" in done.stdout + done.stderr
+    # the rigid plant walks it: a periodic record beside the device's, in the same file
+    rigid = [*common, str(out), "--plant", "rigid", "--perturbations", "1e-2,3e-3,1e-3"]
+    done = run_exotools(*rigid, "--jobs", "2")
+    assert done.returncode == 0, done.stderr
+    assert "<- kept" in done.stderr  # the convergence check, printed
+    records = GaitLibrary.load(out).gaits[0].stability
+    assert [(r["loop"]["plant"], r["status"]) for r in records] == [
+        ("device", "falls"),
+        ("rigid", "periodic"),
+    ]
+    periodic = records[1]
+    assert periodic["coordinates"] == 3 + 12 + 6 + 12
+    assert periodic["perturbation"] == 3e-3  # the one interior size
+    # the kick decays: the loop is stable, and the record says so
+    assert periodic["largest_modulus"] < 1.0
+    assert periodic["decay"]["deviations"][1] < periodic["decay"]["deviations"][0]
+    check = run_exotools("gait", "check", str(out))
+    assert check.stdout.count("stability:") == 2
+    plot = run_exotools("gait", "plot", str(out), "--stability", "-o", str(tmp_path / "s.png"))
+    assert plot.returncode == 0 and (tmp_path / "s.png").stat().st_size > 10_000
+    folder = publish(str(out), tmp_path / "published")
+    assert "falls at" in (folder / "stability.md").read_text()
+    # a bad request is one line, and nothing is written
+    bad = run_exotools("gait", "stability", str(out), "--regulator", "adaptive")
+    assert bad.returncode == 2 and "invalid choice" in bad.stderr
+    bad = run_exotools("gait", "stability", str(out), "--perturbations", "1e-3,1e-2")
+    assert bad.returncode != 0 and "largest first" in bad.stderr

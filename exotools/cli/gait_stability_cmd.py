@@ -30,6 +30,11 @@ def register(sub) -> None:
         metavar="PLANT",
         help='"device" (models/plant.toml), "rigid" (the optimizer\'s model) or a plant file',
     )
+    stability.add_argument(
+        "--plant-overrides",
+        metavar="TOML",
+        help="the plant file's layout laid over it, inline, e.g. 'contact = { model = \"rigid\" }'",
+    )
     stability.add_argument("--regulator", choices=("none", "lateral"), default="none")
     stability.add_argument(
         "--time-step", type=float, default=1e-3, metavar="S", help="simulation and control step"
@@ -73,6 +78,17 @@ def _perturbations(text: str) -> tuple[float, ...]:
     return sizes
 
 
+def _overrides(text: str | None) -> dict:
+    if text is None:
+        return {}
+    import tomllib
+
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ExotoolsError(f"--plant-overrides is not TOML: {e}") from None
+
+
 def _velocities(text: str | None, library) -> list[float]:
     if text is None:
         return list(library.velocities)
@@ -92,8 +108,9 @@ def _velocities(text: str | None, library) -> list[float]:
 
 def record_line(velocity: float, record: dict) -> str:
     """One line of a stability record."""
-    loop = record["loop"]
-    head = f"{velocity:.3f} m/s  {loop['plant']}, {loop['regulator']}, {loop['time_step_s']:g} s"
+    from exotools.stability.plot import loop_label
+
+    head = f"{velocity:.3f} m/s  {loop_label(record['loop'])}"
     if record["status"] == "falls":
         return f"{head}: falls at {record['fell_at_s']:.2f} s from the orbit (no multipliers)"
     accuracy = record.get("accuracy")
@@ -127,6 +144,7 @@ def run_stability(args: argparse.Namespace) -> int:
         raise ExotoolsError("--newton-iterations must be in [0, 10]")
     options = StabilityOptions(
         plant=args.plant,
+        plant_overrides=_overrides(args.plant_overrides),
         regulator=args.regulator,
         time_step_s=args.time_step,
         perturbations=_perturbations(args.perturbations),
@@ -135,7 +153,7 @@ def run_stability(args: argparse.Namespace) -> int:
     )
     from exotools.simulation.device import load_plant
 
-    load_plant(args.plant)  # a bad plant is one line before any work
+    load_plant(args.plant, options.plant_overrides)  # a bad plant: one line before any work
     choice = executor_choice_from(args)
     velocities = _velocities(args.velocities, library)
     falls = 0

@@ -3,8 +3,8 @@
 `exotools gait stability` computes them (exotools.stability); a gait holds one record per loop
 (plant, profile, regulator, time step), under its "stability" list:
 
-    {"loop": {"plant": "device", "profile": "paper", "regulator": "none",
-              "estimator": "ground-truth", "time_step_s": 0.001},
+    {"loop": {"plant": "device", "plant_overrides": {}, "profile": "paper",
+              "regulator": "none", "estimator": "ground-truth", "time_step_s": 0.001},
      "section": "mid double support after left touchdown",
      "status": "periodic" | "falls",
      "fell_at_s": null | seconds from the gait's orbit (status "falls"),
@@ -26,7 +26,14 @@ import math
 from exotools.errors import ExotoolsError
 
 STATUSES = ("periodic", "falls")
-LOOP_KEYS = {"plant": str, "profile": str, "regulator": str, "estimator": str, "time_step_s": float}
+LOOP_KEYS = {
+    "plant": str,
+    "plant_overrides": dict,
+    "profile": str,
+    "regulator": str,
+    "estimator": str,
+    "time_step_s": float,
+}
 #: the number fields of a periodic record, and their bounds
 NUMBERS = {
     "largest_modulus": (0.0, 1e6),

@@ -8,7 +8,7 @@ independent, so they run as cases of the executor (local processes or Dask).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -32,6 +32,7 @@ class StabilityOptions:
     docs/stability.md)."""
 
     plant: str = "device"
+    plant_overrides: dict = field(default_factory=dict)
     regulator: str = "none"
     time_step_s: float = 1e-3
     perturbations: tuple[float, ...] = (1e-2, 3e-3, 1e-3)
@@ -85,6 +86,7 @@ def linearize_gait(
         library,
         velocity,
         plant=options.plant,
+        plant_overrides=options.plant_overrides,
         regulator=options.regulator,
         time_step_s=options.time_step_s,
         warmup_strides=options.warmup_strides,
@@ -92,6 +94,7 @@ def linearize_gait(
     record = {
         "loop": {
             "plant": options.plant,
+            "plant_overrides": options.plant_overrides,
             "profile": "paper",
             "regulator": options.regulator,
             "estimator": "ground-truth",

@@ -13,7 +13,10 @@ from exotools.errors import ExotoolsError
 def loop_label(loop: dict) -> str:
     """A legend entry for one closed loop."""
     regulator = "no regulator" if loop["regulator"] == "none" else f"{loop['regulator']} regulator"
-    return f"{loop['plant']}, {regulator}, {loop['time_step_s'] * 1e3:g} ms"
+    plant = loop["plant"]
+    for section, table in sorted(loop["plant_overrides"].items()):
+        plant += "".join(f", {section}.{k} = {v}" for k, v in sorted(table.items()))
+    return f"{plant}, {regulator}, {loop['time_step_s'] * 1e3:g} ms"
 
 
 def plot_stability(library, path: Path) -> None:

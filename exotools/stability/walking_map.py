@@ -60,11 +60,13 @@ class LoopFellError(ExotoolsError):
 
 @dataclass(frozen=True)
 class WalkingMapSpec:
-    """Which closed loop: a gait of a library, on a plant, with a regulator, at a time step."""
+    """Which closed loop: a gait of a library, on a plant (models/plant.toml's layout laid over
+    it by `plant_overrides`), with a regulator, at a time step."""
 
     library: str
     velocity: float
     plant: str = "device"
+    plant_overrides: dict = dataclasses.field(default_factory=dict)
     regulator: Literal["none", "lateral"] = "none"
     time_step_s: float = 1e-3
     warmup_strides: int = 8
@@ -108,6 +110,7 @@ class WalkingMap:
             profile="paper",
             estimator="ground-truth",
             plant=spec.plant,
+            plant_overrides=spec.plant_overrides,
             time_step_s=spec.time_step_s,
             duration_s=1.0,
             gains={"foot_placement": {"sample_period_s": 0.0}},
