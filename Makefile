@@ -70,14 +70,21 @@ beside: install $(OUT)/library.json
 	$(BIN)/exotools study page studies/claims.toml --results results --page docs/reproduction.md
 
 # each gait's return-map multipliers (docs/stability.md): the nominal device without and with
-# the lateral regulator, and the rigid plant, stored in a copy of the library; then
-# results/stability
+# the lateral regulator and the rigid plant, stored in a copy of the library; at 0.1 m/s also
+# the device on the rigid plant's contact (what makes the device's map rough) and both plants
+# at half the time step (the step's convergence check); then results/stability
 stability: install $(OUT)/library.json
 	$(BIN)/exotools gait stability $(OUT)/library.json --plant device --regulator none --jobs 2 \
 		-o $(OUT)/stability_library.json
 	$(BIN)/exotools gait stability $(OUT)/stability_library.json --plant rigid --jobs 2
 	$(BIN)/exotools gait stability $(OUT)/stability_library.json --plant device \
 		--regulator lateral --jobs 2
+	$(BIN)/exotools gait stability $(OUT)/stability_library.json --velocities 0.1 \
+		--plant device --plant-overrides 'contact = { model = "rigid" }' --jobs 2
+	for plant in device rigid; do \
+		$(BIN)/exotools gait stability $(OUT)/stability_library.json --velocities 0.1 \
+			--plant $$plant --time-step 0.0005 --jobs 2 || exit 1; \
+	done
 	$(BIN)/python -m exotools.stability.publish $(OUT)/stability_library.json results/stability
 
 # the browser tests open every HTML export in headless Chromium: as root (CI), install Debian's

@@ -1,4 +1,5 @@
-"""Imports flow one way: model -> gait_opt -> gait library -> controllers/simulation -> studies -> CLI."""
+"""Imports flow one way: model -> gait_opt -> gait library -> controllers/simulation ->
+stability and studies -> CLI."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ FORBIDDEN = {
         "controllers",
         "exotools.gait",
         "exotools.simulation",
+        "exotools.stability",
         "exotools.studies",
         "exotools.cli",
     ),
@@ -20,12 +22,26 @@ FORBIDDEN = {
         "gait_opt",
         "controllers",
         "exotools.simulation",
+        "exotools.stability",
         "exotools.studies",
         "exotools.cli",
     ),
-    "gait_opt": ("controllers", "exotools.simulation", "exotools.studies", "exotools.cli"),
-    "controllers": ("gait_opt", "exotools.simulation", "exotools.studies", "exotools.cli"),
-    "exotools/simulation": ("gait_opt", "exotools.studies", "exotools.cli"),
+    "gait_opt": (
+        "controllers",
+        "exotools.simulation",
+        "exotools.stability",
+        "exotools.studies",
+        "exotools.cli",
+    ),
+    "controllers": (
+        "gait_opt",
+        "exotools.simulation",
+        "exotools.stability",
+        "exotools.studies",
+        "exotools.cli",
+    ),
+    "exotools/simulation": ("gait_opt", "exotools.stability", "exotools.studies", "exotools.cli"),
+    "exotools/stability": ("gait_opt", "exotools.studies", "exotools.cli"),
     "exotools/studies": ("gait_opt", "exotools.cli"),
 }
 

@@ -74,6 +74,8 @@ def test_the_readme_tour_runs_as_written_with_small_sizes(tmp_path):
         "library.json",
         "gait.png",
         "gait.html",
+        "stability_library.json",
+        "stability.png",
         "run/summary.json",
         "run/recording.html",
         "studies/speeds/results.md",

@@ -147,7 +147,7 @@ def test_gait_stability_command_stores_check_prints_and_plots(library_file, tmp_
     common = ["gait", "stability", "--warmup-strides", "0", "--newton-iterations", "0"]
     done = run_exotools(*common, str(library_file), "--plant", "device", "-o", str(out))
     assert done.returncode == 0, done.stderr
-    assert "falls at" in done.stdout + done.stderr
+    assert "fallen by" in done.stdout + done.stderr
     # the rigid plant walks it: a periodic record beside the device's, in the same file
     rigid = [*common, str(out), "--plant", "rigid", "--perturbations", "1e-2,3e-3,1e-3"]
     done = run_exotools(*rigid, "--jobs", "2")
@@ -169,7 +169,7 @@ def test_gait_stability_command_stores_check_prints_and_plots(library_file, tmp_
     plot = run_exotools("gait", "plot", str(out), "--stability", "-o", str(tmp_path / "s.png"))
     assert plot.returncode == 0 and (tmp_path / "s.png").stat().st_size > 10_000
     folder = publish(str(out), tmp_path / "published")
-    assert "falls at" in (folder / "stability.md").read_text()
+    assert "fallen by" in (folder / "stability.md").read_text()
     # a bad request is one line, and nothing is written
     bad = run_exotools("gait", "stability", str(out), "--regulator", "adaptive")
     assert bad.returncode == 2 and "invalid choice" in bad.stderr

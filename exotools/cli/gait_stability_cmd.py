@@ -112,7 +112,7 @@ def record_line(velocity: float, record: dict) -> str:
 
     head = f"{velocity:.3f} m/s  {loop_label(record['loop'])}"
     if record["status"] == "falls":
-        return f"{head}: falls at {record['fell_at_s']:.2f} s from the orbit (no multipliers)"
+        return f"{head}: fallen by {record['fell_at_s']:.2f} s from the orbit (no multipliers)"
     accuracy = record.get("accuracy")
     pm = "" if accuracy is None else f" ± {accuracy:.1e}"
     stable = "stable" if record["largest_modulus"] < 1.0 else "UNSTABLE"

@@ -7,7 +7,8 @@
               "regulator": "none", "estimator": "ground-truth", "time_step_s": 0.001},
      "section": "mid double support after left touchdown",
      "status": "periodic" | "falls",
-     "fell_at_s": null | seconds from the gait's orbit (status "falls"),
+     "fell_at_s": (status "falls") the time from the gait's orbit of the first section crossing
+                  at which the loop is seen fallen (or the first that did not come),
      "coordinates": n, "multipliers": [[re, im], ...] largest modulus first,
      "largest_modulus": ..., "accuracy": ..., "perturbation": ..., "residual": ...,
      "decay": {"coordinate": "pelvis_vx", "kick": 0.05, "deviations": [...]},

@@ -48,13 +48,12 @@ def _strides(spec: WalkingMapSpec, section: SectionState, start: int, states: np
 
 
 class ParallelWalkingMap:
-    """A gait's batch map whose strides run as executor cases, each worker building the loop
-    once and starting every stride from the same section state."""
+    """A gait's batch map whose strides run as executor cases of STRIDES_PER_CASE strides:
+    each case builds the loop once and starts every stride from the same section state."""
 
     def __init__(self, loop: WalkingMap, choice: ExecutorChoice):
         """The loop (already at its section) and where its strides run."""
         self.loop, self.choice = loop, choice
-        self.strides_run = 0
 
     def __call__(self, states: np.ndarray) -> np.ndarray:
         """The images of `states`, in order."""
@@ -69,7 +68,6 @@ class ParallelWalkingMap:
             images = np.empty_like(states)
             for start, part in run_all(self.choice, _strides, calls):
                 images[start : start + len(part)] = part
-        self.strides_run += len(states)
         return images
 
 

@@ -18,14 +18,48 @@ from exotools.stability.plot import loop_label, plot_stability
 FILES = ("stability.json", "stability.md", "stability.png")
 
 
+def _short(commit: str) -> str:
+    head, _, dirty = commit.partition("+")
+    return head[:7] + (f"+{dirty}" if dirty else "")
+
+
 def _cell(record: dict) -> str:
     if record["status"] == "falls":
-        return f"falls at {record['fell_at_s']:.1f} s"
+        return f"fallen by {record['fell_at_s']:.1f} s"
     accuracy = record.get("accuracy")
     pm = "" if accuracy is None else f" ± {accuracy:.1e}"
     decay = record["decay"]["deviations"]
     ratio = f"; kick ratio {decay[1] / decay[0]:.1e}" if len(decay) > 1 else "; kick falls"
     return f"{record['largest_modulus']:.1e}{pm}{ratio}"
+
+
+#: the perturbation sizes of the validation (the test's)
+VALIDATION_SIZES = (3e-2, 1e-2, 3e-3, 1e-3, 3e-4)
+
+
+def validation() -> dict:
+    """The method on Drake's rimless wheel, whose multiplier is cos²(2α): the fixed point,
+    the multiplier found, the accuracy claimed and the error."""
+    import numpy as np
+
+    from exotools.stability.reference_maps import RimlessWheelMap
+    from exotools.stability.return_map import linearize
+
+    wheel = RimlessWheelMap()
+    result = linearize(
+        wheel, np.array([1.1 * wheel.fixed_point]), VALIDATION_SIZES, newton_iterations=5
+    )
+    return {
+        "system": "pydrake.examples.RimlessWheel (default parameters)",
+        "alpha_rad": wheel.alpha,
+        "exact_multiplier": wheel.multiplier,
+        "multiplier": result.largest_modulus,
+        "accuracy": result.accuracy,
+        "error": abs(result.largest_modulus - wheel.multiplier),
+        "perturbation": result.perturbation,
+        "fixed_point_error": abs(result.fixed_point[0] - wheel.fixed_point),
+        "checks": [[c.perturbation, c.largest_modulus] for c in result.checks],
+    }
 
 
 def stability_table(library) -> str:
@@ -51,8 +85,17 @@ def publish(library_path: str, folder: str | Path) -> Path:
     records = [
         {"velocity": g.velocity, "records": g.stability} for g in library.gaits if g.stability
     ]
-    commits = sorted({r["commit"] for g in library.gaits for r in g.stability})
+    commits = sorted({_short(r["commit"]) for g in library.gaits for r in g.stability})
     table = stability_table(library)
+    check = validation()
+    validated = (
+        "\n## Validation\n\n"
+        f"The same code on {check['system']}: multiplier {check['multiplier']:.8f} against "
+        f"cos²(2α) = {check['exact_multiplier']:.8f} (α = π/8), error {check['error']:.1e}, "
+        f"accuracy claimed by the convergence check {check['accuracy']:.1e} (h = "
+        f"{check['perturbation']:g}); the fixed point to {check['fixed_point_error']:.1e} rad/s "
+        "of the closed form.\n"
+    )
     header = (
         "# Return-map stability of the library's gaits\n\n"
         f"Computed by `exotools gait stability` at {', '.join(commits)}. Each cell: the largest "
@@ -63,10 +106,13 @@ def publish(library_path: str, folder: str | Path) -> Path:
     check_replaceable(folder, FILES)
     staging = staging_folder(folder)
     (staging / "stability.json").write_text(
-        json.dumps({"format": "exotools.stability", "version": 1, "gaits": records}, indent=1)
+        json.dumps(
+            {"format": "exotools.stability", "version": 1, "validation": check, "gaits": records},
+            indent=1,
+        )
         + "\n"
     )
-    (staging / "stability.md").write_text(header + table)
+    (staging / "stability.md").write_text(header + table + validated)
     plot_stability(library, staging / "stability.png")
     swap_in(staging, folder)
     return Path(folder)
