@@ -51,6 +51,20 @@ def test_linearize_refuses_bad_perturbations_and_failed_returns():
         linearize(lambda s: np.full_like(s, np.nan), np.zeros(2), (1e-3,))
 
 
+def test_a_size_whose_returns_fail_leaves_the_check():
+    flow = LinearFlowMap(np.diag([-0.5, -1.0]), 1.0)
+
+    def falls_when_far(states):  # returns beyond 0.05 from the fixed point "fall"
+        images = flow(states)
+        images[np.max(np.abs(states), axis=1) > 0.05] = np.nan
+        return images
+
+    result = linearize(falls_when_far, np.zeros(2), (1e-1, 1e-2, 1e-3), newton_iterations=0)
+    assert result.dropped == (1e-1,)
+    assert [c.perturbation for c in result.checks] == [1e-2, 1e-3]
+    assert result.largest_modulus == pytest.approx(np.exp(-0.5), rel=1e-7)
+
+
 # ---------------------------------------------------------------- the walking loop's section
 @pytest.fixture(scope="module")
 def walking_map(library_file):
@@ -107,6 +121,7 @@ def _record(**changes) -> dict:
         "accuracy": 0.01,
         "perturbation": 0.003,
         "residual": 1e-9,
+        "dropped_perturbations": [],
         "decay": {"coordinate": "pelvis_vx", "kick": 0.05, "deviations": [0.05, 0.02]},
     }
     record.update(changes)

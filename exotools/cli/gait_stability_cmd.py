@@ -116,10 +116,12 @@ def record_line(velocity: float, record: dict) -> str:
     accuracy = record.get("accuracy")
     pm = "" if accuracy is None else f" ± {accuracy:.1e}"
     stable = "stable" if record["largest_modulus"] < 1.0 else "UNSTABLE"
+    dropped = record["dropped_perturbations"]
+    fell = f", strides fell at h = {', '.join(f'{h:g}' for h in dropped)}" if dropped else ""
     return (
         f"{head}: largest |multiplier| {record['largest_modulus']:.4f}{pm} ({stable}), "
         f"h = {record['perturbation']:g}, residual {record['residual']:.1e}, "
-        f"{record['coordinates']} coordinates"
+        f"{record['coordinates']} coordinates{fell}"
     )
 
 

@@ -11,6 +11,7 @@
                   at which the loop is seen fallen (or the first that did not come),
      "coordinates": n, "multipliers": [[re, im], ...] largest modulus first,
      "largest_modulus": ..., "accuracy": ..., "perturbation": ..., "residual": ...,
+     "dropped_perturbations": [sizes at which a perturbed stride fell, left out of the check],
      "decay": {"coordinate": "pelvis_vx", "kick": 0.05, "deviations": [...]},
      "commit": "..."}
 
@@ -94,6 +95,11 @@ def check_record(record) -> None:
                 raise ExotoolsError("a multiplier's parts must be finite")
     for key, (low, high) in NUMBERS.items():
         _number(record, key, low, high, optional=key == "accuracy")
+    dropped = record.get("dropped_perturbations")
+    if not isinstance(dropped, list) or len(dropped) > 100:
+        raise ExotoolsError("'dropped_perturbations' must be a list of sizes")
+    for size in dropped:
+        _number({"size": size}, "size", 0.0, 1.0)
     decay = record.get("decay")
     if not isinstance(decay, dict) or set(decay) != {"coordinate", "kick", "deviations"}:
         raise ExotoolsError("'decay' must be an object with coordinate, kick and deviations")

@@ -125,6 +125,7 @@ def linearize_gait(
         largest_modulus=result.largest_modulus,
         accuracy=result.accuracy,
         perturbation=result.perturbation,
+        dropped_perturbations=list(result.dropped),
         residual=result.residual,
     )
     return record, result

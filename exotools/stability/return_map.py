@@ -52,6 +52,7 @@ class Linearization:
     perturbation: float
     accuracy: float | None
     checks: tuple[PerturbationCheck, ...]
+    dropped: tuple[float, ...] = ()  # sizes whose returns failed (NaN), left out of the check
 
     @property
     def largest_modulus(self) -> float:
@@ -112,7 +113,8 @@ def linearize(
     reached, the Jacobian is taken at every size (2n returns each, all in one call of `step`):
     the convergence check keeps the size (not an end, with three or more) whose largest modulus
     differs least from its neighbours', and the larger of those differences is the accuracy
-    claimed.
+    claimed. A size at which a return fails (NaN: a perturbed stride fell) leaves the check and
+    is listed in `dropped`.
     """
     z = np.asarray(guess, dtype=float).copy()
     n = len(z)
@@ -131,22 +133,29 @@ def linearize(
     for _ in range(newton_iterations):
         if np.max(np.abs(residual)) <= tolerance:
             break
-        _, jacobian = _jacobian_at(step, z, middle)
         try:
+            _, jacobian = _jacobian_at(step, z, middle)
             candidate = z - np.linalg.solve(jacobian - np.eye(n), residual)
-        except np.linalg.LinAlgError:
-            break  # a multiplier at exactly 1: no isolated fixed point to move to
-        new_residual = _checked(step(candidate[None, :]), candidate[None, :])[0] - candidate
+            new_residual = _checked(step(candidate[None, :]), candidate[None, :])[0] - candidate
+        except (np.linalg.LinAlgError, ExotoolsError):
+            break  # a multiplier at 1, or a perturbed return failed: keep the point we have
         if np.max(np.abs(new_residual)) >= np.max(np.abs(residual)):
             break  # no closer to a fixed point: keep the point we have
         z, residual = candidate, new_residual
 
     batch = np.vstack([z[None, :]] + [central_difference_states(z, p * scale) for p in sizes])
-    images = _checked(step(batch), batch)
-    jacobians = [
-        central_difference_jacobian(images[1 + 2 * n * k : 1 + 2 * n * (k + 1)], p * scale)
-        for k, p in enumerate(sizes)
-    ]
+    images = np.asarray(step(batch), dtype=float)
+    if images.shape != batch.shape:
+        raise ExotoolsError(f"the return map gave {images.shape} images for {batch.shape} states")
+    if not np.all(np.isfinite(images[0])):
+        raise ExotoolsError("the return from the fixed point failed (NaN: did it fall?)")
+    # a size whose returns failed (a perturbed stride fell) leaves the check
+    blocks = {p: images[1 + 2 * n * k : 1 + 2 * n * (k + 1)] for k, p in enumerate(sizes)}
+    dropped = tuple(p for p in sizes if not np.all(np.isfinite(blocks[p])))
+    sizes = [p for p in sizes if p not in dropped]
+    if not sizes:
+        raise ExotoolsError("the returns failed at every perturbation size (NaN: did they fall?)")
+    jacobians = [central_difference_jacobian(blocks[p], p * scale) for p in sizes]
     moduli = [float(np.abs(sorted_multipliers(j)[0])) for j in jacobians]
     checks = tuple(
         PerturbationCheck(p, m, None if k == 0 else abs(m - moduli[k - 1]))
@@ -171,4 +180,5 @@ def linearize(
         perturbation=sizes[chosen],
         accuracy=accuracy,
         checks=checks,
+        dropped=dropped,
     )
