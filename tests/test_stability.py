@@ -159,13 +159,14 @@ def test_gait_stability_command_stores_check_prints_and_plots(library_file, tmp_
     from exotools.stability.publish import publish
 
     out = tmp_path / "library.json"
-    common = ["gait", "stability", "--warmup-strides", "0", "--newton-iterations", "0"]
-    done = run_exotools(*common, str(library_file), "--plant", "device", "-o", str(out))
+    # the device does not walk the paper's 0.15 m/s gait: it falls while warming up
+    done = run_exotools("gait", "stability", str(library_file), "--plant", "device", "-o", str(out))
     assert done.returncode == 0, done.stderr
     assert "fallen by" in done.stdout + done.stderr
-    # the rigid plant walks it: a periodic record beside the device's, in the same file
-    rigid = [*common, str(out), "--plant", "rigid", "--perturbations", "1e-2,3e-3,1e-3"]
-    done = run_exotools(*rigid, "--jobs", "2")
+    # the rigid plant walks it: a periodic record beside the device's, in the same file (one
+    # size and no warm-up, to keep the test short)
+    short = ["--warmup-strides", "0", "--newton-iterations", "0", "--perturbations", "3e-3"]
+    done = run_exotools("gait", "stability", str(out), "--plant", "rigid", *short, "--jobs", "2")
     assert done.returncode == 0, done.stderr
     assert "<- kept" in done.stderr  # the convergence check, printed
     records = GaitLibrary.load(out).gaits[0].stability
@@ -175,7 +176,7 @@ def test_gait_stability_command_stores_check_prints_and_plots(library_file, tmp_
     ]
     periodic = records[1]
     assert periodic["coordinates"] == 3 + 12 + 6 + 12
-    assert periodic["perturbation"] == 3e-3  # the one interior size
+    assert periodic["perturbation"] == 3e-3
     # the kick decays: the loop is stable, and the record says so
     assert periodic["largest_modulus"] < 1.0
     assert periodic["decay"]["deviations"][1] < periodic["decay"]["deviations"][0]

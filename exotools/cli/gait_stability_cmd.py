@@ -115,7 +115,11 @@ def record_line(velocity: float, record: dict) -> str:
         return f"{head}: fallen by {record['fell_at_s']:.2f} s from the orbit (no multipliers)"
     accuracy = record.get("accuracy")
     pm = "" if accuracy is None else f" ± {accuracy:.1e}"
+    from exotools.gait.stability_record import settled
+
     stable = "stable" if record["largest_modulus"] < 1.0 else "UNSTABLE"
+    if not settled(record):
+        stable = "NOT SETTLED on a fixed point"
     dropped = record["dropped_perturbations"]
     fell = f", strides fell at h = {', '.join(f'{h:g}' for h in dropped)}" if dropped else ""
     return (

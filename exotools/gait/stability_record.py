@@ -18,7 +18,8 @@
 `decay` follows a kick at the fixed point stride by stride: |z_k − z*| after each stride.
 
 A "falls" record has no multipliers: the loop leaves the orbit's neighbourhood before a
-stride's map can be taken.
+stride's map can be taken. A "periodic" record whose residual exceeds SETTLED_RESIDUAL walks
+but did not settle on a period-one orbit (`settled`).
 """
 
 from __future__ import annotations
@@ -44,6 +45,10 @@ NUMBERS = {
     "residual": (0.0, 1e6),
 }
 MAX_COORDINATES = 1000
+#: a "periodic" record whose |P(z) − z| exceeds this (scaled ∞-norm) did not settle on a
+#: period-one orbit: a tenth of the smallest default perturbation size (1e-3), below which a
+#: fixed point's error no longer moves the finite differences
+SETTLED_RESIDUAL = 1e-4
 
 
 def _number(record: dict, key: str, low: float, high: float, optional: bool = False) -> None:
@@ -119,3 +124,9 @@ def check_record(record) -> None:
 def same_loop(a: dict, b: dict) -> bool:
     """Whether two records are of the same closed loop (a new one replaces the old)."""
     return a["loop"] == b["loop"]
+
+
+def settled(record: dict) -> bool:
+    """Whether a periodic record's loop settled on its fixed point (residual ≤ SETTLED_RESIDUAL):
+    otherwise its multipliers are the Jacobian's where the warm-up and Newton left it."""
+    return record["status"] == "periodic" and record["residual"] <= SETTLED_RESIDUAL

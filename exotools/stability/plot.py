@@ -1,5 +1,5 @@
 """The figure of a library's stability records: the largest multiplier against velocity, and
-every multiplier in the complex plane against the unit circle."""
+every multiplier's modulus, both on log axes against |λ| = 1."""
 
 from __future__ import annotations
 
@@ -8,6 +8,10 @@ from pathlib import Path
 import numpy as np
 
 from exotools.errors import ExotoolsError
+from exotools.gait.stability_record import settled
+
+#: where a loop that falls is drawn (above |λ| = 1, on the log axis)
+FALLS_AT = 3.0
 
 
 def loop_label(loop: dict) -> str:
@@ -38,38 +42,68 @@ def plot_stability(library, path: Path) -> None:
         )
     fig, (left, right) = plt.subplots(1, 2, figsize=(12, 4.8))
     markers = "osD^v<>"
-    top = 1.05
     for k, (label, rows) in enumerate(sorted(loops.items())):
-        marker = markers[k % len(markers)]
-        periodic = [(v, r) for v, r in rows if r["status"] == "periodic"]
+        marker, color = markers[k % len(markers)], f"C{k}"
+        periodic = [(v, r) for v, r in rows if settled(r)]
+        unsettled = [(v, r) for v, r in rows if r["status"] == "periodic" and not settled(r)]
         falls = [v for v, r in rows if r["status"] == "falls"]
+        left.plot([], [], marker=marker, color=color, label=label)
         if periodic:
-            v = [x for x, _ in periodic]
-            m = [r["largest_modulus"] for _, r in periodic]
-            e = [r.get("accuracy") or 0.0 for _, r in periodic]
-            top = max(top, 1.1 * max(m))
-            line = left.errorbar(v, m, yerr=e, marker=marker, capsize=3, label=label)
-            color = line[0].get_color()
-            for _, r in periodic:
-                z = np.array(r["multipliers"])
-                right.scatter(z[:, 0], z[:, 1], s=12, marker=marker, color=color, alpha=0.6)
-        else:
-            color = f"C{k}"
-            left.plot([], [], marker=marker, color=color, label=label)
+            m = np.array([r["largest_modulus"] for _, r in periodic])
+            e = np.array([r.get("accuracy") or 0.0 for _, r in periodic])
+            # on a log axis an error bar cannot reach 0: its lower end stops at a tenth
+            left.errorbar(
+                [v for v, _ in periodic],
+                m,
+                yerr=[np.minimum(e, 0.9 * m), e],
+                marker=marker,
+                color=color,
+                capsize=3,
+            )
+            for v, r in periodic:  # every multiplier's modulus, a strip per gait and loop
+                moduli = np.hypot(*np.array(r["multipliers"]).T)
+                x = np.full(len(moduli), v + 0.002 * (k - 1))
+                right.scatter(x, np.maximum(moduli, 1e-8), s=10, marker=marker, color=color)
+        if unsettled:
+            left.scatter(
+                [v for v, _ in unsettled],
+                [min(r["largest_modulus"], FALLS_AT) for _, r in unsettled],
+                marker=marker,
+                s=60,
+                facecolors="none",
+                edgecolors=color,
+            )
         if falls:
-            left.scatter(falls, [top * 0.97] * len(falls), marker="x", s=60, color=color)
+            left.scatter(falls, [FALLS_AT] * len(falls), marker="x", s=60, color=color)
     left.axhline(1.0, color="0.3", lw=1, ls="--")
-    left.text(left.get_xlim()[0], 1.0, " |λ| = 1", va="bottom", fontsize=8, color="0.3")
-    left.set_ylim(0.0, top)
+    left.set_yscale("log")
+    left.set_ylim(top=3 * FALLS_AT)
+    left.text(
+        0.01,
+        1.0,
+        " |λ| = 1",
+        va="bottom",
+        fontsize=8,
+        color="0.3",
+        transform=left.get_yaxis_transform(),
+    )
+    left.text(
+        0.01,
+        FALLS_AT,
+        " falls",
+        va="bottom",
+        fontsize=8,
+        color="0.3",
+        transform=left.get_yaxis_transform(),
+    )
     left.set_xlabel("gait velocity (m/s)")
     left.set_ylabel("largest |multiplier| per stride")
-    left.set_title("Return-map stability (× at the top: falls, no orbit)")
+    left.set_title("Return-map stability (×: falls; hollow: not settled on an orbit)", fontsize=10)
     left.legend(fontsize=8)
-    circle = np.linspace(0.0, 2 * np.pi, 200)
-    right.plot(np.cos(circle), np.sin(circle), color="0.3", lw=1, ls="--")
-    right.set_aspect("equal")
-    right.set_xlabel("Re λ")
-    right.set_ylabel("Im λ")
-    right.set_title("Every multiplier, every gait")
+    right.axhline(1.0, color="0.3", lw=1, ls="--")
+    right.set_yscale("log")
+    right.set_xlabel("gait velocity (m/s)")
+    right.set_ylabel("|multiplier| (below 1e-8 drawn at 1e-8)")
+    right.set_title("Every multiplier of the settled gaits", fontsize=10)
     fig.tight_layout()
     save_figure(fig, path)

@@ -30,7 +30,10 @@ def _cell(record: dict) -> str:
     pm = "" if accuracy is None else f" ± {accuracy:.1e}"
     decay = record["decay"]["deviations"]
     ratio = f"; kick ratio {decay[1] / decay[0]:.1e}" if len(decay) > 1 else "; kick falls"
-    return f"{record['largest_modulus']:.1e}{pm}{ratio}"
+    from exotools.gait.stability_record import settled
+
+    unsettled = "" if settled(record) else f" (not settled: residual {record['residual']:.1e})"
+    return f"{record['largest_modulus']:.1e}{pm}{ratio}{unsettled}"
 
 
 #: the perturbation sizes of the validation (the test's)
