@@ -156,6 +156,7 @@ def test_stability_records_are_checked_on_read(library_file, tmp_path):
 
 def test_gait_stability_command_stores_check_prints_and_plots(library_file, tmp_path):
     from exotools.gait.library import GaitLibrary
+    from exotools.gait.stability_record import SETTLED_RESIDUAL
     from exotools.stability.publish import publish
 
     out = tmp_path / "library.json"
@@ -168,18 +169,19 @@ def test_gait_stability_command_stores_check_prints_and_plots(library_file, tmp_
     short = ["--warmup-strides", "0", "--newton-iterations", "0", "--perturbations", "3e-3"]
     done = run_exotools("gait", "stability", str(out), "--plant", "rigid", *short, "--jobs", "2")
     assert done.returncode == 0, done.stderr
-    assert "<- kept" in done.stderr  # the convergence check, printed
+    assert "<- kept" in done.stdout  # the convergence check, printed
     records = GaitLibrary.load(out).gaits[0].stability
     assert [(r["loop"]["plant"], r["status"]) for r in records] == [
         ("device", "falls"),
         ("rigid", "periodic"),
     ]
     periodic = records[1]
-    assert periodic["coordinates"] == 3 + 12 + 6 + 12
+    assert periodic["coordinates"] == 3 + 12 + 6 + 12 == len(periodic["multipliers"])
     assert periodic["perturbation"] == 3e-3
-    # the kick decays: the loop is stable, and the record says so
-    assert periodic["largest_modulus"] < 1.0
-    assert periodic["decay"]["deviations"][1] < periodic["decay"]["deviations"][0]
+    assert len(periodic["decay"]["deviations"]) == 6  # the kick, then five strides
+    # without a warm-up the loop is not yet on its orbit: the record and the line say which
+    line = next(x for x in done.stdout.splitlines() if "rigid" in x)
+    assert ("NOT SETTLED" in line) == (periodic["residual"] > SETTLED_RESIDUAL)
     check = run_exotools("gait", "check", str(out))
     assert check.stdout.count("stability:") == 2
     plot = run_exotools("gait", "plot", str(out), "--stability", "-o", str(tmp_path / "s.png"))
