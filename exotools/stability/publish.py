@@ -65,6 +65,56 @@ def validation() -> dict:
     }
 
 
+#: the roughness sweep: one section coordinate moved through SWEEP_SIZES at 0.10 m/s, on three
+#: device variants, watching the next section's pelvis forward velocity
+SWEEP_VELOCITY = 0.1
+SWEEP_COORDINATE = "q_left_knee"
+SWEEP_WATCHED = "pelvis_vx"
+SWEEP_SIZES = tuple(round(h, 6) for h in (-3e-3, -2e-3, -1e-3, -5e-4, 0.0, 5e-4, 1e-3, 2e-3, 3e-3))
+SWEEP_PLANTS = {
+    "device": {},
+    "device, rigid contact": {"contact": {"model": "rigid"}},
+    "device, no Coulomb friction": {"joints": {"coulomb_friction": 0.0}},
+}
+
+
+def roughness_sweep(library_path: str) -> dict:
+    """For each SWEEP_PLANTS variant: the next section's SWEEP_WATCHED minus its linear fit,
+    as SWEEP_COORDINATE moves through SWEEP_SIZES (what a smooth map would keep near zero)."""
+    import numpy as np
+
+    from exotools.stability.walking_map import WalkingMap, WalkingMapSpec
+
+    rows = {}
+    for name, overrides in SWEEP_PLANTS.items():
+        spec = WalkingMapSpec(library_path, SWEEP_VELOCITY, plant_overrides=overrides)
+        loop = WalkingMap(spec)
+        names = loop.coordinate_names
+        k, j = names.index(SWEEP_COORDINATE), names.index(SWEEP_WATCHED)
+        z0 = loop.reduced()
+        watched = []
+        for h in SWEEP_SIZES:
+            z = z0.copy()
+            z[k] += h
+            watched.append(loop.stride(z)[j])
+        fit = np.polyval(np.polyfit(SWEEP_SIZES, watched, 1), SWEEP_SIZES)
+        rows[name] = [float(x) for x in np.asarray(watched) - fit]
+    return rows
+
+
+def sweep_table(rows: dict) -> str:
+    """The sweep as markdown: one row per variant, the largest departure last."""
+    head = " | ".join(f"{h:+g}" for h in SWEEP_SIZES)
+    lines = [
+        f"| {SWEEP_COORDINATE} + h: h = | {head} | largest |",
+        "|---|" + "---|" * (len(SWEEP_SIZES) + 1),
+    ]
+    for name, values in rows.items():
+        cells = " | ".join(f"{v:+.1e}" for v in values)
+        lines.append(f"| {name} | {cells} | {max(abs(v) for v in values):.1e} |")
+    return "\n".join(lines) + "\n"
+
+
 def stability_table(library) -> str:
     """A markdown table: one row per gait, one column per closed loop."""
     loops = sorted({loop_label(r["loop"]) for g in library.gaits for r in g.stability})
@@ -99,6 +149,13 @@ def publish(library_path: str, folder: str | Path) -> Path:
         f"{check['perturbation']:g}); the fixed point to {check['fixed_point_error']:.1e} rad/s "
         "of the closed form.\n"
     )
+    sweep = roughness_sweep(library_path)
+    roughness = (
+        "\n## Roughness of the device's map\n\n"
+        f"At {SWEEP_VELOCITY:g} m/s, no regulator: the next section's {SWEEP_WATCHED} (m/s) "
+        f"minus its straight-line fit, as {SWEEP_COORDINATE} moves by h (rad) from the fixed "
+        "point. A smooth map keeps it at the curvature's size.\n\n" + sweep_table(sweep)
+    )
     header = (
         "# Return-map stability of the library's gaits\n\n"
         f"Computed by `exotools gait stability` at {', '.join(commits)}. Each cell: the largest "
@@ -110,12 +167,18 @@ def publish(library_path: str, folder: str | Path) -> Path:
     staging = staging_folder(folder)
     (staging / "stability.json").write_text(
         json.dumps(
-            {"format": "exotools.stability", "version": 1, "validation": check, "gaits": records},
+            {
+                "format": "exotools.stability",
+                "version": 1,
+                "validation": check,
+                "roughness_sweep": {"sizes": list(SWEEP_SIZES), "departures": sweep},
+                "gaits": records,
+            },
             indent=1,
         )
         + "\n"
     )
-    (staging / "stability.md").write_text(header + table + validated)
+    (staging / "stability.md").write_text(header + table + validated + roughness)
     plot_stability(library, staging / "stability.png")
     swap_in(staging, folder)
     return Path(folder)

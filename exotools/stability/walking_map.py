@@ -69,7 +69,7 @@ class WalkingMapSpec:
     plant_overrides: dict = dataclasses.field(default_factory=dict)
     regulator: Literal["none", "lateral"] = "none"
     time_step_s: float = 1e-3
-    warmup_strides: int = 8
+    warmup_strides: int = 4
 
     def check(self) -> None:
         """The regulator is one a return map is defined for; the warm-up is a stride or more."""
