@@ -1,6 +1,7 @@
 """exotools.stability: return-map multipliers against answers known in closed form."""
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -187,7 +188,9 @@ def test_gait_stability_command_stores_check_prints_and_plots(library_file, tmp_
     plot = run_exotools("gait", "plot", str(out), "--stability", "-o", str(tmp_path / "s.png"))
     assert plot.returncode == 0 and (tmp_path / "s.png").stat().st_size > 10_000
     folder = publish(str(out), tmp_path / "published")
-    assert "fallen by" in (folder / "stability.md").read_text()
+    page = (folder / "stability.md").read_text()
+    assert "fallen by" in page and "Not swept: the library has no gait at 0.1 m/s" in page
+    assert abs(json.loads((folder / "stability.json").read_text())["validation"]["error"]) < 1e-4
     # a bad request is one line, and nothing is written
     bad = run_exotools("gait", "stability", str(out), "--regulator", "adaptive")
     assert bad.returncode == 2 and "invalid choice" in bad.stderr

@@ -149,13 +149,17 @@ def publish(library_path: str, folder: str | Path) -> Path:
         f"{check['perturbation']:g}); the fixed point to {check['fixed_point_error']:.1e} rad/s "
         "of the closed form.\n"
     )
-    sweep = roughness_sweep(library_path)
-    roughness = (
-        "\n## Roughness of the device's map\n\n"
-        f"At {SWEEP_VELOCITY:g} m/s, no regulator: the next section's {SWEEP_WATCHED} (m/s) "
-        f"minus its straight-line fit, as {SWEEP_COORDINATE} moves by h (rad) from the fixed "
-        "point. A smooth map keeps it at the curvature's size.\n\n" + sweep_table(sweep)
-    )
+    roughness = "\n## Roughness of the device's map\n\n"
+    if any(abs(v - SWEEP_VELOCITY) < 1e-9 for v in library.velocities):
+        sweep = roughness_sweep(library_path)
+        roughness += (
+            f"At {SWEEP_VELOCITY:g} m/s, no regulator: the next section's {SWEEP_WATCHED} (m/s) "
+            f"minus its straight-line fit, as {SWEEP_COORDINATE} moves by h (rad) from the fixed "
+            "point. A smooth map keeps it at the curvature's size.\n\n" + sweep_table(sweep)
+        )
+    else:
+        sweep = None
+        roughness += f"Not swept: the library has no gait at {SWEEP_VELOCITY:g} m/s.\n"
     header = (
         "# Return-map stability of the library's gaits\n\n"
         f"Computed by `exotools gait stability` at {', '.join(commits)}. Each cell: the largest "
@@ -171,7 +175,7 @@ def publish(library_path: str, folder: str | Path) -> Path:
                 "format": "exotools.stability",
                 "version": 1,
                 "validation": check,
-                "roughness_sweep": {"sizes": list(SWEEP_SIZES), "departures": sweep},
+                "roughness_sweep": sweep and {"sizes": list(SWEEP_SIZES), "departures": sweep},
                 "gaits": records,
             },
             indent=1,
