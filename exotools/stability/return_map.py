@@ -66,11 +66,12 @@ def sorted_multipliers(jacobian: np.ndarray) -> np.ndarray:
     return values[np.argsort(-np.abs(values), kind="stable")]
 
 
-def _checked(images: np.ndarray, states: np.ndarray) -> np.ndarray:
+def _checked(images: np.ndarray, states: np.ndarray, allow_nan: bool = False) -> np.ndarray:
+    """The images as floats, of the states' shape; NaN (a failed return) only if allowed."""
     images = np.asarray(images, dtype=float)
     if images.shape != states.shape:
         raise ExotoolsError(f"the return map gave {images.shape} images for {states.shape} states")
-    if not np.all(np.isfinite(images)):
+    if not allow_nan and not np.all(np.isfinite(images)):
         raise ExotoolsError("the return map gave NaN or infinity (did a return fail?)")
     return images
 
@@ -144,9 +145,7 @@ def linearize(
         z, residual = candidate, new_residual
 
     batch = np.vstack([z[None, :]] + [central_difference_states(z, p * scale) for p in sizes])
-    images = np.asarray(step(batch), dtype=float)
-    if images.shape != batch.shape:
-        raise ExotoolsError(f"the return map gave {images.shape} images for {batch.shape} states")
+    images = _checked(step(batch), batch, allow_nan=True)
     if not np.all(np.isfinite(images[0])):
         raise ExotoolsError("the return from the fixed point failed (NaN: did it fall?)")
     # a size whose returns failed (a perturbed stride fell) leaves the check
