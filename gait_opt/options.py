@@ -94,6 +94,28 @@ class Contact:
 
 
 @dataclass(frozen=True)
+class Effort:
+    """[effort]: the share of each drive's limit the plan leaves free, per joint role (the
+    servo's torque beyond the plan needs it)."""
+
+    hip_frontal: float
+    hip_transverse: float
+    hip_sagittal: float
+    knee: float
+    ankle_sagittal: float
+    ankle_frontal: float
+
+    def check(self, where: str) -> None:
+        """Each reserve in [0, 0.95]: the plan keeps at least 5 % of every limit."""
+        for name in ROLES:
+            _within(where, name, getattr(self, name), 0.0, 0.95)
+
+
+#: the joint roles of a leg, as the model's joints are named after them (left_knee, ...)
+ROLES = ("hip_frontal", "hip_transverse", "hip_sagittal", "knee", "ankle_sagittal", "ankle_frontal")
+
+
+@dataclass(frozen=True)
 class Torso:
     """[torso]: bounds of the pelvis orientation (degrees)."""
 
@@ -238,6 +260,7 @@ class GaitOptions:
 
     transcription: Transcription
     contact: Contact
+    effort: Effort
     torso: Torso
     swing: Swing
     cost: Cost

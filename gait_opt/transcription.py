@@ -36,6 +36,7 @@ from gait_opt.drake_glue import block_evaluator, scalar_cost_evaluator
 from gait_opt.hybrid import CYCLE, transition
 from gait_opt.knot_functions import KnotFunctions, SoleGeometry
 from gait_opt.mirror import SWAP, Mirror
+from gait_opt.options import ROLES
 from gait_opt.trajectory import DomainTrajectory, GaitTrajectory, knot_counts
 
 
@@ -271,6 +272,18 @@ class GaitProblem:
         )
 
     # ------------------------------------------------------------------ bounds
+    def _effort_reserve(self) -> np.ndarray:
+        """Per actuated joint, the share of its limit `[effort]` keeps out of the plan: the
+        joint's role is its name after the side (left_knee -> knee)."""
+        reserve = self.options["effort"]
+        shares = []
+        for name in list(self.model.names[2:]):
+            role = name.split("_", 1)[-1]
+            if role not in ROLES:
+                raise ExotoolsError(f"joint {name!r} has no role of {ROLES}: no [effort] reserve")
+            shares.append(reserve[role])
+        return np.array(shares)
+
     def _add_bounds(self) -> None:
         prog, model, tr = self.prog, self.model, self.options["transcription"]
         for d, dom in enumerate(self.domains):
@@ -291,7 +304,7 @@ class GaitProblem:
         vmax = model.velocityLimit[6:]
         for v in self.v:
             prog.AddBoundingBoxConstraint(-vmax, vmax, v[6:])
-        effort = model.effortLimit[6:] / self.u_scale
+        effort = model.effortLimit[6:] * (1.0 - self._effort_reserve()) / self.u_scale
         cone = self.cone()
         below = np.full(len(cone), -np.inf)
         for knot in self._all_knots():

@@ -356,3 +356,25 @@ def test_mirror_is_an_automorphism_and_detects_an_asymmetric_model(pin_model, so
     inertia = heavier.inertias[thigh]
     heavier.inertias[thigh] = pin.Inertia(inertia.mass + 1.0, inertia.lever, inertia.inertia)
     assert not Mirror(heavier).holds(soles, rng)
+
+
+def test_the_effort_reserve_bounds_every_knot_torque(pin_model, soles):
+    """With `[effort]` reserves, every knot's torque variable is bounded at (1 - reserve) of its
+    joint's limit, per joint role; a joint outside the six roles is refused by name."""
+    reserve = {"ankle_frontal": 0.75, "knee": 0.25}
+    options = load_options(overrides={**COARSE, **{f"effort.{k}": v for k, v in reserve.items()}})
+    guess = initial_guess(pin_model, soles, 0.15, options)
+    problem = GaitProblem(pin_model, ContactModel(soles, 0.1375, 0.0595, 0.7), options, 0.15, guess)
+    names = list(pin_model.names[2:])
+    share = np.array([1.0 - reserve.get(n.split("_", 1)[1], 0.0) for n in names])
+    expected = pin_model.effortLimit[6:] * share / problem.u_scale
+    knot = next(iter(problem._all_knots()))
+    bounds = [
+        b.evaluator()
+        for b in problem.prog.bounding_box_constraints()
+        if {problem.prog.FindDecisionVariableIndex(v) for v in b.variables()}
+        == {problem.prog.FindDecisionVariableIndex(v) for v in knot.u}
+    ]
+    assert len(bounds) == 1
+    np.testing.assert_allclose(bounds[0].upper_bound(), expected)
+    np.testing.assert_allclose(bounds[0].lower_bound(), -expected)

@@ -12,6 +12,9 @@ from exotools.simulation.landing import (
     edge_share,
     landings,
     settle_time,
+    sole_tilts,
+    sole_up_vectors,
+    stance_edges,
     unloaded_share,
 )
 from exotools.simulation.landing_probe import ground_landing
@@ -73,6 +76,43 @@ def test_unloaded_and_edge_shares():
     tilt[t < 0.25, 0] = 2 * EDGE_TILT_RAD
     tilt[:, 1] = 2 * EDGE_TILT_RAD * (t < 1.0)  # the swinging right sole: does not count
     assert edge_share(phase, tilt) == pytest.approx(0.25 / np.mean(ss) / len(t) * 1000, rel=0.02)
+
+
+def test_stance_edges_name_the_edge_each_stance_sole_rocks_on():
+    """Two free soles on a Drake plant, posed by rotations: the left stance sole rolled by
+    +1 degree (its +y, outer side up) rests on its inner edge, then pitched toe-down; the right
+    stance sole rolled by +1 degree (its inner side up) rests on its outer edge."""
+    from pydrake.math import RigidTransform, RotationMatrix
+    from pydrake.multibody.plant import MultibodyPlant
+    from pydrake.multibody.tree import SpatialInertia
+
+    plant = MultibodyPlant(0.0)
+    bodies = {
+        side: plant.AddRigidBody(side, SpatialInertia.SolidBoxWithMass(1.0, 0.2, 0.1, 0.05))
+        for side in ("left", "right")
+    }
+    plant.Finalize()
+    context = plant.CreateDefaultContext()
+    t, phase, _ = _synthetic_step(False)
+    roll, pitch = (
+        RotationMatrix.MakeXRotation(np.deg2rad(1)),
+        RotationMatrix.MakeYRotation(np.deg2rad(1)),
+    )
+    states = []
+    for time in t:
+        left = roll if time < 0.5 else pitch if time < 1.0 else RotationMatrix()
+        right = roll if time >= 1.5 else RotationMatrix()
+        plant.SetFreeBodyPose(context, bodies["left"], RigidTransform(left))
+        plant.SetFreeBodyPose(context, bodies["right"], RigidTransform(right))
+        states.append(plant.GetPositions(context).copy())
+    up = sole_up_vectors(plant, bodies, np.array(states))
+    assert sole_tilts(up)[0] == pytest.approx([np.deg2rad(1), 0.0], abs=1e-9)
+    edges = stance_edges(phase, up)
+    ss = np.sum(phase[:, 3] != 0)
+    assert edges["inner"] == pytest.approx(500 / ss, abs=1e-9)
+    assert edges["toe"] == pytest.approx(500 / ss, abs=1e-9)
+    assert edges["outer"] == pytest.approx(500 / ss, abs=1e-9)  # the right stance, 1.5-2 s
+    assert edges["heel"] == 0.0
 
 
 def test_settle_time_is_the_last_exit_from_the_band():

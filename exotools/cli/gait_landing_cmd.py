@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 from exotools.errors import ExotoolsError
+from exotools.simulation.landing_probe import BEFORE_FALL_S
 
 
 def register(sub) -> None:
@@ -26,6 +27,15 @@ def register(sub) -> None:
     landing.add_argument("--start", choices=("orbit", "rest"), default="orbit")
     landing.add_argument("--plant", default="device", metavar="PLANT")
     landing.add_argument("--jobs", type=int, default=1, metavar="N")
+    variant = landing.add_argument_group(
+        "the simulated model and disturbances (exotools simulate's; the gaits stay the library's)"
+    )
+    variant.add_argument("--patient-mass", type=float, metavar="KG")
+    variant.add_argument("--pelvis-mass-delta", type=float, metavar="KG")
+    variant.add_argument("--pelvis-com-offset", type=float, metavar="M")
+    variant.add_argument(
+        "--push", action="append", default=[], metavar="T:DURATION:FX[,FY]", help="repeatable"
+    )
     landing.add_argument(
         "--beside",
         metavar="RESULTS.json",
@@ -52,7 +62,7 @@ def _walk(task: tuple) -> dict:
     from exotools.simulation.landing_probe import probe_walk
     from exotools.simulation.scenario import Scenario
 
-    library, velocity, seed, duration, start, plant = task
+    library, velocity, seed, duration, start, plant, variant = task
     scenario = Scenario(
         library=library,
         velocity=velocity,
@@ -62,11 +72,32 @@ def _walk(task: tuple) -> dict:
         duration_s=duration,
         seed=seed,
         plant=plant,
+        **variant,
     )
     try:
         return probe_walk(scenario, warmup_steps=1 if start == "orbit" else 6)
     except ValueError as e:
         return {"velocity": velocity, "seed": seed, "error": str(e)}
+
+
+def _variant(args: argparse.Namespace, velocity: float) -> dict:
+    """The scenario keys of the model and push flags given, checked as `exotools simulate`
+    checks them: a scenario of the first walk, resolved (its model built)."""
+    from exotools.simulation.scenario import resolve, scenario_from_table
+
+    variant = {
+        key: value
+        for key, value in (
+            ("patient_mass_kg", args.patient_mass),
+            ("pelvis_mass_delta_kg", args.pelvis_mass_delta),
+            ("pelvis_com_offset_m", args.pelvis_com_offset),
+            ("pushes", tuple(args.push) if args.push else None),
+        )
+        if value is not None
+    }
+    table = {"library": args.library, "velocity": velocity, "duration_s": args.duration}
+    resolve(scenario_from_table({**table, **variant}, "the variant"))
+    return variant
 
 
 def run_landing(args: argparse.Namespace) -> int:
@@ -94,6 +125,7 @@ def run_landing(args: argparse.Namespace) -> int:
         if not 0 < args.duration <= 600 or not 1 <= args.jobs <= 64:  # NaN fails too
             raise ExotoolsError("--duration in (0, 600] s, --jobs in [1, 64]")
         plant = load_plant(args.plant)
+        variant = _variant(args, velocities[0])
         beside = None
         if args.beside:
             beside = json.loads(Path(args.beside).read_text())
@@ -112,7 +144,7 @@ def run_landing(args: argparse.Namespace) -> int:
         plant, mass, c["sole_half_length"], c["sole_half_width"], c["friction"], speed
     )
     tasks = [
-        (args.library, v, s, args.duration, args.start, args.plant)
+        (args.library, v, s, args.duration, args.start, args.plant, variant)
         for v in velocities
         for s in seeds
     ]
@@ -134,6 +166,7 @@ def run_landing(args: argparse.Namespace) -> int:
         "plant": args.plant,
         "start": args.start,
         "duration_s": args.duration,
+        "variant": {k: list(v) if isinstance(v, tuple) else v for k, v in variant.items()},
         "weight_n": mass * GRAVITY,
         "ground": ground,
         "walks": walks,
@@ -156,9 +189,11 @@ def landing_table(record: dict) -> str:
         return "—" if x is None or (isinstance(x, float) and x != x) else fmt.format(x)
 
     g = record["ground"]
+    variant = ", ".join(f"{k} {v}" for k, v in record.get("variant", {}).items())
     lines = [
         f"# Landings on the device ({record['plant']}, from the {record['start']}, "
-        f"lateral regulator, ground truth, {record['duration_s']:g} s)",
+        f"lateral regulator, ground truth, {record['duration_s']:g} s"
+        f"{', ' + variant if variant else ''})",
         "",
         f"Library `{record['library']}`. The ground alone: {g['mass_kg']:.1f} kg on one sole at "
         f"{g['speed_m_s']:g} m/s takes the weight (within 5 %) {cell(g['settle_s'])} s after "
@@ -181,5 +216,26 @@ def landing_table(record: dict) -> str:
             f"| {cell(w['double_support_unloaded_share'], '{:.0%}')} "
             f"| {cell(w['single_support_edge_share'], '{:.0%}')} "
             f"| {cell(cop['sagittal_m'])} / {cell(cop['frontal_m'])} |"
+        )
+    lines += [
+        "",
+        f"What fells a run, measured from the first measured landing to {BEFORE_FALL_S:g} s "
+        "before its fall (or its end): the share of single support with the stance sole on "
+        "each edge, the share of samples with a drive at its effort limit, the pelvis roll's "
+        "peak.",
+        "",
+        "| v (m/s) | seed | fell at (s) | outer | inner | toe | heel | at the limit "
+        "| roll peak (°) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for w in record["walks"]:
+        if "error" in w:
+            continue
+        e = w["stance_edges_before_fall"]
+        lines.append(
+            f"| {w['velocity']:g} | {w['seed']} | {cell(w['fell_at_s'], '{:.2f}')} "
+            + "".join(f"| {cell(e[k], '{:.0%}')} " for k in ("outer", "inner", "toe", "heel"))
+            + f"| {cell(w['saturated_share_before_fall'], '{:.1%}')} "
+            f"| {cell(w['pelvis_roll_peak_deg_before_fall'], '{:.1f}')} |"
         )
     return "\n".join(lines) + "\n"

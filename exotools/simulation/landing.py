@@ -115,17 +115,45 @@ def edge_share(phase: np.ndarray, stance_tilt: np.ndarray) -> float:
     return float(np.mean(stance_tilt[ss][np.arange(stance.size), stance] > EDGE_TILT_RAD))
 
 
-def sole_tilts(plant, sole_bodies: dict[str, object], plant_state: np.ndarray) -> np.ndarray:
-    """Each sample's tilt (rad) of each sole's normal from the vertical, SIDES order."""
+def sole_up_vectors(plant, sole_bodies: dict[str, object], plant_state: np.ndarray) -> np.ndarray:
+    """Each sample's world vertical in each sole's frame (samples x SIDES x 3): (0, 0, 1) on a
+    flat sole; its x and y tell which edge the sole rocks on."""
     context = plant.CreateDefaultContext()
     nq = plant.num_positions()
-    out = np.empty((len(plant_state), len(SIDES)))
+    out = np.empty((len(plant_state), len(SIDES), 3))
     for k, x in enumerate(plant_state):
         plant.SetPositions(context, x[:nq])
         for j, side in enumerate(SIDES):
-            z = plant.EvalBodyPoseInWorld(context, sole_bodies[side]).rotation().matrix()[:, 2]
-            out[k, j] = np.arccos(np.clip(z[2], -1.0, 1.0))
+            out[k, j] = plant.EvalBodyPoseInWorld(context, sole_bodies[side]).rotation().row(2)
     return out
+
+
+def sole_tilts(up: np.ndarray) -> np.ndarray:
+    """Each sample's tilt (rad) of each sole's normal from the vertical, from `sole_up_vectors`."""
+    return np.arccos(np.clip(up[..., 2], -1.0, 1.0))
+
+
+def stance_edges(phase: np.ndarray, up: np.ndarray) -> dict[str, float]:
+    """The share of single-support samples whose stance sole is tilted beyond EDGE_TILT_RAD,
+    by the edge it rests on: the outer or inner side, the toe or the heel (the larger of the
+    roll and pitch decides). A sole rolled onto its outer edge has the world's vertical leaning
+    inward in its frame: -y for the left sole, +y for the right."""
+    ss = phase[:, 3] != 0
+    kinds = ("outer", "inner", "toe", "heel")
+    if not np.any(ss):
+        return dict.fromkeys(kinds, np.nan)
+    stance = np.where(phase[ss, 3] > 0, 1, 0)  # left swinging: the right sole stands
+    u = up[ss][np.arange(stance.size), stance]
+    tilted = np.arccos(np.clip(u[:, 2], -1.0, 1.0)) > EDGE_TILT_RAD
+    outward = np.where(stance == 0, -u[:, 1], u[:, 1])
+    toe_down = -u[:, 0]
+    side = np.abs(outward) >= np.abs(toe_down)
+    return {
+        "outer": float(np.mean(tilted & side & (outward > 0))),
+        "inner": float(np.mean(tilted & side & (outward <= 0))),
+        "toe": float(np.mean(tilted & ~side & (toe_down > 0))),
+        "heel": float(np.mean(tilted & ~side & (toe_down <= 0))),
+    }
 
 
 def settle_time(

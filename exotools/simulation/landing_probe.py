@@ -35,6 +35,8 @@ from exotools.simulation.landing import (
     landings,
     settle_time,
     sole_tilts,
+    sole_up_vectors,
+    stance_edges,
     unloaded_share,
 )
 
@@ -44,6 +46,9 @@ LOG_PERIOD_S = 1e-3
 TRACE_BEFORE_S = 0.3
 #: the smallest load (N) a centre-of-pressure shift is taken over
 TOUCH_FLOOR = 50.0
+#: what fells a run is measured up to this long before its fall (the fall itself rocks every
+#: sole onto an edge)
+BEFORE_FALL_S = 1.0
 
 
 def planned_torques(gait, phase: np.ndarray) -> np.ndarray:
@@ -62,7 +67,7 @@ def planned_torques(gait, phase: np.ndarray) -> np.ndarray:
 
 def probe_walk(scenario, warmup_steps: int = 2) -> dict:
     """One walk of `scenario` (a Scenario), logged at 1 ms, measured from its `warmup_steps`-th
-    landing on."""
+    landing on (from its second, in a run that falls before that)."""
     from exotools.conventions import StateConverter
     from exotools.model.loaders import load_pinocchio, make_plant
     from exotools.simulation.run import run_simulation
@@ -76,16 +81,20 @@ def probe_walk(scenario, warmup_steps: int = 2) -> dict:
     force = logs["normal_force"][1]
     nominal = pin.buildModelFromXML(resolved.library.model["urdf"], pin.JointModelFreeFlyer())
     weight = pin.computeTotalMass(nominal) * GRAVITY
-    steps = landings(times, phase, force, weight)[warmup_steps:]
+    every = landings(times, phase, force, weight)
+    # a run that falls sooner is measured from its second landing
+    warmup_steps = warmup_steps if len(every) > warmup_steps else min(1, len(every) - 1)
+    steps = every[max(warmup_steps, 0) :]
     if not steps:
-        raise ValueError(f"{scenario.velocity:g} m/s: no landing after {warmup_steps} to measure")
+        raise ValueError(f"{scenario.velocity:g} m/s: no landing to measure")
     start = int(np.searchsorted(times, steps[0].first_touch_time))
     # the simulated model's kinematics, on a stand-alone plant of the same URDF (the same state
     # layout as the run's): no second diagram
     plant = make_plant(resolved.urdf)
     frames = resolved.library.contact["frames"]
     bodies = {s: plant.GetFrameByName(frames[s]).body() for s in SIDES}
-    tilt = sole_tilts(plant, bodies, logs["plant_state"][1][start:])
+    up = sole_up_vectors(plant, bodies, logs["plant_state"][1][start:])
+    tilt = sole_tilts(up)
     order = StateConverter(plant, load_pinocchio(resolved.urdf)).actuation_order
     gait = resolved.library.gait_at(scenario.velocity)
     plan = planned_torques(gait, phase[start:])[:, order]
@@ -110,6 +119,18 @@ def probe_walk(scenario, warmup_steps: int = 2) -> dict:
         values = np.concatenate(values)
         shift[axis] = float(np.percentile(values, 95)) if len(values) else float("nan")
 
+    # what fells a run, up to BEFORE_FALL_S before its fall: which edge the stance sole rides,
+    # how often a drive is at its limit, how far the pelvis rolls
+    fell = result.summary.get("fell_at_s")
+    upto = times[start:] <= (fell - BEFORE_FALL_S if fell is not None else np.inf)
+    edges = stance_edges(phase[start:][upto], up[upto])
+    saturated = np.any(np.abs(logs["torque"][1][start:][upto]) >= 0.999 * limit, axis=1)
+    pelvis_times, pelvis = logs["pelvis"]
+    late = (pelvis_times >= steps[0].first_touch_time) & (
+        pelvis_times <= (fell - BEFORE_FALL_S if fell is not None else np.inf)
+    )
+    roll = np.rad2deg(np.abs(pelvis[late, 3])) if np.any(late) else np.array([np.nan])
+
     def stat(values: list[float], q: float) -> float:
         finite = [v for v in values if np.isfinite(v)]
         return float(np.percentile(finite, q)) if finite else float("nan")
@@ -129,6 +150,7 @@ def probe_walk(scenario, warmup_steps: int = 2) -> dict:
         "seed": int(scenario.seed),
         "fell_at_s": result.summary.get("fell_at_s"),
         "landings": len(steps),
+        "measured_after_landings": int(warmup_steps),
         "planned_double_support_s": float(gait.domains[1].duration),
         "double_support_s": stat([s.double_support_s for s in steps], 50),
         "first_touch_tau": stat([s.first_touch_tau for s in steps], 50),
@@ -142,6 +164,9 @@ def probe_walk(scenario, warmup_steps: int = 2) -> dict:
         "double_support_unloaded_share": unloaded_share(phase[start:], force[start:], weight),
         "single_support_edge_share": edge_share(phase[start:], tilt),
         "cop_shift_p95": shift,
+        "stance_edges_before_fall": edges,
+        "saturated_share_before_fall": float(np.mean(saturated)) if saturated.size else np.nan,
+        "pelvis_roll_peak_deg_before_fall": float(np.max(roll)),
         "torque_excess_p95": {
             a.joint().name(): float(np.nanpercentile(excess[:, k], 95))
             for k, a in enumerate(actuators)
