@@ -23,7 +23,7 @@ ifeq ($(filter gait_opt/library_build.py,$(GAIT_SOURCES)),)
 $(error exotools/build_sources.py listed no gait build sources (is $(PYTHON) Python 3?))
 endif
 
-.PHONY: demo talos reproduce beside stability library lock browser test lint format install clean
+.PHONY: demo talos reproduce beside stability falls library lock browser test lint format install clean
 
 $(BIN)/.installed: pyproject.toml $(LOCK)
 	$(PYTHON) -c 'import sys; sys.exit("exotools needs Python 3.11 or newer" if sys.version_info < (3, 11) else 0)'
@@ -123,6 +123,25 @@ stability: install $(LIBRARY)
 			--plant $$plant --time-step 0.0005 --jobs 2 || exit 1; \
 	done
 	$(BIN)/python -m exotools.stability.publish $(OUT)/stability_library.json results/stability
+
+# what fells the runs that fall in results/landing_speeds and results/landing_variants: the
+# landing measures of `exotools gait landing` (ground truth, seeds 0-2, from rest) on the
+# committed library, and on a library built with the derived torque reserve; then results/falls
+FALL_PROBE = $(BIN)/exotools gait landing --seeds 0,1,2 --start rest --jobs 2
+FALLS := results/falls
+falls: install $(LIBRARY)
+	rm -rf $(FALLS)
+	$(FALL_PROBE) $(LIBRARY) --velocities 0.225,0.25 --duration 16 --out $(FALLS)/fast_speeds
+	$(FALL_PROBE) $(LIBRARY) --velocities 0.15 --duration 50 --pelvis-mass-delta -20 \
+		--out $(FALLS)/pelvis_minus20
+	$(FALL_PROBE) $(LIBRARY) --velocities 0.15 --duration 50 --pelvis-com-offset 0.10 \
+		--out $(FALLS)/com_plus10
+	$(FALL_PROBE) $(LIBRARY) --velocities 0.15 --duration 50 --push 30:0.1:400 \
+		--out $(FALLS)/push_plus400
+	$(BIN)/exotools gait build $(LIBRARY_ARGS) --options gait_opt/effort_reserve.toml --jobs 2 \
+		-o $(FALLS)/library_reserve.json
+	$(FALL_PROBE) $(FALLS)/library_reserve.json --velocities 0.225,0.25 --duration 16 \
+		--out $(FALLS)/fast_speeds_reserve
 
 # the browser tests open every HTML export in headless Chromium: as root (CI), install Debian's
 # package when it is missing; otherwise they skip, unless CI=true (then they fail)
