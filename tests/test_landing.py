@@ -167,8 +167,8 @@ def test_the_double_support_hands_the_weight_over_evenly(library):
 
 
 def test_landing_command_rejects_bad_input_before_any_walk(tmp_path, library_file):
-    """A speed the library lacks, a NaN duration, a file that is no landing record: one line,
-    exit 2, nothing written."""
+    """A speed the library lacks, a NaN duration, a file that is no landing record, a bad model
+    variant or push: one line, exit 2, nothing written."""
     out = tmp_path / "landing"
     not_landing = tmp_path / "other.json"
     not_landing.write_text('{"format": "exotools.gait_library"}')
@@ -176,6 +176,9 @@ def test_landing_command_rejects_bad_input_before_any_walk(tmp_path, library_fil
         (["--velocities", "0.3"], "0.3"),
         (["--duration", "nan"], "--duration"),
         (["--beside", str(not_landing)], "not a landing results file"),
+        (["--pelvis-mass-delta", "nan"], "pelvis_mass_delta_kg must be finite"),
+        (["--push", "30:0.1"], "malformed push"),
+        (["--push", "99:0.1:400"], "starts at or after the run's end"),
     ):
         bad = run_exotools("gait", "landing", str(library_file), *flags, "--out", str(out))
         assert bad.returncode == 2 and says in bad.stderr, bad.stderr

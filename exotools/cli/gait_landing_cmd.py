@@ -108,7 +108,7 @@ def run_landing(args: argparse.Namespace) -> int:
     from exotools.atomic import atomic_write_text, check_writable_folder
     from exotools.constants import GRAVITY
     from exotools.gait.library import GaitLibrary
-    from exotools.provenance import strict_json
+    from exotools.provenance import commit_id, relative_path, strict_json, versions
     from exotools.simulation.device import load_plant
     from exotools.simulation.landing_probe import ground_landing, plot_loads
 
@@ -162,7 +162,9 @@ def run_landing(args: argparse.Namespace) -> int:
     record = {
         "format": "exotools.landing",
         "version": 1,
-        "library": str(args.library),
+        "ran_with": {"commit": commit_id(), "versions": versions()},
+        "library": relative_path(args.library),
+        "library_content_sha256": library.content_sha256(),
         "plant": args.plant,
         "start": args.start,
         "duration_s": args.duration,
