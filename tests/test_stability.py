@@ -11,7 +11,7 @@ from scipy.linalg import expm
 from controllers.foot_placement import SECTION_MEMORY
 from exotools.errors import ExotoolsError
 from exotools.stability.reference_maps import LinearFlowMap, RimlessWheelMap
-from exotools.stability.return_map import linearize
+from exotools.stability.return_map import ReturnFellError, linearize
 from tests.conftest import run_exotools
 
 REPO = Path(__file__).resolve().parents[1]
@@ -51,8 +51,13 @@ def test_linearize_refuses_bad_perturbations_and_failed_returns():
         linearize(flow, np.zeros(2), (1e-3, 1e-2))
     with pytest.raises(ExotoolsError, match="positive"):
         linearize(flow, np.zeros(2), (float("nan"),))
-    with pytest.raises(ExotoolsError, match="NaN"):
-        linearize(lambda s: np.full_like(s, np.nan), np.zeros(2), (1e-3,))
+    # a failed return from the starting point, with or without Newton steps: the loop has no
+    # orbit there, which `exotools gait stability` records as a fall
+    for newton in (0, 1):
+        with pytest.raises(ReturnFellError, match="NaN"):
+            linearize(
+                lambda s: np.full_like(s, np.nan), np.zeros(2), (1e-3,), newton_iterations=newton
+            )
 
 
 def test_a_size_whose_returns_fail_leaves_the_check():

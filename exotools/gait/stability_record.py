@@ -8,7 +8,9 @@
      "section": "mid double support after left touchdown",
      "status": "periodic" | "falls",
      "fell_at_s": (status "falls") the time from the gait's orbit of the first section crossing
-                  at which the loop is seen fallen (or the first that did not come),
+                  at which the loop is seen fallen (or the first that did not come), or the
+                  time limit of the stride after the warm-up when that stride fell,
+     "why": (status "falls", optional) which return fell,
      "coordinates": n, "multipliers": [[re, im], ...] largest modulus first,
      "largest_modulus": ..., "accuracy": ..., "perturbation": ..., "residual": ...,
      "dropped_perturbations": [sizes at which a perturbed stride fell, left out of the check],

@@ -14,8 +14,14 @@ import numpy as np
 
 from exotools.errors import ExotoolsError
 from exotools.executor import ExecutorChoice, run_all
-from exotools.stability.return_map import Linearization, linearize
-from exotools.stability.walking_map import LoopFellError, SectionState, WalkingMap, WalkingMapSpec
+from exotools.stability.return_map import Linearization, ReturnFellError, linearize
+from exotools.stability.walking_map import (
+    MAX_PERIODS_PER_STRIDE,
+    LoopFellError,
+    SectionState,
+    WalkingMap,
+    WalkingMapSpec,
+)
 
 SECTION = "mid double support after left touchdown"
 #: the decay check: this forward-velocity kick (m/s) at the fixed point, followed stride by
@@ -115,6 +121,11 @@ def linearize_gait(
             newton_iterations=options.newton_iterations,
             tolerance=options.tolerance,
         )
+    except ReturnFellError as e:
+        # the stride from the warmed-up section (or every perturbed one) fell: no orbit there;
+        # the fall came before a stride's time limit from the section
+        at = round(loop.section.time + MAX_PERIODS_PER_STRIDE * loop.period + 1.0, 3)
+        return {**record, "status": "falls", "fell_at_s": at, "why": str(e)}, None
     except ExotoolsError as e:
         raise ExotoolsError(f"{velocity:g} m/s: {e}") from None
     record.update(

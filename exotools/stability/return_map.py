@@ -66,13 +66,18 @@ def sorted_multipliers(jacobian: np.ndarray) -> np.ndarray:
     return values[np.argsort(-np.abs(values), kind="stable")]
 
 
+class ReturnFellError(ExotoolsError):
+    """A return that must succeed failed (NaN: the stride fell): the point the linearization
+    starts from, or every perturbed return, has no image. The loop has no orbit there."""
+
+
 def _checked(images: np.ndarray, states: np.ndarray, allow_nan: bool = False) -> np.ndarray:
     """The images as floats, of the states' shape; NaN (a failed return) only if allowed."""
     images = np.asarray(images, dtype=float)
     if images.shape != states.shape:
         raise ExotoolsError(f"the return map gave {images.shape} images for {states.shape} states")
     if not allow_nan and not np.all(np.isfinite(images)):
-        raise ExotoolsError("the return map gave NaN or infinity (did a return fail?)")
+        raise ReturnFellError("the return map gave NaN or infinity (did a return fail?)")
     return images
 
 
@@ -147,13 +152,13 @@ def linearize(
     batch = np.vstack([z[None, :]] + [central_difference_states(z, p * scale) for p in sizes])
     images = _checked(step(batch), batch, allow_nan=True)
     if not np.all(np.isfinite(images[0])):
-        raise ExotoolsError("the return from the fixed point failed (NaN: did it fall?)")
+        raise ReturnFellError("the return from the fixed point failed (NaN: did it fall?)")
     # a size whose returns failed (a perturbed stride fell) leaves the check
     blocks = {p: images[1 + 2 * n * k : 1 + 2 * n * (k + 1)] for k, p in enumerate(sizes)}
     dropped = tuple(p for p in sizes if not np.all(np.isfinite(blocks[p])))
     sizes = [p for p in sizes if p not in dropped]
     if not sizes:
-        raise ExotoolsError("the returns failed at every perturbation size (NaN: did they fall?)")
+        raise ReturnFellError("the returns failed at every perturbation size (NaN: did they fall?)")
     jacobians = [central_difference_jacobian(blocks[p], p * scale) for p in sizes]
     moduli = [float(np.abs(sorted_multipliers(j)[0])) for j in jacobians]
     checks = tuple(
