@@ -9,7 +9,6 @@ import sys
 from pathlib import Path
 
 from exotools.errors import ExotoolsError
-from exotools.simulation.landing_probe import BEFORE_FALL_S
 
 
 def register(sub) -> None:
@@ -186,6 +185,7 @@ def run_landing(args: argparse.Namespace) -> int:
 
 def landing_table(record: dict) -> str:
     """The results as a Markdown page."""
+    from exotools.simulation.landing_probe import BEFORE_FALL_S
 
     def cell(x, fmt="{:.3f}") -> str:
         return "—" if x is None or (isinstance(x, float) and x != x) else fmt.format(x)
