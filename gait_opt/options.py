@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
+from exotools.constants import JOINT_ROLES
 from exotools.errors import ExotoolsError
 from exotools.gait.library import MAX_DURATION_S
 from exotools.typed_config import as_table, build, key_path, merge, read_toml, require
@@ -107,12 +108,8 @@ class Effort:
 
     def check(self, where: str) -> None:
         """Each reserve in [0, 0.95]: the plan keeps at least 5 % of every limit."""
-        for name in ROLES:
+        for name in JOINT_ROLES:
             _within(where, name, getattr(self, name), 0.0, 0.95)
-
-
-#: the joint roles of a leg, as the model's joints are named after them (left_knee, ...)
-ROLES = ("hip_frontal", "hip_transverse", "hip_sagittal", "knee", "ankle_sagittal", "ankle_frontal")
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,7 @@ import numpy as np
 import pinocchio as pin
 from pydrake.solvers import MathematicalProgram
 
-from exotools.constants import GRAVITY
+from exotools.constants import GRAVITY, JOINT_ROLES
 from exotools.errors import ExotoolsError
 from exotools.gait import bezier
 from exotools.gait.cone import wrench_cone_matrix
@@ -36,7 +36,6 @@ from gait_opt.drake_glue import block_evaluator, scalar_cost_evaluator
 from gait_opt.hybrid import CYCLE, transition
 from gait_opt.knot_functions import KnotFunctions, SoleGeometry
 from gait_opt.mirror import SWAP, Mirror
-from gait_opt.options import ROLES
 from gait_opt.trajectory import DomainTrajectory, GaitTrajectory, knot_counts
 
 
@@ -279,8 +278,10 @@ class GaitProblem:
         shares = []
         for name in list(self.model.names[2:]):
             role = name.split("_", 1)[-1]
-            if role not in ROLES:
-                raise ExotoolsError(f"joint {name!r} has no role of {ROLES}: no [effort] reserve")
+            if role not in JOINT_ROLES:
+                raise ExotoolsError(
+                    f"joint {name!r} has no role of {JOINT_ROLES}: no [effort] reserve"
+                )
             shares.append(reserve[role])
         return np.array(shares)
 
