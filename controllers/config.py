@@ -14,10 +14,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
-import numpy as np
-
 from exotools.constants import JOINT_ROLES
 from exotools.errors import ExotoolsError
+from exotools.joint_roles import PerJointRole
 from exotools.typed_config import build, merge, read_toml, require
 
 GAINS_FILE = Path(__file__).with_name("gains.toml")
@@ -25,28 +24,10 @@ ESTIMATOR_FILE = Path(__file__).with_name("estimator.toml")
 
 
 @dataclass(frozen=True)
-class JointGains:
+class JointGains(PerJointRole):
     """One gain per joint role, the same on both legs (one number in a file: every role)."""
 
     SCALAR_FILLS_ALL: typing.ClassVar[bool] = True
-
-    hip_frontal: float
-    hip_transverse: float
-    hip_sagittal: float
-    knee: float
-    ankle_sagittal: float
-    ankle_frontal: float
-
-    def for_joints(self, joint_names: list[str]) -> np.ndarray:
-        """The gains in the order of `joint_names` ("left_knee", ...)."""
-        return np.array([self.of_joint(n) for n in joint_names])
-
-    def of_joint(self, joint_name: str) -> float:
-        """The gain of one joint, by its role ("right_hip_sagittal" -> hip_sagittal)."""
-        role = joint_name.split("_", 1)[-1]
-        if role not in JOINT_ROLES:
-            raise ExotoolsError(f"joint {joint_name!r} has no gain role (one of {JOINT_ROLES})")
-        return float(getattr(self, role))
 
     def check(self, where: str) -> None:
         """Gains are non-negative."""

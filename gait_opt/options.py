@@ -17,6 +17,7 @@ from typing import Any, Literal
 from exotools.constants import JOINT_ROLES
 from exotools.errors import ExotoolsError
 from exotools.gait.library import MAX_DURATION_S
+from exotools.joint_roles import PerJointRole
 from exotools.typed_config import as_table, build, key_path, merge, read_toml, require
 
 DEFAULTS_FILE = Path(__file__).with_name("defaults.toml")
@@ -95,16 +96,9 @@ class Contact:
 
 
 @dataclass(frozen=True)
-class Effort:
+class Effort(PerJointRole):
     """[effort]: the share of each drive's limit the plan leaves free, per joint role (the
     servo's torque beyond the plan needs it)."""
-
-    hip_frontal: float
-    hip_transverse: float
-    hip_sagittal: float
-    knee: float
-    ankle_sagittal: float
-    ankle_frontal: float
 
     def check(self, where: str) -> None:
         """Each reserve in [0, 0.95]: the plan keeps at least 5 % of every limit."""

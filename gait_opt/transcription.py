@@ -26,7 +26,7 @@ import numpy as np
 import pinocchio as pin
 from pydrake.solvers import MathematicalProgram
 
-from exotools.constants import GRAVITY, JOINT_ROLES
+from exotools.constants import GRAVITY
 from exotools.errors import ExotoolsError
 from exotools.gait import bezier
 from exotools.gait.cone import wrench_cone_matrix
@@ -36,6 +36,7 @@ from gait_opt.drake_glue import block_evaluator, scalar_cost_evaluator
 from gait_opt.hybrid import CYCLE, transition
 from gait_opt.knot_functions import KnotFunctions, SoleGeometry
 from gait_opt.mirror import SWAP, Mirror
+from gait_opt.options import Effort
 from gait_opt.trajectory import DomainTrajectory, GaitTrajectory, knot_counts
 
 
@@ -272,18 +273,8 @@ class GaitProblem:
 
     # ------------------------------------------------------------------ bounds
     def _effort_reserve(self) -> np.ndarray:
-        """Per actuated joint, the share of its limit `[effort]` keeps out of the plan: the
-        joint's role is its name after the side (left_knee -> knee)."""
-        reserve = self.options["effort"]
-        shares = []
-        for name in list(self.model.names[2:]):
-            role = name.split("_", 1)[-1]
-            if role not in JOINT_ROLES:
-                raise ExotoolsError(
-                    f"joint {name!r} has no role of {JOINT_ROLES}: no [effort] reserve"
-                )
-            shares.append(reserve[role])
-        return np.array(shares)
+        """Per actuated joint, the share of its limit `[effort]` keeps out of the plan."""
+        return Effort(**self.options["effort"]).for_joints(list(self.model.names[2:]))
 
     def _add_bounds(self) -> None:
         prog, model, tr = self.prog, self.model, self.options["transcription"]
