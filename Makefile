@@ -23,7 +23,7 @@ ifeq ($(filter gait_opt/library_build.py,$(GAIT_SOURCES)),)
 $(error exotools/build_sources.py listed no gait build sources (is $(PYTHON) Python 3?))
 endif
 
-.PHONY: demo talos reproduce beside stability falls library lock browser test lint format install clean
+.PHONY: demo talos reproduce beside stability falls jiminy crosscheck library lock browser test lint format install clean
 
 $(BIN)/.installed: pyproject.toml $(LOCK)
 	$(PYTHON) -c 'import sys; sys.exit("exotools needs Python 3.11 or newer" if sys.version_info < (3, 11) else 0)'
@@ -124,6 +124,24 @@ stability: install $(LIBRARY)
 	done
 	$(BIN)/python -m exotools.stability.publish $(OUT)/stability_library.json results/stability
 
+# the paper's simulator in its own environment (jiminy-py bundles its own Pinocchio), pinned
+JIMINY_VENV ?= .venv-jiminy
+JIMINY_LOCK := exotools/crosscheck/jiminy-lock.txt
+$(JIMINY_VENV)/.installed: $(JIMINY_LOCK)
+	$(PYTHON) -m venv $(JIMINY_VENV)
+	$(JIMINY_VENV)/bin/python -m pip install --quiet --upgrade pip
+	$(JIMINY_VENV)/bin/python -m pip install --quiet -r $(JIMINY_LOCK)
+	touch $@
+
+jiminy: $(JIMINY_VENV)/.installed
+
+# Jiminy beside Drake (exotools crosscheck): the sliding block, a sole's landing, and the gaits
+# of the committed library and of the one before the landing-carrying gaits, under one clock PD
+CROSSCHECK = $(BIN)/exotools crosscheck --jobs 2 --jiminy-python $(JIMINY_VENV)/bin/python
+crosscheck: install jiminy $(LIBRARY)
+	$(CROSSCHECK) $(LIBRARY) --out results/crosscheck/library
+	$(CROSSCHECK) results/landing_before/library.json --out results/crosscheck/landing_before
+
 # what fells the runs that fall in results/landing_speeds and results/landing_variants: the
 # landing measures of `exotools gait landing` (ground truth, seeds 0-2, from rest) on the
 # committed library, on a library built with the derived torque reserve and on one built with
@@ -181,4 +199,4 @@ lock:
 	rm -rf $(OUT)/lock-venv
 
 clean:
-	rm -rf $(VENV) $(OUT)
+	rm -rf $(VENV) $(JIMINY_VENV) $(OUT)

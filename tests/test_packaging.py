@@ -16,6 +16,13 @@ DATA_FILES = {
     "exotools_models/patient.toml",
     "exotools_models/talos.toml",
     "exotools_models/talos_gains.toml",
+    "exotools/crosscheck/terms.toml",
+}
+#: every import package of the checkout (a folder with an __init__.py under these roots)
+PACKAGES = {
+    str(init.parent.relative_to(ROOT))
+    for root in ("exotools", "gait_opt", "controllers")
+    for init in (ROOT / root).rglob("__init__.py")
 }
 
 
@@ -28,7 +35,10 @@ def test_the_wheel_ships_its_data_files_and_loads_them_outside_a_checkout(tmp_pa
     (wheel,) = (tmp_path / "dist").glob("exotools-*.whl")
     site = tmp_path / "site"
     with zipfile.ZipFile(wheel) as z:
-        assert set(z.namelist()) >= DATA_FILES
+        names = set(z.namelist())
+        assert names >= DATA_FILES
+        shipped = {str(Path(n).parent) for n in names if n.endswith("__init__.py")}
+        assert shipped >= PACKAGES, PACKAGES - shipped  # a package left out fails on import
         z.extractall(site)
     code = (
         "from controllers.config import load_gains; from exotools import paths; "

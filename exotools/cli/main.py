@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 from exotools import __version__
-from exotools.cli import gait_cmd, model_cmd, simulate_cmd, study_cmd
+from exotools.cli import crosscheck_cmd, gait_cmd, model_cmd, simulate_cmd, study_cmd
 from exotools.cli.common import Parser, UsageError, fail
 from exotools.errors import ExotoolsError
 
@@ -22,6 +22,7 @@ def build_parser() -> Parser:
     gait_cmd.register(sub)
     simulate_cmd.register(sub)
     study_cmd.register(sub)
+    crosscheck_cmd.register(sub)
     return parser
 
 

@@ -18,18 +18,10 @@ import dataclasses
 
 import numpy as np
 import pinocchio as pin
-from pydrake.geometry import HalfSpace, ProximityProperties, Sphere
-from pydrake.math import RigidTransform
-from pydrake.multibody.math import SpatialVelocity
-from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
-from pydrake.multibody.tree import SpatialInertia, UnitInertia
-from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput
 
 from exotools.constants import GRAVITY, SIDES
-from exotools.model.urdf import SOLE_SPHERE_RADIUS
-from exotools.simulation.device import PlantConfig, ground_properties
+from exotools.simulation.contact_block import block_run
+from exotools.simulation.device import PlantConfig
 from exotools.simulation.landing import (
     edge_share,
     landings,
@@ -188,47 +180,19 @@ def ground_landing(
 ) -> dict:
     """A block of `mass` on four sole-corner spheres lands flat at `speed` (m/s, downward) on
     the device's ground: from touch to the normal force staying within 5 % of the weight."""
-    builder = DiagramBuilder()
-    plant, scene_graph = AddMultibodyPlant(
-        MultibodyPlantConfig(
-            time_step=time_step, discrete_contact_approximation="sap", contact_model="point"
-        ),
-        builder,
+    corners = [(sx * half_length, sy * half_width, 0.0) for sx in (1, -1) for sy in (1, -1)]
+    run = block_run(
+        config,
+        mass=mass,
+        size=(2 * half_length, 2 * half_width, 0.05),
+        corners=corners,
+        friction=friction,
+        speed=speed,
+        duration=duration,
+        time_step=time_step,
+        clearance=0.5 * speed * time_step,
     )
-    size = np.array([2 * half_length, 2 * half_width, 0.05])
-    body = plant.AddRigidBody(
-        "sole",
-        SpatialInertia(mass, np.zeros(3), UnitInertia.SolidBox(*size)),
-    )
-    props = ground_properties(config, friction)
-    plant.RegisterCollisionGeometry(
-        plant.world_body(), RigidTransform(), HalfSpace(), "ground", props
-    )
-    for sx in (1, -1):
-        for sy in (1, -1):
-            plant.RegisterCollisionGeometry(
-                body,
-                RigidTransform([sx * half_length, sy * half_width, SOLE_SPHERE_RADIUS]),
-                Sphere(SOLE_SPHERE_RADIUS),
-                f"corner_{sx}_{sy}",
-                ProximityProperties(props),
-            )
-    plant.Finalize()
-    log = LogVectorOutput(
-        plant.get_generalized_contact_forces_output_port(body.model_instance()), builder, time_step
-    )
-    diagram = builder.Build()
-    simulator = Simulator(diagram)
-    context = simulator.get_mutable_context()
-    pc = plant.GetMyMutableContextFromRoot(context)
-    plant.SetFreeBodyPose(pc, body, RigidTransform([0, 0, 0.5 * speed * time_step]))
-    plant.SetFreeBodySpatialVelocity(pc, body, SpatialVelocity(np.zeros(3), [0, 0, -speed]))
-    simulator.AdvanceTo(duration)
-    data = log.FindLog(context)
-    times, forces = np.array(data.sample_times()), np.array(data.data())
-    # the generalized contact force on the free body: [torque(3), force(3)], world frame
-    normal = forces[5]
-    settle, peak = settle_time(times, normal, mass * GRAVITY)
+    settle, peak = settle_time(run["t"], run["load"], mass * GRAVITY)
     return {"settle_s": settle, "peak_over_weight": peak, "mass_kg": mass, "speed_m_s": speed}
 
 
