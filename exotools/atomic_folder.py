@@ -7,6 +7,7 @@ old folder aside, the new one in). A process killed between them leaves the old 
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 from collections.abc import Iterable
@@ -19,11 +20,22 @@ def _sibling(target: Path, tag: str) -> Path:
     return target.parent / f".{target.name}.exotools_{tag}"
 
 
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process: alive
+        return True
+    return True
+
+
 def staging_folder(target: str | os.PathLike) -> Path:
-    """A fresh, empty folder beside `target` to build its next version in."""
+    """A fresh, empty folder beside `target` to build its next version in, named for this
+    process: two writers never share one."""
     target = Path(target)
     recover(target)
-    staging = _sibling(target, "new")
+    staging = _sibling(target, f"new.{os.getpid()}")
     shutil.rmtree(staging, ignore_errors=True)
     staging.mkdir(parents=True)
     return staging
@@ -31,7 +43,7 @@ def staging_folder(target: str | os.PathLike) -> Path:
 
 def recover(target: str | os.PathLike) -> None:
     """Undo an interrupted swap: put the old version back if the new one never arrived, and
-    remove what a killed writer left beside `target`."""
+    remove the staging folders that dead writers left beside `target`."""
     target = Path(target)
     old = _sibling(target, "old")
     if old.exists():
@@ -39,13 +51,45 @@ def recover(target: str | os.PathLike) -> None:
             shutil.rmtree(old, ignore_errors=True)
         else:
             old.rename(target)
-    shutil.rmtree(_sibling(target, "new"), ignore_errors=True)
+    prefix = _sibling(target, "new.").name
+    if target.parent.is_dir():
+        for left in target.parent.glob(f"{prefix}*"):
+            pid = left.name[len(prefix) :]
+            if not pid.isdigit() or int(pid) == os.getpid() or not _alive(int(pid)):
+                shutil.rmtree(left, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def locked(target: str | os.PathLike, what: str = "--out"):
+    """Hold `target`'s lock (a file beside it, `flock`ed: the kernel drops it when the process
+    dies) while the block writes into `target`; a second writer is refused at once."""
+    import fcntl
+
+    target = Path(target).absolute()
+    target.parent.mkdir(parents=True, exist_ok=True)
+    path = _sibling(target, "lock")
+    fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ExotoolsError(
+                f"{what} {str(target)!r} is being written by another exotools process: wait "
+                "for it to finish, or give another folder"
+            ) from None
+        yield target
+    finally:
+        os.close(fd)
 
 
 def check_replaceable(target: str | os.PathLike, allowed: Iterable[str]) -> None:
     """Refuse to replace a folder that holds anything but the files named in `allowed` (a
     user's folder is never swapped away with their files in it)."""
     target = Path(target)
+    if target.is_symlink():  # a swap would replace the link, not the folder it points at
+        raise ExotoolsError(
+            f"{str(target)!r} is a symlink: give the folder it points to, {str(target.resolve())!r}"
+        )
     if not target.exists():
         return
     if not target.is_dir():
@@ -56,6 +100,20 @@ def check_replaceable(target: str | os.PathLike, allowed: Iterable[str]) -> None
             f"{str(target)!r} holds {foreign[0]!r}, which this command did not write; "
             "give an empty folder or one it wrote"
         )
+
+
+def check_apart(sources: Iterable[str | os.PathLike], target: str | os.PathLike, what: str) -> None:
+    """Refuse a `target` that overlaps a source: the same path, inside one, or holding one
+    (after symlinks). A command that writes `target` from `sources` would otherwise replace or
+    delete what it reads."""
+    goal = Path(target).resolve()
+    for source in sources:
+        src = Path(source).resolve()
+        if goal == src or goal.is_relative_to(src) or src.is_relative_to(goal):
+            raise ExotoolsError(
+                f"{what} {str(target)!r} overlaps its source {str(source)!r}: give a target "
+                "outside the folders it reads, and not holding them"
+            )
 
 
 def swap_in(staging: Path, target: str | os.PathLike) -> None:

@@ -54,6 +54,21 @@ class ExecutorChoice:
             check_scheduler_address(self.scheduler)
 
 
+def die_with_parent() -> None:
+    """A worker's initializer: on Linux the kernel sends it SIGKILL when the process that
+    started it dies (a `kill -9` of a study left its workers running, ~440 MB each)."""
+    import ctypes
+    import os
+    import signal
+    import sys
+
+    if sys.platform.startswith("linux"):
+        pr_set_pdeathsig = 1
+        ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGKILL)
+        if os.getppid() == 1:  # the parent died before the call: nobody to work for
+            os._exit(1)
+
+
 def run_all(choice: ExecutorChoice, fn: Callable, calls: Iterable[tuple]) -> Iterator:
     """Yield fn(*args) for every args in `calls`, as they complete."""
     calls = list(calls)
@@ -64,7 +79,7 @@ def run_all(choice: ExecutorChoice, fn: Callable, calls: Iterable[tuple]) -> Ite
             yield fn(*args)
     else:
         with ProcessPoolExecutor(
-            max_workers=choice.jobs, mp_context=mp.get_context("spawn")
+            max_workers=choice.jobs, mp_context=mp.get_context("spawn"), initializer=die_with_parent
         ) as pool:
             futures = [pool.submit(fn, *args) for args in calls]
             for future in as_completed(futures):

@@ -40,18 +40,12 @@ def key_path(where: str, name: str) -> str:
 def read_toml(path: str | Path, what: str, error: type[ExotoolsError] = ExotoolsError) -> dict:
     """A TOML file as a dict; a missing, unreadable, oversized or malformed file is one
     `error` naming `what` and the file."""
+    from exotools.safe_read import read_regular
+
     path = Path(path)
+    data = read_regular(path, MAX_FILE_BYTES, what, error)
     try:
-        size = path.stat().st_size
-        if size > MAX_FILE_BYTES:
-            raise error(
-                f"{what} {str(path)!r} is {size} bytes, more than a configuration file "
-                f"({MAX_FILE_BYTES} bytes)"
-            )
-        with open(path, "rb") as f:
-            return tomllib.load(f)
-    except OSError as e:
-        raise error(f"cannot read {what} {str(path)!r}: {e.strerror}") from None
+        return tomllib.loads(data.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise error(f"{what} {str(path)!r} is not valid TOML: {e}") from None
 

@@ -14,6 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from exotools import __version__
+from exotools.executor import die_with_parent
 from exotools.gait.library import (
     MAX_VELOCITY_M_S,
     GaitLibrary,
@@ -199,7 +200,9 @@ def build_library(
     context = mp.get_context("spawn")
     with context.Manager() as manager:
         queue = manager.Queue()
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
+        with ProcessPoolExecutor(
+            max_workers=jobs, mp_context=context, initializer=die_with_parent
+        ) as pool:
             futures = [
                 pool.submit(_solve_chunk, payload, chunk, seeds, queue)
                 for chunk in _chunks(todo, jobs)

@@ -171,6 +171,27 @@ def test_publishing_a_published_folder_onto_itself_keeps_it(tmp_path, monkeypatc
     assert {p.name: p.read_bytes() for p in published.iterdir()} == before
 
 
+def test_publish_and_report_refuse_a_target_that_overlaps_their_source(
+    tmp_path, monkeypatch, capsys
+):
+    """A run folder inside the folder it would be published as (the swap deleted it, logs and
+    all), and a report written over a study's own results.json: one line, nothing touched."""
+    monkeypatch.chdir(tmp_path)
+    run = tmp_path / "pub" / "results.md" / "results.md"
+    run.mkdir(parents=True)
+    (run / "results.json").write_text('[{"case": {"name": "a"}, "ok": false}]\n')
+    (run / "results.md").write_text("# s\n| a |\n|---|\n| 1 |\n")
+    (run / "a").mkdir()
+    (run / "a" / "log.npz").write_bytes(b"log")
+    before = sorted(str(p.relative_to(tmp_path)) for p in (tmp_path / "pub").rglob("*"))
+    assert main(["study", "publish", "pub/results.md/results.md", "--results", "pub"]) == 2
+    assert "overlaps its source" in _one_line_error(capsys)
+    assert main(["study", "report", str(run), "-o", str(run / "results.json")]) == 2
+    assert "overlaps its source" in _one_line_error(capsys)
+    assert sorted(str(p.relative_to(tmp_path)) for p in (tmp_path / "pub").rglob("*")) == before
+    assert (run / "results.json").read_text().startswith("[{")
+
+
 def test_a_publish_never_mixes_old_and_new_files(tmp_path):
     from exotools.studies.reproduction import publish
 
@@ -205,6 +226,60 @@ def test_report_on_a_corrupt_results_file_is_one_line_and_a_glob_may_hold_the_re
         folders = sorted(str(p) for p in (tmp_path / "studies").iterdir())
         assert main(["study", "report", *folders, "-o", str(report)]) == 0
     assert "<h2>s</h2>" in report.read_text()
+
+
+def test_a_second_writer_into_one_out_is_refused_in_one_line(library_file, tmp_path):
+    """Two `study run` (or `simulate`) into one --out lost a case and shared one staging
+    folder: while one holds the folder's lock the other is refused before any work."""
+    from exotools.atomic_folder import locked
+
+    out = tmp_path / "mix"
+    with locked(out):
+        study = run_exotools("study", "run", str(_study(tmp_path, library_file)), "--out", str(out))
+        sim = run_exotools(
+            "simulate", "--library", str(library_file), "--velocity", "0.15", "--duration",
+            "0.05", "--out", str(out / "one_case"),
+        )  # fmt: skip
+    assert study.returncode == 2 and "being written by another exotools process" in study.stderr
+    assert "Traceback" not in study.stderr
+    # the run folder inside it has its own lock: a simulate there is not blocked by the study's;
+    # the refused study wrote nothing
+    assert sim.returncode == 0, sim.stderr
+    assert sorted(p.name for p in out.iterdir()) == [".one_case.exotools_lock", "one_case"]
+
+
+def test_a_symlinked_out_is_refused_before_any_work(library_file, tmp_path):
+    """`--out sl/link` (link -> real) replaced the link by a folder, left `.link.exotools_old`,
+    and every later run failed after simulating."""
+    (tmp_path / "real").mkdir()
+    (tmp_path / "link").symlink_to(tmp_path / "real")
+    r = run_exotools(
+        "simulate", "--library", str(library_file), "--velocity", "0.15", "--duration", "0.05",
+        "--out", str(tmp_path / "link"),
+    )  # fmt: skip
+    assert r.returncode == 2 and "is a symlink" in r.stderr and "Traceback" not in r.stderr
+    assert (tmp_path / "link").is_symlink() and not any((tmp_path / "real").iterdir())
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link", "real"]
+
+
+def test_staging_folders_are_per_process_and_a_dead_writers_are_cleared(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    target = tmp_path / "run"
+    ours = staging_folder(target)
+    assert ours.name.endswith(f".{os.getpid()}")
+    other = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    try:
+        living = tmp_path / f".run.exotools_new.{other.pid}"
+        dead = tmp_path / ".run.exotools_new.999999999"
+        living.mkdir()
+        dead.mkdir()
+        recover(target)
+        assert living.exists() and not dead.exists() and not ours.exists()
+    finally:
+        other.kill()
 
 
 @pytest.mark.parametrize("killed_after", ["staging", "old_aside", "new_in"])

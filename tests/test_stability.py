@@ -150,6 +150,16 @@ def test_stability_records_are_checked_on_read(library_file, tmp_path):
         (_record(status="maybe"), "status"),
         (_record(loop={"plant": "device"}), "loop"),
         (_record(decay={"kick": 0.05}), "decay"),
+        # what gait plot --stability and stability.publish divided by, or iterated over
+        (
+            _record(decay={"coordinate": "pelvis_vx", "kick": 0.05, "deviations": [0.0, 0.02]}),
+            "kick's size",
+        ),
+        (_record(loop={**_record()["loop"], "plant_overrides": {"contact": 5}}), "plant_overrides"),
+        (
+            _record(loop={**_record()["loop"], "plant_overrides": {"contact": None}}),
+            "plant_overrides",
+        ),
     ):
         with pytest.raises(ExotoolsError, match=message):
             check_record(bad)

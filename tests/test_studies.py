@@ -63,6 +63,14 @@ CASE = "[[case]]\nvelocity = 0.15\nregulator = 'none'\n"
         ("[study]\n" + CASE + "joint_offsets = { left_knee = inf }\n", "joint_offsets.left_knee"),
         ("[study]\n" + CASE + "imu_noise_scale = -1.0\n", "imu_noise_scale must be in"),
         ("[study]\n" + CASE + "imu_bias_scale = nan\n", "imu_bias_scale must be finite"),
+        # names that become paths: a study's figures are named after it, a case's folder
+        ("[study]\nname = '../../escaped_figure'\n" + CASE, "must be a plain file name"),
+        ("[study]\nname = '/tmp/absolute'\n" + CASE, "must be a plain file name"),
+        ("[study]\nname = ''\n" + CASE, "must be a plain file name"),
+        ("[study]\nname = 3\n" + CASE, "must be a plain file name"),
+        ("[study]\n" + CASE + "name = 'a | b'\n", "without '|'"),
+        ("[study]\n" + CASE + 'name = "bell\\u0007"\n', "must be printable"),
+        ("[study]\n" + CASE + "name = 'Case'\n" + CASE + "name = 'case'\n", "the same folder"),
     ],
 )
 def test_every_bad_study_value_is_one_error_before_anything_runs(tmp_path, text, message):
@@ -464,3 +472,31 @@ def test_compare_with_a_library_says_first_that_a_folder_ran_on_another(
     assert main(["study", "compare", str(tmp_path / "ours"), str(tmp_path / "ours"),
                  "--library", str(library_file)]) == 0  # fmt: skip
     assert "ran on another library" not in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("damage", ["one_d", "no_rows"])
+def test_a_damaged_log_is_run_again_not_counted_as_done(library_file, tmp_path, damage):
+    """A log.npz with 1-D arrays crashed a resume (IndexError); one with 0 rows counted as
+    done and recorded empty step series."""
+    import numpy as np
+
+    from exotools.studies.running import finished_case
+
+    study_file = tmp_path / "one.toml"
+    study_file.write_text(
+        f'[study]\nname = "one"\nlibrary = "{library_file}"\nduration_s = 0.3\nstart = "orbit"\n'
+        '[[case]]\nname = "a"\nvelocity = 0.15\nregulator = "none"\n'
+    )
+    study = load_study(study_file)
+    run_study(study, tmp_path / "out")
+    (case,) = study.cases
+    log = tmp_path / "out" / "a" / "log.npz"
+    assert finished_case(case, tmp_path / "out") is not None
+    with np.load(log) as data:
+        arrays = {k: data[k] for k in data.files}
+    if damage == "one_d":
+        arrays = {k: v.ravel() for k, v in arrays.items()}
+    else:
+        arrays = {k: v[:0] for k, v in arrays.items()}
+    np.savez(log, **arrays)
+    assert finished_case(case, tmp_path / "out") is None

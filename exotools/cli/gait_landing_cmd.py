@@ -153,7 +153,9 @@ def run_landing(args: argparse.Namespace) -> int:
     else:
         from multiprocessing import get_context
 
-        with get_context("spawn").Pool(args.jobs) as pool:
+        from exotools.executor import die_with_parent
+
+        with get_context("spawn").Pool(args.jobs, initializer=die_with_parent) as pool:
             walks = list(tqdm(pool.imap(_walk, tasks), total=len(tasks), desc="walks"))
     for walk in walks:  # one stride's loads per speed is enough for the figure
         if walk.get("seed") != seeds[0]:

@@ -18,6 +18,7 @@ COLOURS = {
     "jiminy_spring_damper": "tab:orange",
     "jiminy_constraint": "tab:green",
     "drake_sap": "tab:blue",
+    "drake_sap_own_servo": "tab:purple",
 }
 
 
@@ -176,23 +177,25 @@ def figures(record: dict, raw: Path, out: Path) -> None:
     walks = _runs(record, "walk")
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 3.8), constrained_layout=True)
     for sim, rs in walks.items():
-        v = [r["value"] for r in rs]
+        walked = [r for r in rs if r["fell_at_s"] is None]
         a1.plot(
-            v,
-            [r["speed_m_s"] for r in rs],
+            [r["value"] for r in walked],
+            [r["speed_m_s"] for r in walked],
             "o-",
             color=COLOURS.get(sim),
             label=SIMULATORS.get(sim, sim),
         )
-        fell = [r for r in rs if r["fell_at_s"] is not None]
-        a1.plot(
-            [r["value"] for r in fell],
-            [r["speed_m_s"] for r in fell],
-            "x",
-            ms=10,
+        # each fall on a strip below the speeds, one row per simulator
+        fell = [r["value"] for r in rs if r["fell_at_s"] is not None]
+        row = 0.03 - 0.008 * list(SIMULATORS).index(sim) if sim in SIMULATORS else 0.0
+        a1.plot(fell, [row] * len(fell), "x", ms=8, mew=2, color=COLOURS.get(sim))
+        walked = [r for r in rs if r["fell_at_s"] is None]
+        a2.plot(
+            [r["value"] for r in walked],
+            [r["slip_per_stance_mm"] for r in walked],
+            "o-",
             color=COLOURS.get(sim),
         )
-        a2.plot(v, [r["slip_per_stance_mm"] for r in rs], "o-", color=COLOURS.get(sim))
     lo, hi = (
         min(r["value"] for rs in walks.values() for r in rs),
         max(r["value"] for rs in walks.values() for r in rs),
@@ -201,11 +204,13 @@ def figures(record: dict, raw: Path, out: Path) -> None:
     a1.set(
         xlabel="gait speed [m/s]",
         ylabel="walked speed [m/s]",
-        title="speed under the clock PD (x: fell)",
+        title="speed under the clock PD (x below: fell)",
     )
     a1.legend(fontsize=8)
     a2.set(
-        xlabel="gait speed [m/s]", ylabel="slip per stance [mm]", title="sole travel while loaded"
+        xlabel="gait speed [m/s]",
+        ylabel="slip per stance [mm]",
+        title="sole travel while loaded (the runs that walk)",
     )
     fig.savefig(out / "walks.png", dpi=110)
     plt.close(fig)

@@ -19,6 +19,7 @@ from exotools.crosscheck import metrics
 from exotools.crosscheck.request import SAME_FRICTION, build_request, walk_scenario
 from exotools.crosscheck.terms import CrossCheckTerms
 from exotools.errors import ExotoolsError
+from exotools.executor import die_with_parent
 
 FORMAT = "exotools.crosscheck"
 VERSION = 1
@@ -119,7 +120,7 @@ def run_crosscheck(
     if jobs == 1:
         done = map(_drake_walk, tasks)
     else:
-        pool = get_context("spawn").Pool(jobs)
+        pool = get_context("spawn").Pool(jobs, initializer=die_with_parent)
         done = pool.imap(_drake_walk, tasks)
     for v, own, arrays in tqdm(done, total=len(tasks), desc="drake walks", unit="walk"):
         simulator = DRAKE_OWN if own else DRAKE

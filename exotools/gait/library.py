@@ -305,23 +305,14 @@ class GaitLibrary:
 
         A file above MAX_FILE_BYTES is refused before it is read.
         """
+        from exotools.safe_read import read_regular
+
         path = Path(path)
+        data = read_regular(path, MAX_FILE_BYTES, "gait library", GaitLibraryError)
         try:
-            size = path.stat().st_size
-            if size > MAX_FILE_BYTES:
-                raise GaitLibraryError(
-                    f"{path.name} is {size} bytes, more than a gait library may be "
-                    f"({MAX_FILE_BYTES} bytes)"
-                )
-            text = path.read_text(encoding="utf-8")
+            text = data.decode("utf-8")
         except UnicodeDecodeError:
             raise GaitLibraryError(f"{path.name} is not a gait library (not UTF-8 text)") from None
-        except FileNotFoundError:
-            raise GaitLibraryError(f"gait library {str(path)!r} does not exist") from None
-        except OSError as e:
-            raise GaitLibraryError(
-                f"cannot read gait library {str(path)!r}: {e.strerror}"
-            ) from None
         try:
             raw = json.loads(text)
         except json.JSONDecodeError as e:

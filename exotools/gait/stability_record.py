@@ -75,6 +75,19 @@ def check_record(record) -> None:
         if not ok or isinstance(loop[key], bool):
             raise ExotoolsError(f"'loop.{key}' must be a {kind.__name__}")
     _number(loop, "time_step_s", 1e-5, 1.0)
+    for section, table in loop["plant_overrides"].items():
+        if not isinstance(table, dict):
+            raise ExotoolsError(
+                f"'loop.plant_overrides.{section}' must be a table of the plant file's keys"
+            )
+        for key, value in table.items():
+            if not isinstance(value, (int, float, str, dict)) or (
+                isinstance(value, float) and not math.isfinite(value)
+            ):
+                raise ExotoolsError(
+                    f"'loop.plant_overrides.{section}.{key}' must be a finite number, a string "
+                    "or a table"
+                )
     for key in ("section", "commit"):
         if not isinstance(record.get(key), str):
             raise ExotoolsError(f"'{key}' must be a string")
@@ -118,6 +131,8 @@ def check_record(record) -> None:
         raise ExotoolsError("'decay.deviations' must be a list of 1 to 100 numbers")
     for k in range(len(deviations)):
         _number({"deviation": deviations[k]}, "deviation", 0.0, 1e6)
+    if deviations[0] <= 0.0:  # the kick's own size, which the kick ratio is taken over
+        raise ExotoolsError("'decay.deviations' must start with the kick's size, above 0")
     moduli = [math.hypot(*pair) for pair in multipliers]
     if abs(max(moduli) - record["largest_modulus"]) > 1e-9 * max(1.0, max(moduli)):
         raise ExotoolsError("'largest_modulus' is not the largest multiplier's modulus")

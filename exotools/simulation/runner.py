@@ -44,12 +44,19 @@ def run(
     write its folder `out` whole: log.npz, summary.json, velocity.png and, when asked for,
     recording.html and adaptive_weights.npz. `label` adds keys to the summary (a study's case
     name)."""
-    from exotools.simulation.outputs import push_records, write_run
-    from exotools.simulation.run import run_simulation
+    from exotools.atomic_folder import locked
 
     out = Path(out)
     check_run_folder(out)
     resolved = scenario if isinstance(scenario, ResolvedScenario) else resolve(scenario)
+    with locked(out):
+        return _run_locked(resolved, out, on_progress, label)
+
+
+def _run_locked(resolved, out: Path, on_progress, label) -> RunOutcome:
+    from exotools.simulation.outputs import push_records, write_run
+    from exotools.simulation.run import run_simulation
+
     s = resolved.scenario
     result = run_simulation(
         resolved.library, resolved.urdf, resolved.simulation_config(), on_progress

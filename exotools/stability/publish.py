@@ -131,9 +131,10 @@ def stability_table(library) -> str:
 
 def publish(library_path: str, folder: str | Path) -> Path:
     """Write the records, their table and their figure into `folder`."""
-    from exotools.atomic_folder import check_replaceable, staging_folder, swap_in
+    from exotools.atomic_folder import check_apart, check_replaceable, staging_folder, swap_in
     from exotools.gait.library import GaitLibrary
 
+    check_apart([library_path], folder, "the stability folder")
     library = GaitLibrary.load(library_path)
     records = [
         {"velocity": g.velocity, "records": g.stability} for g in library.gaits if g.stability

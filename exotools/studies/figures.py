@@ -17,6 +17,18 @@ def _running_rms(target: float, v: np.ndarray) -> np.ndarray:
     return np.sqrt(np.cumsum(errors**2) / np.arange(1, len(errors) + 1))
 
 
+def _save(fig, out_dir: Path, stem: str) -> None:
+    """The figure as `stem`.png and .svg in `out_dir`, each written whole or not at all."""
+    import io
+
+    from exotools.atomic import atomic_write_bytes
+
+    for ext in ("png", "svg"):
+        buffer = io.BytesIO()
+        fig.savefig(buffer, format=ext, dpi=120)
+        atomic_write_bytes(out_dir / f"{stem}.{ext}", buffer.getvalue())
+
+
 def write_figures(study: Study, results: list[dict], out_dir: Path) -> None:
     """The study's figures, PNG and SVG, with the paper's axes: per case, the mean over its
     seeds (a line) and their range (a band), each fall marked where it happened."""
@@ -30,8 +42,7 @@ def write_figures(study: Study, results: list[dict], out_dir: Path) -> None:
             draw = _estimator_figure if kind == "estimator" else _outcome_figure
             fig = draw(study, results, plt)
             stem = study.name if kind == study.figures[0] else f"{study.name}_{kind}"
-            for ext in ("png", "svg"):
-                fig.savefig(out_dir / f"{stem}.{ext}", dpi=120)
+            _save(fig, out_dir, stem)
             plt.close(fig)
             continue
         fig, ax = plt.subplots(figsize=(10, 5.5), constrained_layout=True)
@@ -86,8 +97,7 @@ def write_figures(study: Study, results: list[dict], out_dir: Path) -> None:
         ax.set(xlabel="t [s]", ylabel=ylabel, title=study.title)
         ax.legend(fontsize=8)
         stem = study.name if kind == study.figures[0] else f"{study.name}_{kind}"
-        for ext in ("png", "svg"):
-            fig.savefig(out_dir / f"{stem}.{ext}", dpi=120)
+        _save(fig, out_dir, stem)
         plt.close(fig)
 
 

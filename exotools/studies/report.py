@@ -27,6 +27,10 @@ def _markdown_table_html(text: str) -> str:
     return f"<table><tr>{head}</tr>{body}</table>"
 
 
+#: the largest table or figure a report embeds (bytes)
+MAX_EMBEDDED_BYTES = 32 << 20
+
+
 def _study_section(folder: Path, out_parent: Path) -> list[str]:
     """One study folder's heading, embedded figures, table, recordings and case count."""
     from exotools.studies.running import load_results
@@ -34,14 +38,20 @@ def _study_section(folder: Path, out_parent: Path) -> list[str]:
     results_md = folder / "results.md"
     if not results_md.is_file():
         raise ExotoolsError(f"{folder}: no results.md (run the study first)")
+    from exotools.safe_read import read_regular
+
+    # a report is meant to be shared: what it embeds is the folder's own regular files, never
+    # what a symlink points at, and never a FIFO or a device
+    raw = read_regular(results_md, MAX_EMBEDDED_BYTES, "results table", follow_symlinks=False)
     try:
-        text = results_md.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
         raise ExotoolsError(f"cannot read {results_md}: {e}") from None
     title = text.splitlines()[0].lstrip("# ") if text else folder.name
     parts = [f"<h2>{html.escape(title)}</h2>"]
     for png in sorted(folder.glob("*.png")):
-        data = base64.b64encode(png.read_bytes()).decode()
+        image = read_regular(png, MAX_EMBEDDED_BYTES, "figure", follow_symlinks=False)
+        data = base64.b64encode(image).decode()
         parts.append(f"<img src='data:image/png;base64,{data}'>")
     parts.append(_markdown_table_html(text))
     for rec in sorted(folder.glob("*/recording.html")):
@@ -65,12 +75,15 @@ def write_report(folders: list[Path], output: Path) -> int:
 
     check_writable(output)
     out_parent = output.resolve().parent
+    from exotools.atomic_folder import check_apart
+
     studies = [f for f in folders if f.is_dir()]
     missing = [f for f in folders if not f.exists()]
     if missing:
         raise ExotoolsError(f"{missing[0]}: no such folder")
     if not studies:
         raise ExotoolsError("no study folder given")
+    check_apart(studies, output, "the report")
     parts = [
         f"<html><head><meta charset='utf-8'><title>exotools studies</title><style>{_STYLE}"
         "</style></head><body>",

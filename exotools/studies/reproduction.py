@@ -427,7 +427,7 @@ def publish(folder: Path, results_dir: Path) -> Path:
 
     Into a git checkout (results/ to commit), results that name absolute paths or
     uncommitted study files are refused."""
-    from exotools.atomic_folder import check_replaceable, staging_folder, swap_in
+    from exotools.atomic_folder import check_apart, check_replaceable, staging_folder, swap_in
     from exotools.provenance import commit_id, file_sha256, in_checkout, relative_path
 
     target = results_dir / folder.resolve().name
@@ -436,6 +436,7 @@ def publish(folder: Path, results_dir: Path) -> Path:
             f"{folder} is already the published folder {target}: publish a study's run folder "
             "(exotools study run --out DIR) into it"
         )
+    check_apart([folder], target, "the published folder")
     records = load_results(folder)
     clean = [{k: v for k, v in r.items() if k not in ("trace", "resumed")} for r in records]
     if in_checkout(results_dir):

@@ -84,6 +84,26 @@ def case_identity(case: dict) -> tuple[str, str, dict]:
     return ran_with(resolve(case_scenario(case)))["scenario_sha256"], code_sha256(), versions()
 
 
+def _log_is_whole(series: dict) -> bool:
+    """A run's logged pelvis and phase: rows of the shape a run writes, one per sample time, at
+    least one (a log of 0 rows, or of 1-D arrays, is not a finished run)."""
+    pelvis_t, pelvis, phase_t, phase = (
+        series[k] for k in ("pelvis_t", "pelvis", "phase_t", "phase")
+    )
+    return (
+        pelvis_t.ndim == 1
+        and phase_t.ndim == 1
+        and pelvis.ndim == 2
+        and phase.ndim == 2
+        and len(pelvis_t) > 0
+        and pelvis.shape[0] == len(pelvis_t)
+        and phase.shape[0] == len(phase_t) > 0
+        and pelvis.shape[1] >= 6
+        and phase.shape[1] >= 4
+        and bool(np.all(np.isfinite(pelvis_t)))
+    )
+
+
 def finished_case(case: dict, out_dir: Path) -> dict | None:
     """The result record of a case whose folder is complete and whose resolved scenario, code
     and installed versions are the case's (a resumed sweep skips it); None when it must run:
@@ -104,8 +124,14 @@ def finished_case(case: dict, out_dir: Path) -> dict | None:
         if (ran["scenario_sha256"], ran["code_sha256"], ran.get("versions")) != case_identity(case):
             return None
         with np.load(log_file, allow_pickle=False) as log:
-            v_step, t_step = step_velocities(log["pelvis_t"], log["pelvis"], log["phase"])
-    except (OSError, ValueError, KeyError, TypeError, EOFError, RecursionError, zipfile.BadZipFile):
+            series = {k: log[k] for k in ("pelvis_t", "pelvis", "phase_t", "phase")}
+        if not _log_is_whole(series):
+            return None
+        v_step, t_step = step_velocities(series["pelvis_t"], series["pelvis"], series["phase"])
+    except (
+        OSError, ValueError, KeyError, TypeError, IndexError, EOFError, RecursionError,
+        zipfile.BadZipFile,
+    ):  # fmt: skip
         return None  # unreadable or truncated: run it again
     return _record(case, summary, t_step, v_step, resumed=True)
 
@@ -115,6 +141,13 @@ def run_study(
 ) -> list[dict]:
     """Run every case not already finished in `out_dir` (local processes, or the given
     ExecutorChoice), then write figures and results.md."""
+    from exotools.atomic_folder import locked
+
+    with locked(out_dir):
+        return _run_study_locked(study, out_dir, jobs, on_result, executor)
+
+
+def _run_study_locked(study: Study, out_dir: Path, jobs: int, on_result, executor) -> list[dict]:
     from exotools.executor import ExecutorChoice, run_all
 
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -175,9 +175,17 @@ def load_study(path: str | Path) -> Study:
                 full["name"] = f"{case['name']}, seed {full['seed']}"
         out.append(full)
     names = [c["name"] for c in out]
+    for name in names:
+        if not name.strip() or any(ch == "|" or not ch.isprintable() for ch in name):
+            _fail(
+                path,
+                f"case name {name!r} must be printable text without '|' (it is a row "
+                "of results.md and a line of the terminal)",
+            )
     if len(set(names)) != len(names):
         _fail(path, f"two cases have the same name {_first_repeat(names)!r}")
-    folders = [case_folder(n) for n in names]
+    # folders compared without case: "Case" and "case" collide on macOS and Windows
+    folders = [case_folder(n).casefold() for n in names]
     if len(set(folders)) != len(folders):
         _fail(path, f"two case names give the same folder {_first_repeat(folders)!r}")
     for name in recordings:
@@ -189,8 +197,16 @@ def load_study(path: str | Path) -> Study:
     figures = tuple(figure) if isinstance(figure, list) else (figure,)
     if not figures or any(f not in FIGURES for f in figures):
         _fail(path, f"figure must be one of, or a list of, {sorted(FIGURES)}")
+    name = study.get("name", path.stem)
+    if not isinstance(name, str) or not is_path_name(name):
+        _fail(
+            path,
+            f"name {name!r} must be a plain file name (letters, digits, '-', '_' and "
+            "'.', 1-120 of them, not starting or ending with '.' or '_'): the study's figures "
+            "are named after it",
+        )
     return Study(
-        name=str(study.get("name", path.stem)),
+        name=name,
         title=str(study.get("title", path.stem)),
         figures=figures,
         recordings=tuple(recordings),
@@ -218,6 +234,13 @@ def _overlay(base: dict, top: dict) -> dict:
             value = _overlay(out[key], value)
         out[key] = value
     return out
+
+
+def is_path_name(name: str) -> bool:
+    """Whether `name` is a file name as it stands, the one rule of every name that becomes a
+    path: the names `case_folder` leaves unchanged (no separator, no leading dot, nothing
+    outside letters, digits, "-", "_" and ".")."""
+    return bool(name) and case_folder(name) == name
 
 
 def case_folder(name: str) -> str:

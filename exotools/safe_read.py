@@ -1,0 +1,56 @@
+"""The one way exotools reads an input file: open without blocking, `fstat` the open file,
+take regular files only, read at most the limit and one byte more.
+
+A FIFO would hang a plain `open`, and `/dev/zero` or a FIFO reports a size of 0, so a check of
+`stat().st_size` before reading lets them through; this reads what the open file is.
+"""
+
+from __future__ import annotations
+
+import os
+import stat
+from pathlib import Path
+
+from exotools.errors import ExotoolsError
+
+
+def read_regular(
+    path: str | os.PathLike,
+    limit: int,
+    what: str,
+    error: type[ExotoolsError] = ExotoolsError,
+    follow_symlinks: bool = True,
+) -> bytes:
+    """The bytes of the regular file `path`, at most `limit` of them; anything else (missing,
+    unreadable, a folder, a FIFO, a device, a symlink when `follow_symlinks` is off, larger
+    than `limit`) is one `error` naming `what` and the path."""
+    name = str(Path(path))
+    flags = os.O_RDONLY | os.O_NONBLOCK | (0 if follow_symlinks else os.O_NOFOLLOW)
+    try:
+        fd = os.open(path, flags)
+    except FileNotFoundError:
+        raise error(f"{what} {name!r} does not exist") from None
+    except OSError as e:
+        reason = "a symlink" if not follow_symlinks and Path(path).is_symlink() else e.strerror
+        raise error(f"cannot read {what} {name!r}: {reason}") from None
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise error(f"{what} {name!r} is not a regular file")
+        if info.st_size > limit:
+            raise error(f"{what} {name!r} is {info.st_size} bytes, more than it may be ({limit})")
+        os.set_blocking(fd, True)
+        chunks, total = [], 0
+        while total <= limit:
+            chunk = os.read(fd, min(1 << 20, limit + 1 - total))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            total += len(chunk)
+        if total > limit:  # it grew while being read
+            raise error(f"{what} {name!r} is more than {limit} bytes")
+        return b"".join(chunks)
+    except OSError as e:
+        raise error(f"cannot read {what} {name!r}: {e.strerror}") from None
+    finally:
+        os.close(fd)
