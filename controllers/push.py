@@ -68,9 +68,32 @@ class Push:
         return cls(start, duration, (fx, fy, 0.0))
 
     @property
+    def end(self) -> float:
+        """When the push stops (s)."""
+        return self.start + self.duration
+
+    @property
     def impulse(self) -> np.ndarray:
         """Force × duration (N·s)."""
         return np.asarray(self.force) * self.duration
+
+
+#: the most pushes one run takes
+MAX_PUSHES = 100
+
+
+def check_pushes(pushes: list[Push]) -> None:
+    """At most MAX_PUSHES, and at no instant more than MAX_FORCE_N in all (the limit holds for
+    the pushes together, not for each alone: 20 000 pushes of 100 N at one instant are 2 MN)."""
+    if len(pushes) > MAX_PUSHES:
+        raise ExotoolsError(f"{len(pushes)} pushes: a run takes at most {MAX_PUSHES}")
+    for t in sorted({p.start for p in pushes}):
+        total = np.sum([p.force for p in pushes if p.start <= t < p.end], axis=0)
+        if np.hypot(total[0], total[1]) > MAX_FORCE_N:
+            raise ExotoolsError(
+                f"the pushes acting at {t:g} s add up to {np.hypot(total[0], total[1]):g} N, "
+                f"more than {MAX_FORCE_N:g} N"
+            )
 
 
 def pelvis_push_source(

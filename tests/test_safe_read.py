@@ -94,3 +94,48 @@ def test_a_killed_run_takes_its_workers_with_it(tmp_path):
     while any(alive(w) for w in workers) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not any(alive(w) for w in workers)
+
+
+def test_a_results_file_whose_case_names_are_not_text_is_one_error(tmp_path):
+    """`study compare` on a results.json whose case name is an int or a list: a TypeError."""
+    from exotools.studies.running import load_results
+
+    for name in ("3", "[1, 2]", "null"):
+        (tmp_path / "results.json").write_text(f'[{{"case": {{"name": {name}}}, "ok": true}}]')
+        with pytest.raises(ExotoolsError, match="not a study's results"):
+            load_results(tmp_path)
+
+
+def test_pushes_are_bounded_together_and_in_number():
+    """20 000 pushes of 100 N at one instant were accepted: 2 MN in all."""
+    from exotools.simulation.scenario import scenario_from_table
+
+    base = {"library": "results/library.json", "velocity": 0.15, "duration_s": 5.0}
+    with pytest.raises(ExotoolsError, match="at most 100"):
+        scenario_from_table({**base, "pushes": ["1:0.1:100"] * 101}, "run")
+    with pytest.raises(ExotoolsError, match="add up to 12000 N"):
+        scenario_from_table({**base, "pushes": ["1:0.1:6000", "1.05:0.1:6000"]}, "run")
+    scenario_from_table({**base, "pushes": ["1:0.1:6000", "2:0.1:6000"]}, "run")  # apart: fine
+
+
+def test_adaptive_weights_beyond_any_network_are_refused(tmp_path):
+    """Weights of 1e308 were accepted and put inf into the regulator's log."""
+    import numpy as np
+
+    from exotools.simulation.scenario import load_adaptive_weights
+
+    path = tmp_path / "w.npz"
+    np.savez(path, weights=np.full((2, 4), 1e308), format_version=1)
+    with pytest.raises(ExotoolsError, match="beyond"):
+        load_adaptive_weights(str(path), 4)
+    np.savez(path, weights=np.full((2, 4), 0.5), format_version=1)
+    assert load_adaptive_weights(str(path), 4).shape == (2, 4)
+
+
+def test_a_plot_format_matplotlib_cannot_write_is_refused_before_the_work(tmp_path, library_file):
+    from tests.conftest import run_exotools
+
+    r = run_exotools("gait", "plot", str(library_file), "--velocity", "0.15", "-o",
+                     str(tmp_path / "plot.xyz"))  # fmt: skip
+    assert r.returncode == 2 and "matplotlib writes" in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "plot.xyz").exists()

@@ -213,12 +213,25 @@ def run_show(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_figure_format(output: str) -> None:
+    """Refuse, before any work, an output whose extension matplotlib cannot write."""
+    from matplotlib.figure import Figure
+
+    formats = Figure().canvas.get_supported_filetypes()
+    extension = Path(output).suffix.lstrip(".").lower()
+    if extension not in formats:
+        raise ExotoolsError(
+            f"-o {output}: matplotlib writes {', '.join(sorted(formats))}, not {extension!r}"
+        )
+
+
 def run_plot(args: argparse.Namespace) -> int:
     """Plot one stored gait into a PNG (or any format matplotlib knows by the extension)."""
     from exotools.gait.library import GaitLibrary
     from exotools.gait.plot import plot_gait
 
     check_writable(args.output)
+    _check_figure_format(args.output)
     library = GaitLibrary.load(args.library)
     if args.stability:
         from exotools.stability.plot import plot_stability

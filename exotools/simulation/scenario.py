@@ -109,12 +109,24 @@ class Scenario:
             not (self.robot and given),
             f"{at}{given[0] if given else ''} applies to the exoskeleton model, not to a robot",
         )
+        from controllers.push import MAX_PUSHES, check_pushes
+
+        require(
+            len(self.pushes) <= MAX_PUSHES,
+            f"{at}{len(self.pushes)} pushes: a run takes at most {MAX_PUSHES}",
+        )
+        parsed = []
         for text in self.pushes:
             push = _parse_push(text, at)
             require(
                 push.start < self.duration_s,
                 f"{at}push {text!r} starts at or after the run's end ({self.duration_s:g} s)",
             )
+            parsed.append(push)
+        try:
+            check_pushes(parsed)
+        except ExotoolsError as e:
+            raise ExotoolsError(f"{at}{e}") from None
         if self.velocity_schedule is not None:
             _parse_schedule(self.velocity_schedule, at)
         from exotools.simulation.device import load_plant
@@ -310,6 +322,11 @@ def _simulated_model(s: Scenario, library) -> tuple[str, dict]:
     }
 
 
+#: the largest |weight| an adaptive-weights file may hold: a trained network's are O(1) (its
+#: outputs are joint offsets in rad); 1e308 put inf into the regulator's log
+MAX_ADAPTIVE_WEIGHT = 1e6
+
+
 def load_adaptive_weights(path: str, neurons: int):
     """Weights saved by an earlier run (adaptive_weights.npz), checked against the gains."""
     import zipfile
@@ -339,6 +356,11 @@ def load_adaptive_weights(path: str, neurons: int):
         )
     if not np.all(np.isfinite(weights)):
         raise ExotoolsError(f"{what}: weights contain NaN or infinity")
+    if np.max(np.abs(weights), initial=0.0) > MAX_ADAPTIVE_WEIGHT:
+        raise ExotoolsError(
+            f"{what}: a weight of {np.max(np.abs(weights)):g} is beyond {MAX_ADAPTIVE_WEIGHT:g} "
+            "(the regulator's output would overflow)"
+        )
     return weights.astype(float)
 
 

@@ -68,7 +68,9 @@ def load_results(folder: str | Path) -> list[dict]:
     except RecursionError:
         raise ExotoolsError(f"cannot read {path}: nested too deeply") from None
     if not isinstance(records, list) or not all(
-        isinstance(r, dict) and isinstance(r.get("case"), dict) and "name" in r["case"]
+        isinstance(r, dict)
+        and isinstance(r.get("case"), dict)
+        and isinstance(r["case"].get("name"), str)
         for r in records
     ):
         raise ExotoolsError(f"{path}: not a study's results (a list of run records)")
