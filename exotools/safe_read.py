@@ -38,7 +38,9 @@ def read_regular(
         if not stat.S_ISREG(info.st_mode):
             raise error(f"{what} {name!r} is not a regular file")
         if info.st_size > limit:
-            raise error(f"{what} {name!r} is {info.st_size} bytes, more than it may be ({limit})")
+            raise error(
+                f"{what} {name!r} is {info.st_size} bytes, more than it may be ({limit} bytes)"
+            )
         os.set_blocking(fd, True)
         chunks, total = [], 0
         while total <= limit:

@@ -144,7 +144,7 @@ def test_bad_description_names_the_key(tmp_path, edit, key):
 def test_unreadable_description(tmp_path):
     with pytest.raises(RobotDescriptionError, match="not valid TOML"):
         load_robot_description(_write(tmp_path, "[robot\nname = 1"))
-    with pytest.raises(RobotDescriptionError, match="cannot read"):
+    with pytest.raises(RobotDescriptionError, match="does not exist"):
         load_robot_description(tmp_path / "missing.toml")
 
 

@@ -30,7 +30,7 @@ def test_fifos_devices_and_folders_are_refused_without_reading(tmp_path):
 def test_a_file_over_the_limit_is_refused_and_one_at_it_is_read(tmp_path):
     path = tmp_path / "big.toml"
     path.write_bytes(b"a" * 101)
-    with pytest.raises(ExotoolsError, match="101 bytes, more than it may be"):
+    with pytest.raises(ExotoolsError, match="101 bytes, more than it may be \\(100 bytes\\)"):
         read_regular(path, 100, "file")
     path.write_bytes(b"a" * 100)
     assert read_regular(path, 100, "file") == b"a" * 100

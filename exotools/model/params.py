@@ -268,6 +268,21 @@ def _option(value: float | None, field: str, current: float) -> float:
     return float(value)
 
 
+_DEVICE_KEYS = (
+    "name", "mass_kg", "max_patient_mass_kg", "reference_patient_height_m",
+    "adjust_lengths_with_height",
+)  # fmt: skip
+_GEOMETRY_KEYS = (
+    "hip_lateral_offset_m", "thigh_length_m", "shin_length_m", "sole_length_m", "sole_width_m",
+    "ankle_height_m", "sole_thickness_m", "sole_forward_offset_m",
+)  # fmt: skip
+_JOINT_KEYS = ("axis", "lower_deg", "upper_deg", "effort_nm", "velocity_rad_s")
+_SEGMENT_KEYS = (
+    "link", "mass_fraction", "com_fraction", "gyration_fraction", "axial_gyration_fraction",
+    "length_fraction",
+)  # fmt: skip
+
+
 def _load_toml(path: Path) -> dict:
     return read_toml(path, "parameter file", ModelError)
 
@@ -279,12 +294,22 @@ def _get(table: dict, key: str, where: str):
         raise ModelError(f"{where}: missing key {key!r}") from None
 
 
-def _table(table: dict, key: str, where: str) -> dict:
-    """table[key], which must be a TOML table."""
+def _table(table: dict, key: str, where: str, keys=None) -> dict:
+    """table[key], which must be a TOML table; with `keys`, holding no key but those."""
     value = _get(table, key, where)
     if not isinstance(value, dict):
         raise ModelError(f"{where}: {key} must be a table")
+    if keys is not None:
+        _only(value, keys, f"{where} [{key}]" if "[" not in where else f"{where[:-1]}.{key}]")
     return value
+
+
+def _only(table: dict, keys, where: str) -> None:
+    """Refuse a key the file's layout does not have (a typo such as `mas_kg` would otherwise
+    be dropped, and the default built)."""
+    unknown = sorted(set(table) - set(keys))
+    if unknown:
+        raise ModelError(f"{where}: unknown key {unknown[0]!r} (the keys are {sorted(keys)})")
 
 
 def _interval(lo: float, hi: float, open_lo: bool, unit: str) -> str:
@@ -335,9 +360,10 @@ def load_device(path: str | Path = paths.DEVICE_FILE) -> DeviceParams:
     path = Path(path)
     raw = _load_toml(path)
     where = str(path)
-    dev = _table(raw, "device", where)
+    _only(raw, ("device", "geometry", "links", "joints", "contact"), where)
+    dev = _table(raw, "device", where, _DEVICE_KEYS)
     w = f"{where} [geometry]"
-    geo = _table(raw, "geometry", where)
+    geo = _table(raw, "geometry", where, _GEOMETRY_KEYS)
     geometry = Geometry(
         **{
             k.removesuffix("_m"): _number(geo, k, w, 0.0, _LENGTH_MAX_M, open_lo=True, unit="m")
@@ -355,10 +381,10 @@ def load_device(path: str | Path = paths.DEVICE_FILE) -> DeviceParams:
             geo, "sole_forward_offset_m", w, -_LENGTH_MAX_M, _LENGTH_MAX_M, unit="m"
         ),
     )
-    links_raw = _table(raw, "links", where)
+    links_raw = _table(raw, "links", where, LINK_ROLES)
     links = {}
     for role in LINK_ROLES:
-        entry = _table(links_raw, role, f"{where} [links]")
+        entry = _table(links_raw, role, f"{where} [links]", ("mass", "box", "center"))
         w = f"{where} [links.{role}]"
         length_link = role in _LENGTH_LINKS  # its box's z-size is the link length
         links[role] = LinkSpec(
@@ -369,10 +395,10 @@ def load_device(path: str | Path = paths.DEVICE_FILE) -> DeviceParams:
             if length_link
             else _numbers(entry, "center", w, 3, -_LENGTH_MAX_M, _LENGTH_MAX_M, unit="m"),
         )
-    joints_raw = _table(raw, "joints", where)
+    joints_raw = _table(raw, "joints", where, JOINT_ROLES)
     joints = {}
     for role in JOINT_ROLES:
-        entry = _table(joints_raw, role, f"{where} [joints]")
+        entry = _table(joints_raw, role, f"{where} [joints]", _JOINT_KEYS)
         w = f"{where} [joints.{role}]"
         axis = _get(entry, "axis", w)
         if axis not in ("x", "y", "z"):
@@ -406,7 +432,7 @@ def load_device(path: str | Path = paths.DEVICE_FILE) -> DeviceParams:
         adjust_lengths_with_height=adjust,
         geometry=geometry,
         friction=_number(
-            _table(raw, "contact", where),
+            _table(raw, "contact", where, ("friction",)),
             "friction",
             f"{where} [contact]",
             0.0,
@@ -426,14 +452,19 @@ def load_patient(
     path = Path(path)
     raw = _load_toml(path)
     where = str(path)
+    _only(raw, ("limits", "patient", "segments"), where)
     w = f"{where} [limits]"
     lo, hi = _numbers(
-        _table(raw, "limits", where), "height_range_m", w, 2, *PATIENT_HEIGHT_BOUNDS_M
+        _table(raw, "limits", where, ("height_range_m",)),
+        "height_range_m",
+        w,
+        2,
+        *PATIENT_HEIGHT_BOUNDS_M,
     )
     if not lo < hi:
         raise ModelError(f"{w}: height_range_m must be [lowest, highest], got [{lo:g}, {hi:g}]")
     w = f"{where} [patient]"
-    p = _table(raw, "patient", where)
+    p = _table(raw, "patient", where, ("mass_kg", "height_m"))
     patient = Patient(
         _number(p, "mass_kg", w, *PATIENT_MASS_BOUNDS_KG, unit="kg"),
         _number(p, "height_m", w, lo, hi, unit="m (the file's height_range_m)"),
@@ -443,6 +474,7 @@ def load_patient(
         w = f"{where} [segments.{name}]"
         if not isinstance(entry, dict):
             raise ModelError(f"{w}: must be a table")
+        _only(entry, _SEGMENT_KEYS, w)
         link = _get(entry, "link", w)
         if link not in LINK_ROLES:
             raise ModelError(f"{w}: link must be one of {', '.join(LINK_ROLES)}")

@@ -79,7 +79,20 @@ def _string(table: dict, key: str, where: str, path: Path) -> str:
     return value
 
 
-def _number(table: dict, key: str, where: str, path: Path, positive: bool = False) -> float:
+#: the bounds of a description's numbers: a robot's sole is within 2 m, its friction within 5,
+#: its angles within a turn, its drives within 10 kN·m and 100 rad/s (1e308 is a typo)
+SOLE_SIZE_MAX_M = 2.0
+SOLE_OFFSET_MAX_M = 1.0
+FRICTION_MAX = 5.0
+ANGLE_MAX_RAD = 2 * math.pi
+EFFORT_MAX_NM = 1e4
+VELOCITY_MAX_RAD_S = 100.0
+
+
+def _number(
+    table: dict, key: str, where: str, path: Path, positive: bool = False, high: float = math.inf
+) -> float:
+    """A finite number, positive when asked, at most `high` in magnitude."""
     value = table.get(key)
     if value is None:
         raise _fail(path, f"{where}.{key}", "missing")
@@ -87,6 +100,8 @@ def _number(table: dict, key: str, where: str, path: Path, positive: bool = Fals
         raise _fail(path, f"{where}.{key}", f"must be a finite number, got {value!r}")
     if positive and value <= 0:
         raise _fail(path, f"{where}.{key}", f"must be positive, got {value!r}")
+    if abs(value) > high:
+        raise _fail(path, f"{where}.{key}", f"must be at most {high:g} in magnitude, got {value!r}")
     return float(value)
 
 
@@ -140,13 +155,23 @@ def load_robot_description(path: str | Path) -> RobotDescription:
     if (
         not isinstance(offset, list)
         or len(offset) != 3
-        or not all(isinstance(x, int | float) and not isinstance(x, bool) for x in offset)
+        or not all(
+            isinstance(x, int | float)
+            and not isinstance(x, bool)
+            and math.isfinite(x)
+            and abs(x) <= SOLE_OFFSET_MAX_M
+            for x in offset
+        )
     ):
-        raise _fail(path, "sole.offset_m", "must be three numbers [x, y, z] in metres")
+        raise _fail(
+            path,
+            "sole.offset_m",
+            f"must be three finite numbers [x, y, z] in metres, each within ±{SOLE_OFFSET_MAX_M:g}",
+        )
 
     locked = _table(raw, "locked", path, required=False)
     for joint in locked:
-        _number(locked, joint, "locked", path)
+        _number(locked, joint, "locked", path, high=ANGLE_MAX_RAD)
     limits = _table(raw, "limits", path, required=False)
     _no_unknown(limits, JOINT_ROLES, "limits", path)
     for role, table in limits.items():
@@ -154,7 +179,11 @@ def load_robot_description(path: str | Path) -> RobotDescription:
             raise _fail(path, f"limits.{role}", "must be a table")
         _no_unknown(table, LIMIT_KEYS, f"limits.{role}", path)
         for key in table:
-            _number(table, key, f"limits.{role}", path, positive=key in LIMIT_KEYS[2:])
+            high = {"effort_nm": EFFORT_MAX_NM, "velocity_rad_s": VELOCITY_MAX_RAD_S}
+            _number(
+                table, key, f"limits.{role}", path, positive=key in LIMIT_KEYS[2:],
+                high=high.get(key, ANGLE_MAX_RAD),
+            )  # fmt: skip
     gait = _table(raw, "gait", path, required=False)
     if any(not isinstance(t, dict) for t in gait.values()):
         raise _fail(path, "gait", "each entry must be a table of gait options")
@@ -166,9 +195,9 @@ def load_robot_description(path: str | Path) -> RobotDescription:
         root_link=robot.get("root_link") or "",
         legs=legs,
         sole_offset=tuple(float(x) for x in offset),
-        sole_length=_number(sole, "length_m", "sole", path, positive=True),
-        sole_width=_number(sole, "width_m", "sole", path, positive=True),
-        friction=_number(sole, "friction", "sole", path, positive=True),
+        sole_length=_number(sole, "length_m", "sole", path, positive=True, high=SOLE_SIZE_MAX_M),
+        sole_width=_number(sole, "width_m", "sole", path, positive=True, high=SOLE_SIZE_MAX_M),
+        friction=_number(sole, "friction", "sole", path, positive=True, high=FRICTION_MAX),
         locked_positions={k: float(v) for k, v in locked.items()},
         limits={role: {k: float(v) for k, v in t.items()} for role, t in limits.items()},
         gains_file=gains_file,

@@ -1,0 +1,372 @@
+"""Every file loader, fuzzed: a valid file with random edits (values replaced by numbers of any
+size, NaN, infinities, strings, lists and tables; keys deleted; keys added) gives a valid object
+or one ExotoolsError of one line. Never another exception, a hang or a write.
+
+Hypothesis draws the edits from a fixed seed (`derandomize`), so a run is reproducible; each
+loader gets EXAMPLES examples.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import re
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from exotools.errors import ExotoolsError
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = 40
+FUZZ = settings(
+    max_examples=EXAMPLES,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
+
+TEXT = st.text(st.characters(blacklist_categories=("Cs",)), max_size=12)
+#: the numbers that break bounds: zero, signs, the extremes of a float, NaN and infinities
+EDGES = st.sampled_from([0, -1, 1, 0.0, -0.0, 1e-300, 1e308, -1e308, 2**62, -(2**62)])
+SCALARS = st.one_of(
+    EDGES,
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(min_value=-(2**63) + 1, max_value=2**63 - 1),
+    st.booleans(),
+    TEXT,
+)
+VALUES = st.one_of(
+    SCALARS,
+    st.lists(SCALARS, max_size=4),
+    st.dictionaries(st.text(min_size=1, max_size=6), SCALARS, max_size=3),
+)
+
+
+def _paths(value, prefix=()):
+    """Every place in a nested table a value sits (dict keys and list indices)."""
+    yield prefix
+    if isinstance(value, dict):
+        for k, v in value.items():
+            yield from _paths(v, (*prefix, k))
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            yield from _paths(v, (*prefix, i))
+
+
+def _at(table, path):
+    for p in path:
+        table = table[p]
+    return table
+
+
+@st.composite
+def edited(draw, base):
+    """`base` with one to three random edits, most of them to one value deep inside (a whole
+    table replaced only tests the first check)."""
+    table = copy.deepcopy(base)
+    for _ in range(draw(st.integers(1, 3))):
+        places = [p for p in _paths(table) if p]
+        leaves = [p for p in places if not isinstance(_at(table, p), dict | list)]
+        if not places:
+            break
+        action = draw(st.sampled_from(["leaf"] * 6 + ["replace", "delete", "add"]))
+        path = draw(st.sampled_from(leaves if action == "leaf" and leaves else places))
+        parent = _at(table, path[:-1])
+        if action in ("leaf", "replace"):
+            parent[path[-1]] = draw(SCALARS if action == "leaf" else VALUES)
+        elif action == "delete":
+            del parent[path[-1]]
+        elif isinstance(parent, dict):
+            parent[draw(st.text(min_size=1, max_size=8))] = draw(VALUES)
+        else:
+            parent.append(draw(VALUES))
+    return table
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return (
+            "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf") if math.isinf(v) else repr(v)
+        )
+    if isinstance(v, str):
+        return json.dumps(v, ensure_ascii=False)
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return (
+        "{"
+        + ", ".join(f"{json.dumps(k, ensure_ascii=False)} = {_toml_value(x)}" for k, x in v.items())
+        + "}"
+    )
+
+
+def to_toml(table: dict) -> str:
+    """A table as TOML text, every value inline."""
+    return (
+        "\n".join(
+            f"{json.dumps(k, ensure_ascii=False)} = {_toml_value(v)}" for k, v in table.items()
+        )
+        + "\n"
+    )
+
+
+def _outcome(load, *args) -> None:
+    """A valid object, or one one-line ExotoolsError."""
+    try:
+        load(*args)
+    except ExotoolsError as e:
+        assert "\n" not in str(e).strip(), str(e)
+
+
+def _toml_case(tmp_path, name: str, text: str) -> Path:
+    path = tmp_path / name
+    path.write_text(text, encoding="utf-8", errors="surrogatepass")
+    return path
+
+
+def _base(path: str) -> dict:
+    return tomllib.loads((ROOT / path).read_text())
+
+
+# ---------------------------------------------------------------- TOML configuration files
+def _plant(path):
+    from exotools.simulation.device import load_plant
+
+    load_plant(str(path))
+
+
+def _gains(path):
+    from controllers.config import load_gains
+
+    load_gains(path)
+
+
+def _estimator(path):
+    from controllers.config import load_estimator_config
+
+    load_estimator_config(path)
+
+
+def _device(path):
+    from exotools.model.params import load_device
+
+    load_device(path)
+
+
+def _patient(path):
+    from exotools.model.params import load_patient
+
+    load_patient(path)
+
+
+def _robot(path):
+    from exotools.model.robot_description import load_robot_description
+
+    load_robot_description(path)
+
+
+def _robot_base() -> dict:
+    base = _base("models/talos.toml")
+    base["robot"]["gains"] = str(ROOT / "models" / "talos_gains.toml")
+    return base
+
+
+def _scenario(path):
+    from exotools.simulation.scenario import load_scenario
+
+    load_scenario(path)
+
+
+SCENARIO = {
+    "scenario": {
+        "library": str(ROOT / "results" / "library.json"),
+        "velocity": 0.15,
+        "duration_s": 5.0,
+        "pushes": ["1:0.1:100"],
+        "regulator": "lateral",
+    }
+}
+
+
+def _study(path):
+    from exotools.studies.study_file import load_study
+
+    load_study(path)
+
+
+STUDY = {
+    "study": {"name": "fuzz", "library": str(ROOT / "results" / "library.json"), "duration_s": 5.0},
+    "case": [{"name": "a", "velocity": 0.15, "regulator": "none"}],
+}
+
+
+@pytest.mark.parametrize(
+    "name, load, base",
+    [
+        ("plant.toml", _plant, lambda: _base("models/plant.toml")),
+        ("gains.toml", _gains, lambda: _base("controllers/gains.toml")),
+        ("estimator.toml", _estimator, lambda: _base("controllers/estimator.toml")),
+        ("atalante.toml", _device, lambda: _base("models/atalante.toml")),
+        ("patient.toml", _patient, lambda: _base("models/patient.toml")),
+        ("talos.toml", _robot, _robot_base),
+        ("scenario.toml", _scenario, lambda: SCENARIO),
+        ("study.toml", _study, lambda: STUDY),
+    ],
+    ids=lambda x: x if isinstance(x, str) else "",
+)
+def test_a_toml_loader_gives_an_object_or_one_line(tmp_path, name, load, base):
+    valid = base()
+    load(_toml_case(tmp_path, name, to_toml(valid)))  # the base itself loads
+
+    @FUZZ
+    @given(edited(valid))
+    def check(table):
+        _outcome(load, _toml_case(tmp_path, name, to_toml(table)))
+
+    check()
+
+
+# ---------------------------------------------------------------- JSON files
+@pytest.fixture(scope="module")
+def small_library() -> dict:
+    """The committed library with one gait: the fuzz edits a file of the real layout."""
+    raw = json.loads((ROOT / "results" / "library.json").read_text())
+    raw["gaits"] = raw["gaits"][4:5]
+    return raw
+
+
+def test_the_library_loader_gives_an_object_or_one_line(tmp_path, small_library):
+    from exotools.gait.library import GaitLibrary
+
+    path = tmp_path / "library.json"
+
+    @FUZZ
+    @given(edited(small_library))
+    def check(raw):
+        path.write_text(json.dumps(raw, allow_nan=True))
+        _outcome(GaitLibrary.load, path)
+
+    check()
+
+
+def test_a_stability_record_gives_an_object_or_one_line():
+    from exotools.gait.stability_record import check_record
+    from tests.test_stability import _record
+
+    @FUZZ
+    @given(edited(_record()))
+    def check(record):
+        _outcome(check_record, record)
+
+    check()
+
+
+def test_a_results_file_gives_records_or_one_line(tmp_path):
+    from exotools.studies.running import load_results
+
+    base = [{"case": {"name": "a", "velocity": 0.15}, "ok": True, "summary": {"fell": False}}]
+
+    @FUZZ
+    @given(edited({"records": base}))
+    def check(wrapper):
+        (tmp_path / "results.json").write_text(json.dumps(wrapper.get("records"), allow_nan=True))
+        _outcome(load_results, tmp_path)
+
+    check()
+
+
+# ---------------------------------------------------------------- npz files
+ARRAYS = st.one_of(
+    st.just(np.zeros(0)),
+    st.builds(lambda r, c, v: np.full((r, c), v), st.integers(0, 4), st.integers(0, 6),
+              st.floats(allow_nan=True, allow_infinity=True)),
+    st.builds(lambda n, v: np.full(n, v), st.integers(0, 5), st.floats(allow_nan=True)),
+    st.builds(lambda s: np.array(s), TEXT),
+    st.builds(lambda n: np.arange(n, dtype=np.int64), st.integers(0, 5)),
+)  # fmt: skip
+
+
+def test_adaptive_weights_give_an_array_or_one_line(tmp_path):
+    from exotools.simulation.scenario import load_adaptive_weights
+
+    path = tmp_path / "weights.npz"
+
+    @FUZZ
+    @given(st.dictionaries(st.sampled_from(["weights", "format_version", "other"]), ARRAYS))
+    def check(arrays):
+        np.savez(path, **arrays)
+        _outcome(load_adaptive_weights, str(path), 4)
+
+    check()
+
+
+def test_a_damaged_run_log_is_run_again_or_one_line(tmp_path, library_file):
+    """A finished case whose log.npz is replaced by random arrays: the resume either reads it
+    or runs the case again (None); it never raises."""
+    from exotools.studies.running import finished_case, run_study
+    from exotools.studies.study_file import load_study
+
+    study_file = tmp_path / "one.toml"
+    study_file.write_text(
+        f'[study]\nname = "one"\nlibrary = "{library_file}"\nduration_s = 0.2\nstart = "orbit"\n'
+        '[[case]]\nname = "a"\nvelocity = 0.15\nregulator = "none"\n'
+    )
+    study = load_study(study_file)
+    run_study(study, tmp_path / "out")
+    (case,) = study.cases
+    log = tmp_path / "out" / "a" / "log.npz"
+    keys = st.sampled_from(["pelvis_t", "pelvis", "phase_t", "phase", "other"])
+
+    @FUZZ
+    @given(st.dictionaries(keys, ARRAYS))
+    def check(arrays):
+        np.savez(log, **arrays)
+        finished_case(case, tmp_path / "out")
+
+    check()
+
+
+# ---------------------------------------------------------------- what a fuzz cannot see
+def _set(table: dict, path: tuple, value) -> dict:
+    table = copy.deepcopy(table)
+    _at(table, path[:-1])[path[-1]] = value
+    return table
+
+
+@pytest.mark.parametrize(
+    "name, load, base, path, value, says",
+    [
+        # a robot file's NaN sole offset gave urdfdom errors and a traceback; 1e308 built
+        ("talos.toml", _robot, _robot_base, ("sole", "offset_m"), [math.nan, 0, -0.107],
+         "sole.offset_m"),
+        ("talos.toml", _robot, _robot_base, ("sole", "offset_m"), [1e308, 0, -0.107],
+         "sole.offset_m"),
+        ("talos.toml", _robot, _robot_base, ("sole", "length_m"), 1e308, "sole.length_m"),
+        ("talos.toml", _robot, _robot_base, ("sole", "friction"), 1e308, "sole.friction"),
+        ("talos.toml", _robot, _robot_base, ("locked", "torso_2_joint"), 1e308, "locked"),
+        ("talos.toml", _robot, _robot_base, ("limits",), {"knee": {"effort_nm": 1e308}},
+         "limits.knee.effort_nm"),
+        # unknown keys of the device and patient files were dropped and the defaults built
+        ("patient.toml", _patient, lambda: _base("models/patient.toml"), ("patient", "mas_kg"),
+         70.0, "unknown key 'mas_kg'"),
+        ("patient.toml", _patient, lambda: _base("models/patient.toml"), ("bogus",), 1,
+         "unknown key 'bogus'"),
+        ("atalante.toml", _device, lambda: _base("models/atalante.toml"), ("device", "heigth_m"),
+         1.7, "unknown key 'heigth_m'"),
+    ],
+)  # fmt: skip
+def test_a_value_out_of_any_bound_or_an_unknown_key_is_refused(
+    tmp_path, name, load, base, path, value, says
+):
+    with pytest.raises(ExotoolsError, match=re.escape(says)):
+        load(_toml_case(tmp_path, name, to_toml(_set(base(), path, value))))
