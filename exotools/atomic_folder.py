@@ -62,24 +62,38 @@ def recover(target: str | os.PathLike) -> None:
 @contextlib.contextmanager
 def locked(target: str | os.PathLike, what: str = "--out"):
     """Hold `target`'s lock (a file beside it, `flock`ed: the kernel drops it when the process
-    dies) while the block writes into `target`; a second writer is refused at once."""
+    dies) while the block writes into `target`; a second writer is refused at once. The lock
+    file, and any folder made to hold it that stays empty, are removed at the end."""
     import fcntl
 
     target = Path(target).absolute()
-    target.parent.mkdir(parents=True, exist_ok=True)
+    made = []
+    for folder in reversed(target.parents):
+        if not folder.exists():
+            folder.mkdir()
+            made.append(folder)
     path = _sibling(target, "lock")
     fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
+            os.close(fd)
+            fd = None
             raise ExotoolsError(
                 f"{what} {str(target)!r} is being written by another exotools process: wait "
                 "for it to finish, or give another folder"
             ) from None
-        yield target
+        try:
+            yield target
+        finally:
+            path.unlink(missing_ok=True)  # still held: a newcomer makes a fresh one
     finally:
-        os.close(fd)
+        if fd is not None:
+            os.close(fd)
+        for folder in reversed(made):
+            with contextlib.suppress(OSError):
+                folder.rmdir()  # only if nothing else was put there
 
 
 def check_replaceable(target: str | os.PathLike, allowed: Iterable[str]) -> None:

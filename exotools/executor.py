@@ -15,6 +15,8 @@ from urllib.parse import urlsplit
 
 from exotools.errors import ExotoolsError
 
+#: the most local worker processes one command starts (each holds a simulation: ~440 MB)
+MAX_LOCAL_WORKERS = 64
 # The Dask comm schemes a client in another process can reach ("inproc" is in-process only).
 _DASK_SCHEMES = ("tcp", "tls", "ucx", "ws", "wss")
 

@@ -245,7 +245,7 @@ def test_a_second_writer_into_one_out_is_refused_in_one_line(library_file, tmp_p
     # the run folder inside it has its own lock: a simulate there is not blocked by the study's;
     # the refused study wrote nothing
     assert sim.returncode == 0, sim.stderr
-    assert sorted(p.name for p in out.iterdir()) == [".one_case.exotools_lock", "one_case"]
+    assert sorted(p.name for p in out.iterdir()) == ["one_case"]  # its lock is gone
 
 
 def test_a_symlinked_out_is_refused_before_any_work(library_file, tmp_path):

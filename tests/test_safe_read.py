@@ -139,3 +139,89 @@ def test_a_plot_format_matplotlib_cannot_write_is_refused_before_the_work(tmp_pa
                      str(tmp_path / "plot.xyz"))  # fmt: skip
     assert r.returncode == 2 and "matplotlib writes" in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "plot.xyz").exists()
+
+
+def test_a_table_shows_a_dash_not_nan_for_a_run_shorter_than_a_step():
+    from exotools.studies.tables import _number, _spread
+
+    assert _number(float("nan"), "+.4f") == "–" and _number(None, ".1f") == "–"
+    assert _spread([float("nan")], "+.4f") == "–"
+    assert _spread([0.001, float("nan"), 0.003], "+.4f") == "+0.0020 ± 0.0010"
+
+
+def test_schedules_past_the_run_and_a_featherweight_device_are_refused(tmp_path):
+    import tomllib
+
+    from exotools.model.params import load_device
+    from exotools.simulation.scenario import scenario_from_table
+    from tests.test_fuzz_loaders import ROOT, to_toml
+
+    base = {"library": "results/library.json", "duration_s": 5.0}
+    with pytest.raises(ExotoolsError, match="after the run's end"):
+        scenario_from_table({**base, "velocity_schedule": "0:0,8:0.15"}, "run")
+    scenario_from_table({**base, "velocity_schedule": "0:0,4:0.15"}, "run")
+    device = tomllib.loads((ROOT / "models" / "atalante.toml").read_text())
+    device["device"]["mass_kg"] = 1e-300
+    (tmp_path / "device.toml").write_text(to_toml(device))
+    with pytest.raises(ExotoolsError, match="mass_kg must be a number in \\[1"):
+        load_device(tmp_path / "device.toml")
+
+
+def test_a_library_naming_a_file_as_a_mesh_is_refused(tmp_path):
+    import json
+
+    from tests.test_fuzz_loaders import ROOT
+
+    raw = json.loads((ROOT / "results" / "library.json").read_text())
+    raw["gaits"] = raw["gaits"][:1]
+    urdf = raw["model"]["urdf"]
+    start = urdf.index('filename="') + len('filename="')
+    raw["model"]["urdf"] = urdf[:start] + "/etc/hostname" + urdf[urdf.index('"', start) :]
+    path = tmp_path / "library.json"
+    path.write_text(json.dumps(raw))
+    with pytest.raises(GaitLibraryError, match="'/etc/hostname' is not a mesh file"):
+        GaitLibrary.load(path)
+
+
+def test_compare_names_the_cases_of_two_different_studies(tmp_path, capsys):
+    from exotools.cli.main import main
+
+    for folder, name in (("a", "fast"), ("b", "slow")):
+        (tmp_path / folder).mkdir()
+        (tmp_path / folder / "results.json").write_text(
+            f'[{{"case": {{"name": "{name}"}}, "ok": false}}]'
+        )
+    assert main(["study", "compare", str(tmp_path / "a"), str(tmp_path / "b")]) == 1
+    out = capsys.readouterr().out
+    assert "'fast'" in out and "'slow'" in out and "two different studies" in out
+
+
+def test_a_stopped_study_without_its_table_is_told_how_to_draw_it(tmp_path):
+    (tmp_path / "s").mkdir()
+    (tmp_path / "s" / "results.json").write_text('[{"case": {"name": "a"}, "ok": false}]')
+    with pytest.raises(ExotoolsError, match="exotools study render"):
+        write_report([tmp_path / "s"], tmp_path / "report.html")
+
+
+def test_worker_counts_are_bounded(capsys):
+    from exotools.cli.main import main
+
+    assert main(["study", "run", "studies/speeds.toml", "--jobs", "100000", "--out", "x"]) == 2
+    assert "--jobs must be in [1, 64]" in capsys.readouterr().err
+
+
+def test_a_study_whose_runs_all_failed_draws_its_figure_without_warnings(tmp_path):
+    import warnings
+
+    from exotools.studies.figures import write_figures
+    from exotools.studies.study_file import load_study
+
+    (tmp_path / "s.toml").write_text(
+        '[study]\nname = "s"\nlibrary = "results/library.json"\n'
+        '[[case]]\nname = "a"\nvelocity = 0.15\nregulator = "none"\n'
+    )
+    study = load_study(tmp_path / "s.toml")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # "No artists with labels found to put in legend"
+        write_figures(study, [{"case": study.cases[0], "ok": False}], tmp_path)
+    assert (tmp_path / "s.png").is_file()

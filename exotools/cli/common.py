@@ -104,17 +104,17 @@ def add_executor_options(parser: argparse.ArgumentParser, jobs_help: str) -> Non
         "--dask-local",
         type=int,
         metavar="N",
-        help="start a loopback Dask LocalCluster of N workers",
+        help="start a loopback Dask LocalCluster of N workers (bound to 127.0.0.1, no dashboard)",
     )
 
 
 def executor_choice_from(args: argparse.Namespace):
     """The validated ExecutorChoice of :func:`add_executor_options`."""
     from exotools.errors import ExotoolsError
-    from exotools.executor import ExecutorChoice
+    from exotools.executor import MAX_LOCAL_WORKERS, ExecutorChoice
 
-    if args.jobs < 1:
-        raise ExotoolsError("--jobs must be at least 1")
-    if args.dask_local is not None and args.dask_local < 1:
-        raise ExotoolsError("--dask-local must be at least 1")
+    if not 1 <= args.jobs <= MAX_LOCAL_WORKERS:
+        raise ExotoolsError(f"--jobs must be in [1, {MAX_LOCAL_WORKERS}]")
+    if args.dask_local is not None and not 1 <= args.dask_local <= MAX_LOCAL_WORKERS:
+        raise ExotoolsError(f"--dask-local must be in [1, {MAX_LOCAL_WORKERS}]")
     return ExecutorChoice(jobs=args.jobs, scheduler=args.scheduler, dask_local=args.dask_local)

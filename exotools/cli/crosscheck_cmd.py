@@ -87,7 +87,9 @@ def run_crosscheck_cmd(args: argparse.Namespace) -> int:
     except ExotoolsError as e:
         print(f"exotools crosscheck: {e}", file=sys.stderr)
         return 2
-    with tempfile.TemporaryDirectory() as scratch:
+    from exotools.atomic_folder import locked
+
+    with locked(out), tempfile.TemporaryDirectory() as scratch:
         raw = Path(args.raw) if args.raw else Path(scratch)
         record = run_crosscheck(
             args.library, out, raw, terms, velocities, args.jiminy_python, args.jobs

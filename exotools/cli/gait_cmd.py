@@ -76,7 +76,15 @@ def register(subparsers) -> None:
 
 
 def run_build(args: argparse.Namespace) -> int:
-    """Build (or resume) a library; one status line per gait and a progress bar."""
+    """Build (or resume) a library; one status line per gait and a progress bar. One builder at
+    a time per output: a second is refused (each would resume from the file the other writes)."""
+    from exotools.atomic_folder import locked
+
+    with locked(check_writable(args.output), "-o"):
+        return _run_build(args)
+
+
+def _run_build(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from exotools.gait.library import GaitLibrary

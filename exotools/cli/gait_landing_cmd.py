@@ -100,7 +100,15 @@ def _variant(args: argparse.Namespace, velocity: float) -> dict:
 
 
 def run_landing(args: argparse.Namespace) -> int:
-    """Walk each gait, measure its landings, drop the weight on one sole; write the folder."""
+    """Walk each gait, measure its landings, drop the weight on one sole; write the folder (one
+    writer at a time)."""
+    from exotools.atomic_folder import locked
+
+    with locked(args.out):
+        return _run_landing(args)
+
+
+def _run_landing(args: argparse.Namespace) -> int:
     import pinocchio as pin
     from tqdm import tqdm
 

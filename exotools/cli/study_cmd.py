@@ -143,7 +143,16 @@ def run_compare(args: argparse.Namespace) -> int:
         print(line)
     count, differences, logs = compare_sweeps(*args.folders, common_only=args.common)
     if count == 0:
-        print("no case is in both folders: nothing to compare")
+        from exotools.studies.running import load_results
+
+        a, b = ([r["case"]["name"] for r in load_results(f)] for f in args.folders)
+        print(
+            f"no case is in both folders: nothing to compare ({args.folders[0]} holds "
+            f"{len(a)} cases, e.g. {a[0]!r}; {args.folders[1]} holds {len(b)}, e.g. {b[0]!r}: "
+            "runs of two different studies?)"
+            if a and b
+            else "no case is in both folders: nothing to compare (one of them holds no case)"
+        )
         return 1
     if differences:
         print(difference_cause(*args.folders))

@@ -418,10 +418,28 @@ def check_contact(contact: dict) -> None:
         _field(frames, side, str, "contact.frames")
 
 
+#: what a URDF's mesh may be
+MESH_EXTENSIONS = (".stl", ".obj", ".dae", ".ply", ".glb", ".gltf")
+
+
 def _embedded_model(urdf: str):
-    """The Pinocchio model of the embedded URDF; an invalid one is a GaitLibraryError."""
+    """The Pinocchio model of the embedded URDF; an invalid one is a GaitLibraryError. Its
+    meshes must be mesh files (a library is shared: one naming `/etc/hostname` as a mesh has
+    its reader open a file of its own machine)."""
+    import xml.etree.ElementTree as ET
+
     from exotools.model.loaders import load_pinocchio
 
+    try:
+        root = ET.fromstring(urdf)
+    except ET.ParseError as e:
+        raise GaitLibraryError(f"field 'model.urdf': not XML ({e})") from None
+    for mesh in root.iter("mesh"):
+        name = mesh.get("filename", "")
+        if not name.lower().endswith(MESH_EXTENSIONS) or ".." in name.split("/"):
+            raise GaitLibraryError(
+                f"field 'model.urdf': mesh {name!r} is not a mesh file ({', '.join(MESH_EXTENSIONS)})"
+            )
     try:
         return load_pinocchio(urdf)
     except ExotoolsError as e:

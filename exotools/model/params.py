@@ -39,6 +39,9 @@ PELVIS_COM_OFFSET_MAX_M = 0.5
 # proportions, so only their ratios matter.
 _LENGTH_MAX_M = 2.0
 _DEVICE_MASS_MAX_KG = 1000.0
+#: an exoskeleton's frame weighs kilograms (ATALANTE's 75): below 1 kg a mass is a typo, and a
+#: 1e-300 kg frame gives links no inertia
+_DEVICE_MASS_MIN_KG = 1.0
 _MASS_PROPORTION_MAX = 1e6
 _JOINT_LIMIT_MAX_DEG = 360.0
 _EFFORT_MAX_NM = 1e5
@@ -422,7 +425,7 @@ def load_device(path: str | Path = paths.DEVICE_FILE) -> DeviceParams:
         raise ModelError(f"{w}: adjust_lengths_with_height must be true or false")
     return DeviceParams(
         name=str(_get(dev, "name", w)),
-        mass_kg=_number(dev, "mass_kg", w, 0.0, _DEVICE_MASS_MAX_KG, open_lo=True, unit="kg"),
+        mass_kg=_number(dev, "mass_kg", w, _DEVICE_MASS_MIN_KG, _DEVICE_MASS_MAX_KG, unit="kg"),
         max_patient_mass_kg=_number(
             dev, "max_patient_mass_kg", w, 0.0, PATIENT_MASS_BOUNDS_KG[1], True, "kg"
         ),

@@ -128,7 +128,13 @@ class Scenario:
         except ExotoolsError as e:
             raise ExotoolsError(f"{at}{e}") from None
         if self.velocity_schedule is not None:
-            _parse_schedule(self.velocity_schedule, at)
+            schedule = _parse_schedule(self.velocity_schedule, at)
+            last = max(t for t, _ in schedule.points)
+            require(
+                last <= self.duration_s,
+                f"{at}velocity_schedule has a point at {last:g} s, after the run's end "
+                f"({self.duration_s:g} s)",
+            )
         from exotools.simulation.device import load_plant
 
         try:

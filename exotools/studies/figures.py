@@ -95,7 +95,8 @@ def write_figures(study: Study, results: list[dict], out_dir: Path) -> None:
             else "forward velocity, step average [m/s]"
         )
         ax.set(xlabel="t [s]", ylabel=ylabel, title=study.title)
-        ax.legend(fontsize=8)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
         stem = study.name if kind == study.figures[0] else f"{study.name}_{kind}"
         _save(fig, out_dir, stem)
         plt.close(fig)
@@ -148,7 +149,8 @@ def _estimator_figure(study: Study, results: list[dict], plt):
         ax.axhline(band, color="k", ls="--", lw=0.8, label=text)
         ax.set_yscale("log")  # errors are magnitudes; a zero would sit at the axis' floor
         ax.set_ylim(bottom=1e-4)
-        ax.legend(fontsize=8)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
     top.set(ylabel="estimator forward-velocity error [m/s]", title=study.title)
     bottom.set(ylabel="regulated speed: |steady-state error| [m/s]")
     bottom.set_xticks(range(len(by_case)), list(by_case), rotation=20, ha="right", fontsize=8)

@@ -37,6 +37,11 @@ def _study_section(folder: Path, out_parent: Path) -> list[str]:
 
     results_md = folder / "results.md"
     if not results_md.is_file():
+        if (folder / "results.json").is_file():  # stopped between the records and the table
+            raise ExotoolsError(
+                f"{folder}: its runs are recorded (results.json) but not tabled: `exotools study "
+                f"render STUDY.toml --out {folder}` draws the table and figures from them"
+            )
         raise ExotoolsError(f"{folder}: no results.md (run the study first)")
     from exotools.safe_read import read_regular
 

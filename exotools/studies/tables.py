@@ -83,8 +83,17 @@ def estimator_figures(runs: list[dict]) -> dict[str, list[float]]:
     return out
 
 
+def _number(value, fmt: str) -> str:
+    """`value` formatted, or "–" when there is none or it is not finite (a run shorter than a
+    step has no stride average: its NaN printed as "+nan")."""
+    if value is None or not np.isfinite(value):
+        return "–"
+    return format(value, fmt)
+
+
 def _spread(values: list[float], fmt: str) -> str:
     """mean ± half the range over seeds ("–" when there is none)."""
+    values = [v for v in values if v is not None and np.isfinite(v)]
     if not values:
         return "–"
     mean, half = float(np.mean(values)), (max(values) - min(values)) / 2
@@ -180,10 +189,8 @@ def write_results_table(study: Study, results: list[dict], out_dir: Path) -> Non
         f = case_figures(r)
         lines.append(
             f"| {name} | {'yes' if f['fell'] else 'no'} | "
-            f"{'–' if f['fell_at'] is None else format(f['fell_at'], '.1f')} | "
-            f"{'–' if f['error'] is None else format(f['error'], '+.4f')} | "
-            f"{'–' if f['rms'] is None else format(f['rms'], '.4f')} | "
-            f"{'–' if f['settle'] is None else format(f['settle'], '.1f')} |"
+            f"{_number(f['fell_at'], '.1f')} | {_number(f['error'], '+.4f')} | "
+            f"{_number(f['rms'], '.4f')} | {_number(f['settle'], '.1f')} |"
         )
     lines += _seeds_table(results)
     lines += _servo_table(results)
