@@ -160,6 +160,7 @@ def test_stability_records_are_checked_on_read(library_file, tmp_path):
             _record(loop={**_record()["loop"], "plant_overrides": {"contact": None}}),
             "plant_overrides",
         ),
+        (_record(plant_sha256="device"), "SHA-256"),
     ):
         with pytest.raises(ExotoolsError, match=message):
             check_record(bad)
@@ -202,6 +203,12 @@ def test_gait_stability_command_stores_check_prints_and_plots(tmp_path):
         ("rigid", "periodic"),
     ]
     periodic = records[1]
+    # each record names its plant by content too: the device's and the rigid plant's differ
+    from exotools.stability.analysis import plant_sha256
+
+    assert [r["plant_sha256"] for r in records] == [
+        plant_sha256(p, {}) for p in ("device", "rigid")
+    ]
     assert periodic["coordinates"] == 3 + 12 + 6 + 12 == len(periodic["multipliers"])
     assert periodic["perturbation"] == 3e-3
     assert len(periodic["decay"]["deviations"]) == 6  # the kick, then five strides

@@ -15,7 +15,9 @@
      "largest_modulus": ..., "accuracy": ..., "perturbation": ..., "residual": ...,
      "dropped_perturbations": [sizes at which a perturbed stride fell, left out of the check],
      "decay": {"coordinate": "pelvis_vx", "kick": 0.05, "deviations": [...]},
-     "commit": "..."}
+     "commit": "...",
+     "plant_sha256": the SHA-256 of the plant's resolved settings (optional: older records
+                     name their plant only)}
 
 `decay` follows a kick at the fixed point stride by stride: |z_k − z*| after each stride.
 
@@ -91,6 +93,13 @@ def check_record(record) -> None:
     for key in ("section", "commit"):
         if not isinstance(record.get(key), str):
             raise ExotoolsError(f"'{key}' must be a string")
+    digest = record.get("plant_sha256")  # records before it name their plant only
+    if digest is not None and not (
+        isinstance(digest, str)
+        and len(digest) == 64
+        and all(c in "0123456789abcdef" for c in digest)
+    ):
+        raise ExotoolsError("'plant_sha256' must be a SHA-256 in hex")
     status = record.get("status")
     if status not in STATUSES:
         raise ExotoolsError(f"'status' must be one of {list(STATUSES)}, got {status!r}")

@@ -47,6 +47,19 @@ class StabilityOptions:
     tolerance: float = 1e-6
 
 
+def plant_sha256(plant: str, overrides: dict) -> str:
+    """The SHA-256 of the simulated device's resolved settings: what "device" meant when a record
+    was taken (models/plant.toml may change after it)."""
+    import hashlib
+    import json
+
+    from exotools.simulation.device import load_plant
+    from exotools.typed_config import as_table
+
+    table = as_table(load_plant(plant, overrides))
+    return hashlib.sha256(json.dumps(table, sort_keys=True).encode()).hexdigest()
+
+
 def _strides(spec: WalkingMapSpec, section: SectionState, start: int, states: np.ndarray):
     """One executor case: the images of `states` (rows from `start` of a batch)."""
     loop = WalkingMap(spec, section)
@@ -106,6 +119,7 @@ def linearize_gait(
         },
         "section": SECTION,
         "commit": commit_id(),
+        "plant_sha256": plant_sha256(options.plant, options.plant_overrides),
     }
     try:
         loop = WalkingMap(spec)
