@@ -313,18 +313,10 @@ def test_adaptive_weights_give_an_array_or_one_line(tmp_path):
 def test_a_damaged_run_log_is_run_again_or_one_line(tmp_path, library_file):
     """A finished case whose log.npz is replaced by random arrays: the resume either reads it
     or runs the case again (None); it never raises."""
-    from exotools.studies.running import finished_case, run_study
-    from exotools.studies.study_file import load_study
+    from exotools.studies.running import finished_case
+    from tests.test_studies import finished_one_case_study
 
-    study_file = tmp_path / "one.toml"
-    study_file.write_text(
-        f'[study]\nname = "one"\nlibrary = "{library_file}"\nduration_s = 0.2\nstart = "orbit"\n'
-        '[[case]]\nname = "a"\nvelocity = 0.15\nregulator = "none"\n'
-    )
-    study = load_study(study_file)
-    run_study(study, tmp_path / "out")
-    (case,) = study.cases
-    log = tmp_path / "out" / "a" / "log.npz"
+    case, log = finished_one_case_study(library_file, tmp_path, duration_s=0.2)
     keys = st.sampled_from(["pelvis_t", "pelvis", "phase_t", "phase", "other"])
 
     @FUZZ

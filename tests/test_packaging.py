@@ -26,13 +26,19 @@ PACKAGES = {
 }
 
 
-def test_the_wheel_ships_its_data_files_and_loads_them_outside_a_checkout(tmp_path):
+def _wheel(tmp_path) -> Path:
+    """The checkout built into a wheel under tmp_path/dist."""
     subprocess.run(
         [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
          "-w", str(tmp_path / "dist"), str(ROOT)],
         check=True, capture_output=True, timeout=600,
     )  # fmt: skip
     (wheel,) = (tmp_path / "dist").glob("exotools-*.whl")
+    return wheel
+
+
+def test_the_wheel_ships_its_data_files_and_loads_them_outside_a_checkout(tmp_path):
+    wheel = _wheel(tmp_path)
     site = tmp_path / "site"
     with zipfile.ZipFile(wheel) as z:
         names = set(z.namelist())
@@ -64,12 +70,7 @@ def test_the_wheel_installed_in_a_fresh_venv_runs_without_the_source_tree(tmp_pa
     import site
     import venv
 
-    subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
-         "-w", str(tmp_path / "dist"), str(ROOT)],
-        check=True, capture_output=True, timeout=600,
-    )  # fmt: skip
-    (wheel,) = (tmp_path / "dist").glob("exotools-*.whl")
+    wheel = _wheel(tmp_path)
     fresh = tmp_path / "fresh"
     venv.EnvBuilder(with_pip=True).create(fresh)
     python = fresh / "bin" / "python"

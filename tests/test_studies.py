@@ -474,6 +474,19 @@ def test_compare_with_a_library_says_first_that_a_folder_ran_on_another(
     assert "ran on another library" not in capsys.readouterr().out
 
 
+def finished_one_case_study(library_file, tmp_path, duration_s: float = 0.3):
+    """A one-case study run to its end into tmp_path/out: its case and the case's log.npz."""
+    study_file = tmp_path / "one.toml"
+    study_file.write_text(
+        f'[study]\nname = "one"\nlibrary = "{library_file}"\nduration_s = {duration_s}\n'
+        'start = "orbit"\n[[case]]\nname = "a"\nvelocity = 0.15\nregulator = "none"\n'
+    )
+    study = load_study(study_file)
+    run_study(study, tmp_path / "out")
+    (case,) = study.cases
+    return case, tmp_path / "out" / "a" / "log.npz"
+
+
 @pytest.mark.parametrize("damage", ["one_d", "no_rows"])
 def test_a_damaged_log_is_run_again_not_counted_as_done(library_file, tmp_path, damage):
     """A log.npz with 1-D arrays crashed a resume (IndexError); one with 0 rows counted as
@@ -482,15 +495,7 @@ def test_a_damaged_log_is_run_again_not_counted_as_done(library_file, tmp_path, 
 
     from exotools.studies.running import finished_case
 
-    study_file = tmp_path / "one.toml"
-    study_file.write_text(
-        f'[study]\nname = "one"\nlibrary = "{library_file}"\nduration_s = 0.3\nstart = "orbit"\n'
-        '[[case]]\nname = "a"\nvelocity = 0.15\nregulator = "none"\n'
-    )
-    study = load_study(study_file)
-    run_study(study, tmp_path / "out")
-    (case,) = study.cases
-    log = tmp_path / "out" / "a" / "log.npz"
+    case, log = finished_one_case_study(library_file, tmp_path)
     assert finished_case(case, tmp_path / "out") is not None
     with np.load(log) as data:
         arrays = {k: data[k] for k in data.files}
