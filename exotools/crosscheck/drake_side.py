@@ -46,9 +46,10 @@ def land(
     )
 
 
-def walk(scenario, cycles: int, log_period: float) -> dict:
-    """One gait's replay: `scenario` (a Scenario, the clock PD of the terms) run for `cycles`
-    periods through the project's closed loop, logged every `log_period`."""
+def walk(scenario, log_period: float) -> dict:
+    """One gait's replay: `scenario` (a Scenario, the clock PD of the terms, as long as the
+    cycles asked for and a second more) run through the project's closed loop, logged every
+    `log_period`."""
     import pinocchio as pin
 
     from exotools.conventions import StateConverter
@@ -58,9 +59,8 @@ def walk(scenario, cycles: int, log_period: float) -> dict:
 
     resolved = resolve(scenario)
     period = resolved.library.gait_at(scenario.velocity).period
-    config = dataclasses.replace(
-        resolved.simulation_config(), log_period=log_period, duration=cycles * period
-    )
+    # the scenario's length (the cycles and a second more, as the Jiminy side) logged finely
+    config = dataclasses.replace(resolved.simulation_config(), log_period=log_period)
     result = run_simulation(resolved.library, resolved.urdf, config)
     times, x = result.logs["plant_state"]
     plant = make_plant(resolved.urdf)

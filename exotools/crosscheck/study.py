@@ -62,7 +62,7 @@ def _drake_walk(task: tuple) -> tuple[float, dict]:
 
     library_path, velocity, terms, duration, own_servo = task
     scenario = walk_scenario(library_path, velocity, terms, duration, own_servo)
-    return velocity, own_servo, walk(scenario, terms.walk.cycles, terms.stepper.log_period_s)
+    return velocity, own_servo, walk(scenario, terms.stepper.log_period_s)
 
 
 def run_crosscheck(
