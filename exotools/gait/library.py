@@ -431,19 +431,20 @@ def _embedded_model(urdf: str):
     from exotools.model.loaders import load_pinocchio
 
     try:
+        model = load_pinocchio(urdf)  # Pinocchio reads no mesh: the check below comes first
+    except ExotoolsError as e:
+        raise GaitLibraryError(f"field 'model.urdf': {e}") from None
+    try:
         root = ET.fromstring(urdf)
     except ET.ParseError as e:
-        raise GaitLibraryError(f"field 'model.urdf': not XML ({e})") from None
+        raise GaitLibraryError(f"field 'model.urdf': URDF is not valid XML ({e})") from None
     for mesh in root.iter("mesh"):
         name = mesh.get("filename", "")
         if not name.lower().endswith(MESH_EXTENSIONS) or ".." in name.split("/"):
             raise GaitLibraryError(
                 f"field 'model.urdf': mesh {name!r} is not a mesh file ({', '.join(MESH_EXTENSIONS)})"
             )
-    try:
-        return load_pinocchio(urdf)
-    except ExotoolsError as e:
-        raise GaitLibraryError(f"field 'model.urdf': {e}") from None
+    return model
 
 
 def _pelvis_roll_pitch(domain: Domain) -> np.ndarray:
