@@ -67,8 +67,13 @@ def test_the_request_carries_the_device_contact_points_and_drive_losses(library)
     for side in ("left", "right"):
         xyz = np.array([p["xyz"] for p in points[side]])
         assert xyz.shape == (4, 3)
-        assert np.allclose(xyz[:, 2], xyz[0, 2])  # one plane: the sole's bottom face
-        assert sorted(np.round(xyz[:, 1], 4)) == sorted(np.round(xyz[:, 1], 4)[::-1])
+        # one plane, the sole's bottom face, and the four corners of its rectangle: x and y each
+        # take two values, y symmetric about the sole's centre line
+        assert np.allclose(xyz[:, 2], xyz[0, 2])
+        assert len(set(np.round(xyz[:, 0], 6))) == 2
+        assert sorted(np.round(xyz[:, 1], 6)) == sorted(np.round(-xyz[:, 1], 6))
+        width = 2 * library.contact["sole_half_width"]
+        assert 0.8 * width < np.ptp(xyz[:, 1]) <= width  # inside the sole, inset by the spheres
     assert request["contact"]["stiffness_n_m"] == plant.contact.stiffness_n_m
     assert request["contact"]["friction"] == library.contact["friction"]
     assert request["walk"]["drive"]["viscous_damping"] == [5.0] * 12

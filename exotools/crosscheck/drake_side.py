@@ -63,9 +63,8 @@ def walk(scenario, log_period: float) -> dict:
     config = dataclasses.replace(resolved.simulation_config(), log_period=log_period)
     result = run_simulation(resolved.library, resolved.urdf, config)
     times, x = result.logs["plant_state"]
-    plant = make_plant(resolved.urdf)
-    converter = StateConverter(plant, load_pinocchio(resolved.urdf))
     model = load_pinocchio(resolved.urdf)
+    converter = StateConverter(make_plant(resolved.urdf), model)
     data = model.createData()
     frames = [model.getFrameId(resolved.library.contact["frames"][s]) for s in SIDES]
     base, base_velocity, sole_position, sole_velocity = [], [], [], []
