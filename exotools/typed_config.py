@@ -3,8 +3,10 @@
 A table becomes the dataclass its keys describe. Each value is checked against the field's
 annotation (bool, int, float, str, Literal, tuple[...], dict[str, float], a nested dataclass,
 or an optional one of those); an unknown key, a missing key, a wrong type or a non-finite number
-fails at load with the file and the key named. A dataclass with a `check(where)` method adds its
-own range checks; one with `SCALAR_FILLS_ALL = True` also takes a single value for every key. Numbers are also bounded in size (`MAX_ABS`): a 1e308 is a typo, not a gain.
+fails at load with the file and the key named. A number annotated `Annotated[float, Range(...)]`
+is also held to its range. A dataclass with a `check(where)` method adds the checks that tie its
+fields together; one with `SCALAR_FILLS_ALL = True` also takes a single value for every key.
+Every number is bounded in size (`MAX_ABS`): a 1e308 is a typo, not a gain.
 """
 
 from __future__ import annotations
@@ -15,8 +17,9 @@ import math
 import tomllib
 import types
 import typing
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 from exotools.errors import ExotoolsError
 
@@ -24,6 +27,35 @@ from exotools.errors import ExotoolsError
 MAX_ABS = 1e9
 #: the largest configuration file read (bytes)
 MAX_FILE_BYTES = 1 << 20
+
+
+@dataclass(frozen=True)
+class Range:
+    """The bounds of an annotated number: `Annotated[float, Range(0.0, 2.0, open_low=True)]`
+    is a float in (0, 2]. A missing bound is unbounded (within `MAX_ABS`)."""
+
+    low: float | None = None
+    high: float | None = None
+    open_low: bool = False
+    unit: str = ""
+
+    def holds(self, value: float, where: str) -> None:
+        """Raise ExotoolsError naming `where` unless `value` is within the range."""
+        below = self.low is not None and (value <= self.low if self.open_low else value < self.low)
+        above = self.high is not None and value > self.high
+        if below or above:
+            low = "-inf" if self.low is None else f"{self.low:g}"
+            high = "inf" if self.high is None else f"{self.high:g}"
+            bounds = f"{'(' if self.open_low else '['}{low}, {high}]"
+            unit = f" {self.unit}" if self.unit else ""
+            raise ExotoolsError(f"{where} must be in {bounds}{unit}, not {value!r}")
+
+
+#: a positive length within 2 m, a signed one within ±2 m: the sizes of a person-sized frame
+PositiveLength = Annotated[float, Range(0.0, 2.0, open_low=True, unit="m")]
+SignedLength = Annotated[float, Range(-2.0, 2.0, unit="m")]
+#: a share of a whole, in (0, 1]
+Fraction = Annotated[float, Range(0.0, 1.0, open_low=True)]
 
 
 def require(condition: bool, message: str) -> None:
@@ -66,6 +98,13 @@ def number(value, where: str, low: float | None = None, high: float | None = Non
 def convert(kind, value, where: str):
     """`value` as the annotated `kind`, or an error naming `where`."""
     origin = typing.get_origin(kind)
+    if origin is Annotated:
+        inner, *marks = typing.get_args(kind)
+        converted = convert(inner, value, where)
+        for mark in marks:
+            if isinstance(mark, Range):
+                mark.holds(converted, where)
+        return converted
     if origin in (typing.Union, types.UnionType):
         options = typing.get_args(kind)
         if value is None and type(None) in options:
@@ -75,7 +114,7 @@ def convert(kind, value, where: str):
     if dataclasses.is_dataclass(kind):
         if getattr(kind, "SCALAR_FILLS_ALL", False) and not isinstance(value, dict | bool):
             value = {f.name: value for f in dataclasses.fields(kind)}  # one value for every key
-        return build(kind, value, where)
+        return build(kind, value, where, defaults=True)
     if origin is Literal:
         allowed = typing.get_args(kind)
         require(
@@ -85,8 +124,13 @@ def convert(kind, value, where: str):
         return value
     if origin is tuple:
         require(isinstance(value, list | tuple), f"{where} must be a list, not {value!r}")
-        (inner, _) = typing.get_args(kind)
-        return tuple(convert(inner, v, f"{where}[{i}]") for i, v in enumerate(value))
+        args = typing.get_args(kind)
+        if len(args) == 2 and args[1] is Ellipsis:
+            args = (args[0],) * len(value)
+        require(len(value) == len(args), f"{where} must be a list of {len(args)}, not {value!r}")
+        return tuple(
+            convert(a, v, f"{where}[{i}]") for i, (a, v) in enumerate(zip(args, value, strict=True))
+        )
     if origin is dict:
         require(isinstance(value, dict), f"{where} must be a table, not {value!r}")
         _, inner = typing.get_args(kind)
@@ -117,7 +161,7 @@ def build(cls, table, where: str = "", defaults: bool = False):
     With `defaults`, a key the table leaves out takes the field's default.
     """
     require(isinstance(table, dict), f"[{where}] must be a table")
-    hints = typing.get_type_hints(cls)
+    hints = typing.get_type_hints(cls, include_extras=True)
     fields = [f for f in dataclasses.fields(cls) if f.init]
     names = [f.name for f in fields]
     unknown = sorted(set(table) - set(names))
@@ -139,6 +183,16 @@ def build(cls, table, where: str = "", defaults: bool = False):
     if hasattr(obj, "check"):
         obj.check(where)
     return obj
+
+
+def load(cls, path: str | Path, what: str, error: type[ExotoolsError] = ExotoolsError):
+    """The TOML file at `path` as the dataclass `cls`, every key checked; an error is one
+    `error` naming `what`, the file and the key."""
+    table = read_toml(path, what, error)
+    try:
+        return build(cls, table, defaults=True)
+    except ExotoolsError as e:
+        raise error(f"{what} {str(path)!r}: {e}") from None
 
 
 def merge(base: dict, user: dict, where: str = "", spread: tuple[str, ...] = ()) -> dict:

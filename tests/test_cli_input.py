@@ -62,7 +62,7 @@ def _edited(tmp_path: Path, source: Path, old: str, new: str) -> Path:
             paths.PATIENT_FILE,
             "gyration_fraction = 0.496",
             "gyration_fraction = 1e308",
-            "[segments.hat]: gyration_fraction",
+            "segments.hat.gyration_fraction",
         ),
         (
             "--patient-file",
@@ -71,20 +71,20 @@ def _edited(tmp_path: Path, source: Path, old: str, new: str) -> Path:
             "height_range_m = [1.4, 1e308]",
             "height_range_m[1]",
         ),
-        ("--device-file", paths.DEVICE_FILE, "mass_kg = 75.0", "mass_kg = 1e308", "[device]"),
+        ("--device-file", paths.DEVICE_FILE, "mass_kg = 75.0", "mass_kg = 1e308", "device.mass_kg"),
         (
             "--device-file",
             paths.DEVICE_FILE,
             "box = [0.14, 0.40, 0.30]",
             "box = [0.14, nan, 0.30]",
-            "[links.pelvis]: box[1]",
+            "links.pelvis.box[1]",
         ),
         (
             "--device-file",
             paths.DEVICE_FILE,
             "center = [-0.10, 0.0, 0.12]",
             "center = [1e308, 0.0, 0.12]",
-            "[links.pelvis]: center[0]",
+            "links.pelvis.center[0]",
         ),
         (
             "--device-file",

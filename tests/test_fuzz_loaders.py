@@ -350,11 +350,11 @@ def _set(table: dict, path: tuple, value) -> dict:
          "limits.knee.effort_nm"),
         # unknown keys of the device and patient files were dropped and the defaults built
         ("patient.toml", _patient, lambda: _base("models/patient.toml"), ("patient", "mas_kg"),
-         70.0, "unknown key 'mas_kg'"),
+         70.0, "unknown key 'patient.mas_kg'"),
         ("patient.toml", _patient, lambda: _base("models/patient.toml"), ("bogus",), 1,
          "unknown key 'bogus'"),
         ("atalante.toml", _device, lambda: _base("models/atalante.toml"), ("device", "heigth_m"),
-         1.7, "unknown key 'heigth_m'"),
+         1.7, "unknown key 'device.heigth_m'"),
     ],
 )  # fmt: skip
 def test_a_value_out_of_any_bound_or_an_unknown_key_is_refused(

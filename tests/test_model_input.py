@@ -58,14 +58,14 @@ def _edited(tmp_path: Path, source: Path, old: str, new: str) -> Path:
 
 
 PATIENT_EDITS = [
-    ("mass_kg = 60.0", "mass_kg = nan", "[patient]: mass_kg"),
-    ("height_m = 1.75", "height_m = 1e308", "[patient]: height_m"),
+    ("mass_kg = 60.0", "mass_kg = nan", "patient.mass_kg"),
+    ("height_m = 1.75", "height_m = 1e308", "patient.height_m"),
     ("height_range_m = [1.4, 2.1]", "height_range_m = [1.4, 1e308]", "height_range_m[1]"),
     ("height_range_m = [1.4, 2.1]", "height_range_m = [2.1, 1.4]", "height_range_m must be"),
-    ("mass_fraction = 0.678", "mass_fraction = nan", "[segments.hat]: mass_fraction"),
-    ("com_fraction = 0.626", "com_fraction = nan", "[segments.hat]: com_fraction"),
-    ("gyration_fraction = 0.496", "gyration_fraction = 1e308", "hat]: gyration_fraction"),
-    ("length_fraction = 0.288", "length_fraction = inf", "[segments.hat]: length_fraction"),
+    ("mass_fraction = 0.678", "mass_fraction = nan", "segments.hat.mass_fraction"),
+    ("com_fraction = 0.626", "com_fraction = nan", "segments.hat.com_fraction"),
+    ("gyration_fraction = 0.496", "gyration_fraction = 1e308", "segments.hat.gyration_fraction"),
+    ("length_fraction = 0.288", "length_fraction = inf", "segments.hat.length_fraction"),
     ('link = "pelvis"', 'link = "head"', "link must be one of"),
 ]
 
@@ -79,19 +79,19 @@ def test_a_bad_patient_file_number_names_file_and_key(tmp_path, old, new, messag
 
 
 DEVICE_EDITS = [
-    ("mass_kg = 75.0", "mass_kg = 1e308", "[device]: mass_kg"),
+    ("mass_kg = 75.0", "mass_kg = 1e308", "device.mass_kg"),
     ("max_patient_mass_kg = 90.0", "max_patient_mass_kg = nan", "max_patient_mass_kg"),
     ("adjust_lengths_with_height = true", 'adjust_lengths_with_height = "no"', "true or false"),
-    ("thigh_length_m = 0.38", "thigh_length_m = 1e308", "[geometry]: thigh_length_m"),
+    ("thigh_length_m = 0.38", "thigh_length_m = 1e308", "geometry.thigh_length_m"),
     ("sole_forward_offset_m = 0.06", "sole_forward_offset_m = nan", "sole_forward_offset_m"),
-    ("friction = 0.7", "friction = inf", "[contact]: friction"),
-    ("mass = 16.46", "mass = 1e308", "[links.pelvis]: mass"),
-    ("box = [0.14, 0.40, 0.30]", "box = [0.14, nan, 0.30]", "[links.pelvis]: box[1]"),
-    ("box = [0.14, 0.40, 0.30]", "box = [0.14, 0.40]", "box must be a list of 3"),
-    ("center = [-0.10, 0.0, 0.12]", "center = [1e308, 0.0, 0.12]", "pelvis]: center[0]"),
-    ("upper_deg = 17.0", "upper_deg = 1e308", "[joints.hip_frontal]: upper_deg"),
-    ("effort_nm = 350.0", "effort_nm = 1e308", "[joints.hip_frontal]: effort_nm"),
-    ("velocity_rad_s = 5.0", 'velocity_rad_s = "fast"', "[joints.hip_frontal]: velocity"),
+    ("friction = 0.7", "friction = inf", "contact.friction"),
+    ("mass = 16.46", "mass = 1e308", "links.pelvis.mass"),
+    ("box = [0.14, 0.40, 0.30]", "box = [0.14, nan, 0.30]", "links.pelvis.box[1]"),
+    ("box = [0.14, 0.40, 0.30]", "box = [0.14, 0.40]", "links.pelvis.box must be a list of 3"),
+    ("center = [-0.10, 0.0, 0.12]", "center = [1e308, 0.0, 0.12]", "links.pelvis.center[0]"),
+    ("upper_deg = 17.0", "upper_deg = 1e308", "joints.hip_frontal.upper_deg"),
+    ("effort_nm = 350.0", "effort_nm = 1e308", "joints.hip_frontal.effort_nm"),
+    ("velocity_rad_s = 5.0", 'velocity_rad_s = "fast"', "joints.hip_frontal.velocity"),
 ]
 
 

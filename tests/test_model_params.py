@@ -117,7 +117,7 @@ def test_urdf_has_limits_transmissions_and_sole_frames(urdf, spec):
     for name in joint_names():
         limit = joints[name].find("limit")
         role = name.split("_", 1)[1]
-        assert float(limit.get("effort")) == spec.device.joints[role].effort
+        assert float(limit.get("effort")) == spec.device.joints[role].effort_nm
     assert {t.find("joint").get("name") for t in root.iter("transmission")} == set(joint_names())
     assert joints["left_sole_fixed"].get("type") == "fixed"
     collisions = [

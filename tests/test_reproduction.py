@@ -149,7 +149,7 @@ def test_the_committed_claims_name_real_cases_of_their_studies():
             'expect="brings_to_target"\n',
             "one baseline case per case",
         ),
-        ('studies = ["s"]\n[criteria]\nbandwidth = 1\n', "unknown key 'bandwidth'"),
+        ('studies = ["s"]\n[criteria]\nbandwidth = 1\n', "unknown key 'criteria.bandwidth'"),
         ('studies = ["s"]\n[[clam]]\n', "unknown key 'clam'"),
     ],
 )

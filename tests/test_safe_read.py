@@ -163,7 +163,7 @@ def test_schedules_past_the_run_and_a_featherweight_device_are_refused(tmp_path)
     device = tomllib.loads((ROOT / "models" / "atalante.toml").read_text())
     device["device"]["mass_kg"] = 1e-300
     (tmp_path / "device.toml").write_text(to_toml(device))
-    with pytest.raises(ExotoolsError, match="mass_kg must be a number in \\[1"):
+    with pytest.raises(ExotoolsError, match=r"mass_kg must be in \[1"):
         load_device(tmp_path / "device.toml")
 
 

@@ -29,122 +29,126 @@ but did not settle on a period-one orbit (`settled`).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import Annotated, Literal
 
 from exotools.errors import ExotoolsError
+from exotools.typed_config import Range, build, require
 
 STATUSES = ("periodic", "falls")
-LOOP_KEYS = {
-    "plant": str,
-    "plant_overrides": dict,
-    "profile": str,
-    "regulator": str,
-    "estimator": str,
-    "time_step_s": float,
-}
-#: the number fields of a periodic record, and their bounds
-NUMBERS = {
-    "largest_modulus": (0.0, 1e6),
-    "accuracy": (0.0, 1e6),
-    "perturbation": (0.0, 1.0),
-    "residual": (0.0, 1e6),
-}
 MAX_COORDINATES = 1000
 #: a "periodic" record whose |P(z) − z| exceeds this (scaled ∞-norm) did not settle on a
 #: period-one orbit: a tenth of the smallest default perturbation size (1e-3), below which a
 #: fixed point's error no longer moves the finite differences
 SETTLED_RESIDUAL = 1e-4
 
+_Size = Annotated[float, Range(0.0, 1.0)]
+_Measure = Annotated[float, Range(0.0, 1e6)]
 
-def _number(record: dict, key: str, low: float, high: float, optional: bool = False) -> None:
-    value = record.get(key)
-    if value is None and optional:
-        return
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ExotoolsError(f"'{key}' must be a finite number, got {value!r}")
-    if not low <= value <= high:
-        raise ExotoolsError(f"'{key}' = {value!r} is outside [{low:g}, {high:g}]")
+
+def _override_values(table: dict, where: str) -> None:
+    """A plant override is a finite number, a string or a table of those."""
+    for key, value in table.items():
+        at = f"{where}.{key}"
+        if isinstance(value, dict):
+            _override_values(value, at)
+            continue
+        number = isinstance(value, int | float) and not isinstance(value, bool)
+        require(
+            (number and math.isfinite(value)) or isinstance(value, str),
+            f"{at} must be a finite number, a string or a table",
+        )
+
+
+@dataclass(frozen=True)
+class Loop:
+    """The closed loop a record is of."""
+
+    plant: str
+    plant_overrides: dict[str, dict]
+    profile: str
+    regulator: str
+    estimator: str
+    time_step_s: Annotated[float, Range(1e-5, 1.0, unit="s")]
+
+    def check(self, where: str) -> None:
+        """Each override section is a table of the plant file's keys."""
+        _override_values(self.plant_overrides, f"{where}.plant_overrides")
+
+
+@dataclass(frozen=True)
+class Decay:
+    """A kick at the fixed point followed stride by stride."""
+
+    coordinate: str
+    kick: Annotated[float, Range(-1e3, 1e3)]
+    deviations: tuple[_Measure, ...]
+
+    def check(self, where: str) -> None:
+        """1 to 100 strides, starting from the kick's own size, above 0 (the kick ratio is
+        taken over it)."""
+        require(1 <= len(self.deviations) <= 100, f"{where}.deviations must hold 1 to 100 numbers")
+        require(
+            self.deviations[0] > 0.0, f"{where}.deviations must start with the kick's size, above 0"
+        )
+
+
+@dataclass(frozen=True)
+class StabilityRecord:
+    """One record, typed (see the module docstring). The fields of the other status are absent."""
+
+    loop: Loop
+    section: str
+    status: Literal["periodic", "falls"]
+    commit: str
+    plant_sha256: str | None = None
+    fell_at_s: Annotated[float, Range(0.0, 1e6, unit="s")] | None = None
+    why: str | None = None
+    coordinates: int | None = None
+    multipliers: tuple[tuple[float, float], ...] | None = None
+    largest_modulus: _Measure | None = None
+    accuracy: _Measure | None = None
+    perturbation: _Size | None = None
+    residual: _Measure | None = None
+    dropped_perturbations: tuple[_Size, ...] | None = None
+    decay: Decay | None = None
+
+    def check(self, where: str) -> None:
+        """A SHA-256 in hex; a falls record has its time; a periodic one its multipliers, one
+        per coordinate, the largest modulus theirs, and its decay."""
+        digest = self.plant_sha256
+        require(
+            digest is None or (len(digest) == 64 and all(c in "0123456789abcdef" for c in digest)),
+            "plant_sha256 must be a SHA-256 in hex",
+        )
+        if self.status == "falls":
+            require(self.fell_at_s is not None, "missing key 'fell_at_s'")
+            return
+        for key in ("coordinates", "multipliers", "largest_modulus", "perturbation", "residual",
+                    "dropped_perturbations", "decay"):  # fmt: skip
+            require(getattr(self, key) is not None, f"missing key {key!r}")
+        require(
+            1 <= self.coordinates <= MAX_COORDINATES,
+            f"coordinates must be in [1, {MAX_COORDINATES}]",
+        )
+        require(
+            len(self.multipliers) == self.coordinates,
+            "multipliers must hold one [re, im] per coordinate",
+        )
+        require(len(self.dropped_perturbations) <= 100, "dropped_perturbations: at most 100")
+        largest = max(math.hypot(*pair) for pair in self.multipliers)
+        require(
+            abs(largest - self.largest_modulus) <= 1e-9 * max(1.0, largest),
+            "largest_modulus is not the largest multiplier's modulus",
+        )
 
 
 def check_record(record) -> None:
     """Raise ExotoolsError unless `record` is a stability record (see the module docstring)."""
-    if not isinstance(record, dict):
-        raise ExotoolsError("a stability record is an object")
-    loop = record.get("loop")
-    if not isinstance(loop, dict) or set(loop) != set(LOOP_KEYS):
-        raise ExotoolsError(f"'loop' must be an object with the keys {sorted(LOOP_KEYS)}")
-    for key, kind in LOOP_KEYS.items():
-        ok = isinstance(loop[key], kind) or (kind is float and isinstance(loop[key], int))
-        if not ok or isinstance(loop[key], bool):
-            raise ExotoolsError(f"'loop.{key}' must be a {kind.__name__}")
-    _number(loop, "time_step_s", 1e-5, 1.0)
-    for section, table in loop["plant_overrides"].items():
-        if not isinstance(table, dict):
-            raise ExotoolsError(
-                f"'loop.plant_overrides.{section}' must be a table of the plant file's keys"
-            )
-        for key, value in table.items():
-            if not isinstance(value, (int, float, str, dict)) or (
-                isinstance(value, float) and not math.isfinite(value)
-            ):
-                raise ExotoolsError(
-                    f"'loop.plant_overrides.{section}.{key}' must be a finite number, a string "
-                    "or a table"
-                )
-    for key in ("section", "commit"):
-        if not isinstance(record.get(key), str):
-            raise ExotoolsError(f"'{key}' must be a string")
-    digest = record.get("plant_sha256")  # records before it name their plant only
-    if digest is not None and not (
-        isinstance(digest, str)
-        and len(digest) == 64
-        and all(c in "0123456789abcdef" for c in digest)
-    ):
-        raise ExotoolsError("'plant_sha256' must be a SHA-256 in hex")
-    status = record.get("status")
-    if status not in STATUSES:
-        raise ExotoolsError(f"'status' must be one of {list(STATUSES)}, got {status!r}")
-    if status == "falls":
-        _number(record, "fell_at_s", 0.0, 1e6)
-        return
-    coordinates = record.get("coordinates")
-    if isinstance(coordinates, bool) or not isinstance(coordinates, int):
-        raise ExotoolsError("'coordinates' must be an integer")
-    if not 1 <= coordinates <= MAX_COORDINATES:
-        raise ExotoolsError(f"'coordinates' must be in [1, {MAX_COORDINATES}]")
-    multipliers = record.get("multipliers")
-    if not isinstance(multipliers, list) or len(multipliers) != coordinates:
-        raise ExotoolsError("'multipliers' must be a list of one [re, im] per coordinate")
-    for pair in multipliers:
-        if not (isinstance(pair, list) and len(pair) == 2):
-            raise ExotoolsError("each multiplier is a pair [re, im]")
-        for part in pair:
-            if isinstance(part, bool) or not isinstance(part, (int, float)):
-                raise ExotoolsError("a multiplier's parts must be numbers")
-            if not math.isfinite(part):
-                raise ExotoolsError("a multiplier's parts must be finite")
-    for key, (low, high) in NUMBERS.items():
-        _number(record, key, low, high, optional=key == "accuracy")
-    dropped = record.get("dropped_perturbations")
-    if not isinstance(dropped, list) or len(dropped) > 100:
-        raise ExotoolsError("'dropped_perturbations' must be a list of sizes")
-    for size in dropped:
-        _number({"size": size}, "size", 0.0, 1.0)
-    decay = record.get("decay")
-    if not isinstance(decay, dict) or set(decay) != {"coordinate", "kick", "deviations"}:
-        raise ExotoolsError("'decay' must be an object with coordinate, kick and deviations")
-    if not isinstance(decay["coordinate"], str):
-        raise ExotoolsError("'decay.coordinate' must be a string")
-    _number(decay, "kick", -1e3, 1e3)
-    deviations = decay["deviations"]
-    if not isinstance(deviations, list) or not 1 <= len(deviations) <= 100:
-        raise ExotoolsError("'decay.deviations' must be a list of 1 to 100 numbers")
-    for k in range(len(deviations)):
-        _number({"deviation": deviations[k]}, "deviation", 0.0, 1e6)
-    if deviations[0] <= 0.0:  # the kick's own size, which the kick ratio is taken over
-        raise ExotoolsError("'decay.deviations' must start with the kick's size, above 0")
-    moduli = [math.hypot(*pair) for pair in multipliers]
-    if abs(max(moduli) - record["largest_modulus"]) > 1e-9 * max(1.0, max(moduli)):
-        raise ExotoolsError("'largest_modulus' is not the largest multiplier's modulus")
+    try:
+        build(StabilityRecord, record, defaults=True)
+    except ExotoolsError as e:
+        raise ExotoolsError(f"stability record: {e}") from None
 
 
 def same_loop(a: dict, b: dict) -> bool:

@@ -41,7 +41,10 @@ def _segment(mass: float, com, transverse: float, axial: float, axis: int) -> pi
 def link_lengths(spec: ModelSpec) -> dict[str, float]:
     """Thigh and shin lengths after adjustment to the patient."""
     g = spec.device.geometry
-    return {"thigh": g.thigh_length * spec.length_scale, "shin": g.shin_length * spec.length_scale}
+    return {
+        "thigh": g.thigh_length_m * spec.length_scale,
+        "shin": g.shin_length_m * spec.length_scale,
+    }
 
 
 def frame_inertias(spec: ModelSpec) -> dict[str, pin.Inertia]:
@@ -66,7 +69,7 @@ def patient_inertias(spec: ModelSpec) -> dict[str, pin.Inertia]:
     lengths = link_lengths(spec)
     mass, height = spec.patient.mass_kg, spec.patient.height_m
     out = {}
-    for seg in spec.segments.values():
+    for name, seg in spec.segments.items():
         m = seg.mass_fraction * mass
         if seg.link == "pelvis":
             length = seg.length_fraction * height
@@ -76,11 +79,11 @@ def patient_inertias(spec: ModelSpec) -> dict[str, pin.Inertia]:
             com, axis = (0.0, 0.0, -seg.com_fraction * length), 2
         elif seg.link == "foot":  # along the sole, from heel to toe, halfway down to it
             length = seg.length_fraction * height
-            heel = g.sole_forward_offset - 0.5 * g.sole_length
-            com = (heel + seg.com_fraction * g.sole_length, 0.0, -0.5 * g.ankle_height)
+            heel = g.sole_forward_offset_m - 0.5 * g.sole_length_m
+            com = (heel + seg.com_fraction * g.sole_length_m, 0.0, -0.5 * g.ankle_height_m)
             axis = 0
         else:
-            raise ValueError(f"segment {seg.name!r}: cannot lump into link {seg.link!r}")
+            raise ValueError(f"segment {name!r}: cannot lump into link {seg.link!r}")
         inertia = _segment(
             m, com, seg.gyration_fraction * length, seg.axial_gyration_fraction * length, axis
         )

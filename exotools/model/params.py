@@ -8,15 +8,25 @@ from __future__ import annotations
 
 import math
 import numbers
+import typing
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Annotated, Literal
 
 from exotools import paths
 from exotools.constants import JOINT_ROLES, SIDES
 from exotools.errors import ModelError
-from exotools.typed_config import read_toml
+from exotools.typed_config import (
+    Fraction,
+    PositiveLength,
+    Range,
+    SignedLength,
+    load,
+    require,
+)
 
-LINK_ROLES = ("pelvis", "hip_frontal", "hip_transverse", "thigh", "shin", "ankle", "foot")
+LinkRole = Literal["pelvis", "hip_frontal", "hip_transverse", "thigh", "shin", "ankle", "foot"]
+LINK_ROLES: tuple[str, ...] = typing.get_args(LinkRole)
 # The frame links whose box runs along the link: their z-size is the (adjusted) link length.
 _LENGTH_LINKS = ("thigh", "shin")
 
@@ -34,10 +44,9 @@ PATIENT_HEIGHT_BOUNDS_M = (0.5, 2.75)
 PELVIS_MASS_DELTA_MAX_KG = 300.0
 #: Largest shift of the pelvis COM, m: half a metre from the pelvis is outside body and frame.
 PELVIS_COM_OFFSET_MAX_M = 0.5
-# Device-file bounds, generous for any person-sized frame: lengths and offsets in metres,
-# frame mass in kg, joint limits in degrees, efforts in N·m, speeds in rad/s; link masses are
+# Device-file bounds, generous for any person-sized frame (lengths and offsets: within 2 m,
+# typed_config's `PositiveLength` and `SignedLength`): frame mass in kg, joint limits in degrees, efforts in N·m, speeds in rad/s; link masses are
 # proportions, so only their ratios matter.
-_LENGTH_MAX_M = 2.0
 _DEVICE_MASS_MAX_KG = 1000.0
 #: an exoskeleton's frame weighs kilograms (ATALANTE's 75): below 1 kg a mass is a typo, and a
 #: 1e-300 kg frame gives links no inertia
@@ -63,55 +72,122 @@ class ModelValueError(ModelError):
         self.field = field
 
 
+#: a link's mass proportion (only the ratios matter), an angle in degrees, an effort, a speed
+_Proportion = Annotated[float, Range(0.0, _MASS_PROPORTION_MAX, open_low=True)]
+_Degrees = Annotated[float, Range(-_JOINT_LIMIT_MAX_DEG, _JOINT_LIMIT_MAX_DEG, unit="deg")]
+_Effort = Annotated[float, Range(0.0, _EFFORT_MAX_NM, open_low=True, unit="N·m")]
+_Speed = Annotated[float, Range(0.0, _VELOCITY_MAX_RAD_S, open_low=True, unit="rad/s")]
+
+
 @dataclass(frozen=True)
 class JointSpec:
-    """One joint role of a leg: axis (left leg), limits in rad, effort in N·m, speed in rad/s."""
+    """One joint role of a leg ([joints.ROLE]): its axis (left leg), limits in degrees, effort
+    in N·m and speed in rad/s."""
 
-    role: str
-    axis: str
-    lower: float
-    upper: float
-    effort: float
-    velocity: float
+    axis: Literal["x", "y", "z"]
+    lower_deg: _Degrees
+    upper_deg: _Degrees
+    effort_nm: _Effort
+    velocity_rad_s: _Speed
+
+    def check(self, where: str) -> None:
+        """The range is not empty."""
+        require(self.lower_deg < self.upper_deg, f"{where}.lower_deg must be below upper_deg")
+
+    @property
+    def lower(self) -> float:
+        """Lower limit, rad."""
+        return math.radians(self.lower_deg)
+
+    @property
+    def upper(self) -> float:
+        """Upper limit, rad."""
+        return math.radians(self.upper_deg)
 
 
 @dataclass(frozen=True)
 class LinkSpec:
-    """Empty-frame mass of a link (proportion, before scaling) and the box it is spread over."""
+    """Empty-frame mass of a link (a proportion, before scaling) and the box it is spread over:
+    three sizes and a centre, or, for the thigh and shin, whose length is the link's, the two
+    cross-section sizes and no centre."""
 
-    role: str
-    mass: float
-    box: tuple[float, ...]
-    center: tuple[float, float, float] | None
+    mass: _Proportion
+    box: tuple[PositiveLength, ...]
+    center: tuple[SignedLength, SignedLength, SignedLength] | None = None
 
 
 @dataclass(frozen=True)
 class Geometry:
-    """Lengths of the frame, in metres, before any adjustment to the patient's height."""
+    """Lengths of the frame ([geometry]), in metres, before any adjustment to the patient's
+    height."""
 
-    hip_lateral_offset: float
-    thigh_length: float
-    shin_length: float
-    sole_length: float
-    sole_width: float
-    sole_forward_offset: float
-    ankle_height: float
-    sole_thickness: float
+    hip_lateral_offset_m: PositiveLength
+    thigh_length_m: PositiveLength
+    shin_length_m: PositiveLength
+    sole_length_m: PositiveLength
+    sole_width_m: PositiveLength
+    sole_forward_offset_m: SignedLength
+    ankle_height_m: PositiveLength
+    sole_thickness_m: PositiveLength
+
+
+@dataclass(frozen=True)
+class Frame:
+    """The frame as a whole ([device])."""
+
+    name: str
+    mass_kg: Annotated[float, Range(_DEVICE_MASS_MIN_KG, _DEVICE_MASS_MAX_KG, unit="kg")]
+    max_patient_mass_kg: Annotated[
+        float, Range(0.0, PATIENT_MASS_BOUNDS_KG[1], open_low=True, unit="kg")
+    ]
+    reference_patient_height_m: Annotated[float, Range(*PATIENT_HEIGHT_BOUNDS_M, unit="m")]
+    adjust_lengths_with_height: bool = True
+
+
+@dataclass(frozen=True)
+class SoleContact:
+    """The soles' friction with the ground ([contact])."""
+
+    friction: Annotated[float, Range(0.0, _FRICTION_MAX, open_low=True)]
 
 
 @dataclass(frozen=True)
 class DeviceParams:
-    """The exoskeleton frame."""
+    """The exoskeleton frame: models/atalante.toml, typed."""
 
-    name: str
-    mass_kg: float
-    max_patient_mass_kg: float
-    reference_patient_height_m: float
-    adjust_lengths_with_height: bool
+    device: Frame
     geometry: Geometry
-    friction: float
+    contact: SoleContact
     links: dict[str, LinkSpec]
     joints: dict[str, JointSpec]
+
+    def check(self, where: str) -> None:
+        """Every link and joint role once; the length links' boxes have two sizes, the others
+        three and a centre."""
+        for table, roles in (("links", LINK_ROLES), ("joints", JOINT_ROLES)):
+            given = getattr(self, table)
+            unknown = sorted(set(given) - set(roles))
+            require(not unknown, f"unknown key {table}.{unknown[0] if unknown else ''!r}")
+            missing = [r for r in roles if r not in given]
+            require(not missing, f"missing key {table}.{missing[0] if missing else ''}")
+        for role, link in self.links.items():
+            at = f"links.{role}"
+            if role in _LENGTH_LINKS:
+                require(len(link.box) == 2, f"{at}.box must be a list of 2 (the cross-section)")
+                require(link.center is None, f"{at}.center: the link's length places it")
+            else:
+                require(len(link.box) == 3, f"{at}.box must be a list of 3")
+                require(link.center is not None, f"missing key {at}.center")
+
+    @property
+    def name(self) -> str:
+        """The frame's name, the URDF's robot name."""
+        return self.device.name
+
+    @property
+    def friction(self) -> float:
+        """The soles' friction coefficient."""
+        return self.contact.friction
 
     @property
     def raw_mass(self) -> float:
@@ -121,28 +197,66 @@ class DeviceParams:
 
     def link_mass(self, role: str) -> float:
         """Mass in kg of one frame link, scaled so the whole frame weighs `mass_kg`."""
-        return self.links[role].mass * self.mass_kg / self.raw_mass
+        return self.links[role].mass * self.device.mass_kg / self.raw_mass
 
 
 @dataclass(frozen=True)
 class SegmentSpec:
-    """One row of the anthropometric table (see models/patient.toml)."""
+    """One row of the anthropometric table ([segments.NAME], see models/patient.toml): Winter's
+    fractions of body mass and segment length. A COM lies on its segment, no segment outweighs
+    the body or outgrows it, and a radius of gyration is positive."""
 
-    name: str
-    link: str
-    mass_fraction: float
-    com_fraction: float
-    gyration_fraction: float
-    axial_gyration_fraction: float
-    length_fraction: float
+    link: LinkRole
+    mass_fraction: Fraction
+    com_fraction: Annotated[float, Range(0.0, 1.0)]
+    gyration_fraction: Fraction
+    axial_gyration_fraction: Fraction
+    length_fraction: Fraction
 
 
 @dataclass(frozen=True)
 class Patient:
-    """The person in the device."""
+    """The person in the device ([patient])."""
 
-    mass_kg: float
-    height_m: float
+    mass_kg: Annotated[float, Range(*PATIENT_MASS_BOUNDS_KG, unit="kg")]
+    height_m: Annotated[float, Range(*PATIENT_HEIGHT_BOUNDS_M, unit="m")]
+
+
+@dataclass(frozen=True)
+class HeightLimits:
+    """The heights the segment table is valid for ([limits])."""
+
+    height_range_m: tuple[
+        Annotated[float, Range(*PATIENT_HEIGHT_BOUNDS_M, unit="m")],
+        Annotated[float, Range(*PATIENT_HEIGHT_BOUNDS_M, unit="m")],
+    ]
+
+    def check(self, where: str) -> None:
+        """[lowest, highest]."""
+        lo, hi = self.height_range_m
+        require(lo < hi, f"{where}.height_range_m must be [lowest, highest], not [{lo}, {hi}]")
+
+
+@dataclass(frozen=True)
+class PatientFile:
+    """models/patient.toml, typed: the patient, the segment table and its height range."""
+
+    limits: HeightLimits
+    patient: Patient
+    segments: dict[str, SegmentSpec]
+
+    def check(self, where: str) -> None:
+        """The patient's height within the file's range; the mass fractions sum to 1 (the
+        pelvis's segments once, the legs' twice)."""
+        lo, hi = self.limits.height_range_m
+        h = self.patient.height_m
+        require(lo <= h <= hi, f"patient.height_m must be in the file's limits.height_range_m "
+                f"[{lo:g}, {hi:g}], not {h!r}")  # fmt: skip
+        segs = self.segments.values()
+        total = sum(s.mass_fraction for s in segs if s.link == "pelvis") + 2 * sum(
+            s.mass_fraction for s in segs if s.link != "pelvis"
+        )
+        require(abs(total - 1.0) <= 1e-6, f"segment mass fractions sum to {total:g}, not 1")
 
 
 @dataclass(frozen=True)
@@ -176,9 +290,9 @@ class ModelSpec:
     @property
     def length_scale(self) -> float:
         """Factor applied to thigh and shin lengths to fit the patient."""
-        if not self.device.adjust_lengths_with_height:
+        if not self.device.device.adjust_lengths_with_height:
             return 1.0
-        return self.patient.height_m / self.device.reference_patient_height_m
+        return self.patient.height_m / self.device.device.reference_patient_height_m
 
     def with_options(
         self,
@@ -235,7 +349,7 @@ class ModelSpec:
             raise ModelValueError(
                 "patient_height_m", f"patient height must be within {lo:g}-{hi:g} m, got {h:g}"
             )
-        limit = self.device.max_patient_mass_kg
+        limit = self.device.device.max_patient_mass_kg
         if m > limit and not self.allow_overweight:
             raise ModelValueError(
                 "patient_mass_kg",
@@ -271,180 +385,10 @@ def _option(value: float | None, field: str, current: float) -> float:
     return float(value)
 
 
-_DEVICE_KEYS = (
-    "name", "mass_kg", "max_patient_mass_kg", "reference_patient_height_m",
-    "adjust_lengths_with_height",
-)  # fmt: skip
-_GEOMETRY_KEYS = (
-    "hip_lateral_offset_m", "thigh_length_m", "shin_length_m", "sole_length_m", "sole_width_m",
-    "ankle_height_m", "sole_thickness_m", "sole_forward_offset_m",
-)  # fmt: skip
-_JOINT_KEYS = ("axis", "lower_deg", "upper_deg", "effort_nm", "velocity_rad_s")
-_SEGMENT_KEYS = (
-    "link", "mass_fraction", "com_fraction", "gyration_fraction", "axial_gyration_fraction",
-    "length_fraction",
-)  # fmt: skip
-
-
-def _load_toml(path: Path) -> dict:
-    return read_toml(path, "parameter file", ModelError)
-
-
-def _get(table: dict, key: str, where: str):
-    try:
-        return table[key]
-    except (KeyError, TypeError):
-        raise ModelError(f"{where}: missing key {key!r}") from None
-
-
-def _table(table: dict, key: str, where: str, keys=None) -> dict:
-    """table[key], which must be a TOML table; with `keys`, holding no key but those."""
-    value = _get(table, key, where)
-    if not isinstance(value, dict):
-        raise ModelError(f"{where}: {key} must be a table")
-    if keys is not None:
-        _only(value, keys, f"{where} [{key}]" if "[" not in where else f"{where[:-1]}.{key}]")
-    return value
-
-
-def _only(table: dict, keys, where: str) -> None:
-    """Refuse a key the file's layout does not have (a typo such as `mas_kg` would otherwise
-    be dropped, and the default built)."""
-    unknown = sorted(set(table) - set(keys))
-    if unknown:
-        raise ModelError(f"{where}: unknown key {unknown[0]!r} (the keys are {sorted(keys)})")
-
-
-def _interval(lo: float, hi: float, open_lo: bool, unit: str) -> str:
-    return f"{'(' if open_lo else '['}{lo:g}, {hi:g}]{' ' + unit if unit else ''}"
-
-
-def _in_bounds(value, what: str, lo: float, hi: float, open_lo: bool, unit: str) -> float:
-    """`value` as a float in [lo, hi] ((lo, hi] with `open_lo`), else a ModelError naming
-    `what`. Booleans and strings are not numbers; NaN and infinities are outside any bounds."""
-    number = isinstance(value, int | float) and not isinstance(value, bool)
-    if number and math.isfinite(value):
-        above_lo = lo < value if open_lo else lo <= value
-        if above_lo and value <= hi:
-            return float(value)
-    bounds = _interval(lo, hi, open_lo, unit)
-    raise ModelError(f"{what} must be a number in {bounds}, got {value!r}")
-
-
-def _number(
-    table: dict, key: str, where: str, lo: float, hi: float, open_lo: bool = False, unit: str = ""
-) -> float:
-    """table[key] as a float within the bounds (see :func:`_in_bounds`)."""
-    return _in_bounds(_get(table, key, where), f"{where}: {key}", lo, hi, open_lo, unit)
-
-
-def _numbers(
-    table: dict,
-    key: str,
-    where: str,
-    count: int,
-    lo: float,
-    hi: float,
-    open_lo: bool = False,
-    unit: str = "",
-) -> tuple[float, ...]:
-    """table[key] as `count` floats, each within the bounds."""
-    values = _get(table, key, where)
-    if not isinstance(values, list) or len(values) != count:
-        raise ModelError(f"{where}: {key} must be a list of {count} numbers, got {values!r}")
-    return tuple(
-        _in_bounds(v, f"{where}: {key}[{i}]", lo, hi, open_lo, unit) for i, v in enumerate(values)
-    )
-
-
 def load_device(path: str | Path = paths.DEVICE_FILE) -> DeviceParams:
     """Read the device frame parameters (models/atalante.toml); every number is checked
     against physical bounds, and an error names the file, the table and the key."""
-    path = Path(path)
-    raw = _load_toml(path)
-    where = str(path)
-    _only(raw, ("device", "geometry", "links", "joints", "contact"), where)
-    dev = _table(raw, "device", where, _DEVICE_KEYS)
-    w = f"{where} [geometry]"
-    geo = _table(raw, "geometry", where, _GEOMETRY_KEYS)
-    geometry = Geometry(
-        **{
-            k.removesuffix("_m"): _number(geo, k, w, 0.0, _LENGTH_MAX_M, open_lo=True, unit="m")
-            for k in (
-                "hip_lateral_offset_m",
-                "thigh_length_m",
-                "shin_length_m",
-                "sole_length_m",
-                "sole_width_m",
-                "ankle_height_m",
-                "sole_thickness_m",
-            )
-        },
-        sole_forward_offset=_number(
-            geo, "sole_forward_offset_m", w, -_LENGTH_MAX_M, _LENGTH_MAX_M, unit="m"
-        ),
-    )
-    links_raw = _table(raw, "links", where, LINK_ROLES)
-    links = {}
-    for role in LINK_ROLES:
-        entry = _table(links_raw, role, f"{where} [links]", ("mass", "box", "center"))
-        w = f"{where} [links.{role}]"
-        length_link = role in _LENGTH_LINKS  # its box's z-size is the link length
-        links[role] = LinkSpec(
-            role,
-            _number(entry, "mass", w, 0.0, _MASS_PROPORTION_MAX, open_lo=True),
-            _numbers(entry, "box", w, 2 if length_link else 3, 0.0, _LENGTH_MAX_M, True, "m"),
-            None
-            if length_link
-            else _numbers(entry, "center", w, 3, -_LENGTH_MAX_M, _LENGTH_MAX_M, unit="m"),
-        )
-    joints_raw = _table(raw, "joints", where, JOINT_ROLES)
-    joints = {}
-    for role in JOINT_ROLES:
-        entry = _table(joints_raw, role, f"{where} [joints]", _JOINT_KEYS)
-        w = f"{where} [joints.{role}]"
-        axis = _get(entry, "axis", w)
-        if axis not in ("x", "y", "z"):
-            raise ModelError(f"{w}: axis must be 'x', 'y' or 'z', got {axis!r}")
-        limit = _JOINT_LIMIT_MAX_DEG
-        lower = _number(entry, "lower_deg", w, -limit, limit, unit="deg")
-        upper = _number(entry, "upper_deg", w, -limit, limit, unit="deg")
-        if not lower < upper:
-            raise ModelError(f"{w}: lower_deg must be below upper_deg")
-        joints[role] = JointSpec(
-            role,
-            axis,
-            math.radians(lower),
-            math.radians(upper),
-            _number(entry, "effort_nm", w, 0.0, _EFFORT_MAX_NM, open_lo=True, unit="N·m"),
-            _number(entry, "velocity_rad_s", w, 0.0, _VELOCITY_MAX_RAD_S, True, "rad/s"),
-        )
-    w = f"{where} [device]"
-    adjust = dev.get("adjust_lengths_with_height", True)
-    if not isinstance(adjust, bool):
-        raise ModelError(f"{w}: adjust_lengths_with_height must be true or false")
-    return DeviceParams(
-        name=str(_get(dev, "name", w)),
-        mass_kg=_number(dev, "mass_kg", w, _DEVICE_MASS_MIN_KG, _DEVICE_MASS_MAX_KG, unit="kg"),
-        max_patient_mass_kg=_number(
-            dev, "max_patient_mass_kg", w, 0.0, PATIENT_MASS_BOUNDS_KG[1], True, "kg"
-        ),
-        reference_patient_height_m=_number(
-            dev, "reference_patient_height_m", w, *PATIENT_HEIGHT_BOUNDS_M, unit="m"
-        ),
-        adjust_lengths_with_height=adjust,
-        geometry=geometry,
-        friction=_number(
-            _table(raw, "contact", where, ("friction",)),
-            "friction",
-            f"{where} [contact]",
-            0.0,
-            _FRICTION_MAX,
-            True,
-        ),
-        links=links,
-        joints=joints,
-    )
+    return load(DeviceParams, path, "device file", ModelError)
 
 
 def load_patient(
@@ -452,54 +396,8 @@ def load_patient(
 ) -> tuple[Patient, dict[str, SegmentSpec], tuple[float, float]]:
     """Read the patient, the segment table and the supported height range (models/patient.toml);
     every number is checked against physical bounds, and an error names the file and the key."""
-    path = Path(path)
-    raw = _load_toml(path)
-    where = str(path)
-    _only(raw, ("limits", "patient", "segments"), where)
-    w = f"{where} [limits]"
-    lo, hi = _numbers(
-        _table(raw, "limits", where, ("height_range_m",)),
-        "height_range_m",
-        w,
-        2,
-        *PATIENT_HEIGHT_BOUNDS_M,
-    )
-    if not lo < hi:
-        raise ModelError(f"{w}: height_range_m must be [lowest, highest], got [{lo:g}, {hi:g}]")
-    w = f"{where} [patient]"
-    p = _table(raw, "patient", where, ("mass_kg", "height_m"))
-    patient = Patient(
-        _number(p, "mass_kg", w, *PATIENT_MASS_BOUNDS_KG, unit="kg"),
-        _number(p, "height_m", w, lo, hi, unit="m (the file's height_range_m)"),
-    )
-    segments = {}
-    for name, entry in _table(raw, "segments", where).items():
-        w = f"{where} [segments.{name}]"
-        if not isinstance(entry, dict):
-            raise ModelError(f"{w}: must be a table")
-        _only(entry, _SEGMENT_KEYS, w)
-        link = _get(entry, "link", w)
-        if link not in LINK_ROLES:
-            raise ModelError(f"{w}: link must be one of {', '.join(LINK_ROLES)}")
-        # Winter's fractions of body mass and segment length: a COM lies on its segment,
-        # no segment outweighs the body or outgrows it, and a radius of gyration is positive.
-        segments[name] = SegmentSpec(
-            name=name,
-            link=link,
-            mass_fraction=_number(entry, "mass_fraction", w, 0.0, 1.0, open_lo=True),
-            com_fraction=_number(entry, "com_fraction", w, 0.0, 1.0),
-            gyration_fraction=_number(entry, "gyration_fraction", w, 0.0, 1.0, open_lo=True),
-            axial_gyration_fraction=_number(
-                entry, "axial_gyration_fraction", w, 0.0, 1.0, open_lo=True
-            ),
-            length_fraction=_number(entry, "length_fraction", w, 0.0, 1.0, open_lo=True),
-        )
-    total = sum(s.mass_fraction for s in segments.values() if s.link == "pelvis") + 2 * sum(
-        s.mass_fraction for s in segments.values() if s.link != "pelvis"
-    )
-    if abs(total - 1.0) > 1e-6:
-        raise ModelError(f"{where}: segment mass fractions sum to {total:g}, not 1")
-    return patient, segments, (lo, hi)
+    typed = load(PatientFile, path, "patient file", ModelError)
+    return typed.patient, typed.segments, typed.limits.height_range_m
 
 
 def nominal_spec(

@@ -9,18 +9,18 @@ exotools expects. Every error names the file and the key.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Annotated
 
 from exotools import paths
 from exotools.constants import JOINT_ROLES, SIDES
 from exotools.errors import ModelError
-from exotools.typed_config import read_toml
+from exotools.typed_config import Range, key_path, load, require
 
 ERD_PREFIX = "example-robot-data:"
-LIMIT_KEYS = ("lower_rad", "upper_rad", "effort_nm", "velocity_rad_s")
-_TOP_KEYS = {"robot", "legs", "sole", "locked", "limits", "gait"}
 
 
 class RobotDescriptionError(ModelError):
@@ -56,29 +56,6 @@ class RobotDescription:
         }
 
 
-def _fail(path: Path, key: str, message: str) -> RobotDescriptionError:
-    return RobotDescriptionError(f"{path}: {key}: {message}")
-
-
-def _table(raw: dict, key: str, path: Path, required: bool = True) -> dict:
-    value = raw.get(key.rsplit(".", 1)[-1])
-    if value is None and not required:
-        return {}
-    if value is None:
-        raise _fail(path, key, "missing")
-    if not isinstance(value, dict):
-        raise _fail(path, key, "must be a table")
-    return value
-
-
-def _string(table: dict, key: str, where: str, path: Path) -> str:
-    value = table.get(key)
-    if not isinstance(value, str) or not value:
-        reason = "missing" if value is None else "must be a non-empty string"
-        raise _fail(path, f"{where}.{key}", reason)
-    return value
-
-
 #: the bounds of a description's numbers: a robot's sole is within 2 m, its friction within 5,
 #: its angles within a turn, its drives within 10 kN·m and 100 rad/s (1e308 is a typo)
 SOLE_SIZE_MAX_M = 2.0
@@ -88,27 +65,100 @@ ANGLE_MAX_RAD = 2 * math.pi
 EFFORT_MAX_NM = 1e4
 VELOCITY_MAX_RAD_S = 100.0
 
-
-def _number(
-    table: dict, key: str, where: str, path: Path, positive: bool = False, high: float = math.inf
-) -> float:
-    """A finite number, positive when asked, at most `high` in magnitude."""
-    value = table.get(key)
-    if value is None:
-        raise _fail(path, f"{where}.{key}", "missing")
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise _fail(path, f"{where}.{key}", f"must be a finite number, got {value!r}")
-    if positive and value <= 0:
-        raise _fail(path, f"{where}.{key}", f"must be positive, got {value!r}")
-    if abs(value) > high:
-        raise _fail(path, f"{where}.{key}", f"must be at most {high:g} in magnitude, got {value!r}")
-    return float(value)
+_Angle = Annotated[float, Range(-ANGLE_MAX_RAD, ANGLE_MAX_RAD, unit="rad")]
+_SoleSize = Annotated[float, Range(0.0, SOLE_SIZE_MAX_M, open_low=True, unit="m")]
+_SoleOffset = Annotated[float, Range(-SOLE_OFFSET_MAX_M, SOLE_OFFSET_MAX_M, unit="m")]
 
 
-def _no_unknown(table: dict, allowed, where: str, path: Path) -> None:
-    unknown = sorted(set(table) - set(allowed))
-    if unknown:
-        raise _fail(path, f"{where}.{unknown[0]}" if where else unknown[0], "unknown key")
+def _named(value: str, where: str) -> None:
+    require(bool(value), f"{where} must be a non-empty string")
+
+
+@dataclass(frozen=True)
+class RobotTable:
+    """[robot]: the name, the URDF, its floating-base link and the gains file."""
+
+    name: str
+    urdf: str
+    root_link: str = ""
+    gains: str | None = None
+
+    def check(self, where: str) -> None:
+        """Names and paths are not empty."""
+        _named(self.name, key_path(where, "name"))
+        _named(self.urdf, key_path(where, "urdf"))
+        if self.gains is not None:
+            _named(self.gains, key_path(where, "gains"))
+
+
+@dataclass(frozen=True)
+class Leg:
+    """[legs.SIDE]: the source joint of each standard joint role."""
+
+    hip_frontal: str
+    hip_transverse: str
+    hip_sagittal: str
+    knee: str
+    ankle_sagittal: str
+    ankle_frontal: str
+
+    def check(self, where: str) -> None:
+        """Every role is a joint name."""
+        for role in JOINT_ROLES:
+            _named(getattr(self, role), key_path(where, role))
+
+
+@dataclass(frozen=True)
+class Legs:
+    """[legs]."""
+
+    left: Leg
+    right: Leg
+
+    def check(self, where: str) -> None:
+        """No joint plays two roles."""
+        used = [getattr(getattr(self, side), role) for side in SIDES for role in JOINT_ROLES]
+        twice = [j for j in used if used.count(j) > 1]
+        require(not twice, f"{where}: joint {twice[0] if twice else ''!r} is given two roles")
+
+
+@dataclass(frozen=True)
+class Sole:
+    """[sole]: its size, its centre in the left foot link (y mirrored on the right), μ."""
+
+    length_m: _SoleSize
+    width_m: _SoleSize
+    offset_m: tuple[_SoleOffset, _SoleOffset, _SoleOffset]
+    friction: Annotated[float, Range(0.0, FRICTION_MAX, open_low=True)]
+
+
+@dataclass(frozen=True)
+class LimitOverride:
+    """[limits.ROLE]: the URDF limits a description replaces, any subset."""
+
+    lower_rad: _Angle | None = None
+    upper_rad: _Angle | None = None
+    effort_nm: Annotated[float, Range(0.0, EFFORT_MAX_NM, open_low=True, unit="N·m")] | None = None
+    velocity_rad_s: (
+        Annotated[float, Range(0.0, VELOCITY_MAX_RAD_S, open_low=True, unit="rad/s")] | None
+    ) = None
+
+
+@dataclass(frozen=True)
+class RobotFile:
+    """A robot description file, typed."""
+
+    robot: RobotTable
+    legs: Legs
+    sole: Sole
+    locked: dict[str, _Angle] = field(default_factory=dict)
+    limits: dict[str, LimitOverride] = field(default_factory=dict)
+    gait: dict[str, dict] = field(default_factory=dict)
+
+    def check(self, where: str) -> None:
+        """Limits are given per joint role."""
+        unknown = sorted(set(self.limits) - set(JOINT_ROLES))
+        require(not unknown, f"unknown key {key_path(where, 'limits.' + ''.join(unknown[:1]))!r}")
 
 
 def resolve_path(text: str, base: Path) -> Path:
@@ -122,84 +172,36 @@ def resolve_path(text: str, base: Path) -> Path:
 def load_robot_description(path: str | Path) -> RobotDescription:
     """Read and validate a robot description; errors name the file and the offending key."""
     path = Path(path)
-    raw = read_toml(path, "robot description", RobotDescriptionError)
-    _no_unknown(raw, _TOP_KEYS, "", path)
+    typed = load(RobotFile, path, "robot description", RobotDescriptionError)
     base = path.parent
-    robot = _table(raw, "robot", path)
-    _no_unknown(robot, {"name", "urdf", "root_link", "gains"}, "robot", path)
-    name = _string(robot, "name", "robot", path)
-    urdf_path = resolve_path(_string(robot, "urdf", "robot", path), base)
+    urdf_path = resolve_path(typed.robot.urdf, base)
     if not urdf_path.is_file():
         raise _fail(path, "robot.urdf", f"no such file {str(urdf_path)!r}")
     gains_file = None
-    if "gains" in robot:
-        gains_file = resolve_path(_string(robot, "gains", "robot", path), base)
+    if typed.robot.gains is not None:
+        gains_file = resolve_path(typed.robot.gains, base)
         if not gains_file.is_file():
             raise _fail(path, "robot.gains", f"no such file {str(gains_file)!r}")
-
-    legs_raw = _table(raw, "legs", path)
-    _no_unknown(legs_raw, SIDES, "legs", path)
-    legs = {}
-    for side in SIDES:
-        leg = _table(legs_raw, f"legs.{side}", path)
-        _no_unknown(leg, JOINT_ROLES, f"legs.{side}", path)
-        legs[side] = {role: _string(leg, role, f"legs.{side}", path) for role in JOINT_ROLES}
-    used = [j for leg in legs.values() for j in leg.values()]
-    if len(set(used)) != len(used):
-        twice = next(j for j in used if used.count(j) > 1)
-        raise _fail(path, "legs", f"joint {twice!r} is given two roles")
-
-    sole = _table(raw, "sole", path)
-    _no_unknown(sole, {"length_m", "width_m", "offset_m", "friction"}, "sole", path)
-    offset = sole.get("offset_m")
-    if (
-        not isinstance(offset, list)
-        or len(offset) != 3
-        or not all(
-            isinstance(x, int | float)
-            and not isinstance(x, bool)
-            and math.isfinite(x)
-            and abs(x) <= SOLE_OFFSET_MAX_M
-            for x in offset
-        )
-    ):
-        raise _fail(
-            path,
-            "sole.offset_m",
-            f"must be three finite numbers [x, y, z] in metres, each within ±{SOLE_OFFSET_MAX_M:g}",
-        )
-
-    locked = _table(raw, "locked", path, required=False)
-    for joint in locked:
-        _number(locked, joint, "locked", path, high=ANGLE_MAX_RAD)
-    limits = _table(raw, "limits", path, required=False)
-    _no_unknown(limits, JOINT_ROLES, "limits", path)
-    for role, table in limits.items():
-        if not isinstance(table, dict):
-            raise _fail(path, f"limits.{role}", "must be a table")
-        _no_unknown(table, LIMIT_KEYS, f"limits.{role}", path)
-        for key in table:
-            high = {"effort_nm": EFFORT_MAX_NM, "velocity_rad_s": VELOCITY_MAX_RAD_S}
-            _number(
-                table, key, f"limits.{role}", path, positive=key in LIMIT_KEYS[2:],
-                high=high.get(key, ANGLE_MAX_RAD),
-            )  # fmt: skip
-    gait = _table(raw, "gait", path, required=False)
-    if any(not isinstance(t, dict) for t in gait.values()):
-        raise _fail(path, "gait", "each entry must be a table of gait options")
-
+    sole = typed.sole
     return RobotDescription(
         path=path,
-        name=name,
+        name=typed.robot.name,
         urdf_path=urdf_path,
-        root_link=robot.get("root_link") or "",
-        legs=legs,
-        sole_offset=tuple(float(x) for x in offset),
-        sole_length=_number(sole, "length_m", "sole", path, positive=True, high=SOLE_SIZE_MAX_M),
-        sole_width=_number(sole, "width_m", "sole", path, positive=True, high=SOLE_SIZE_MAX_M),
-        friction=_number(sole, "friction", "sole", path, positive=True, high=FRICTION_MAX),
-        locked_positions={k: float(v) for k, v in locked.items()},
-        limits={role: {k: float(v) for k, v in t.items()} for role, t in limits.items()},
+        root_link=typed.robot.root_link,
+        legs={side: dataclasses.asdict(getattr(typed.legs, side)) for side in SIDES},
+        sole_offset=sole.offset_m,
+        sole_length=sole.length_m,
+        sole_width=sole.width_m,
+        friction=sole.friction,
+        locked_positions=dict(typed.locked),
+        limits={
+            role: {k: v for k, v in dataclasses.asdict(t).items() if v is not None}
+            for role, t in typed.limits.items()
+        },
         gains_file=gains_file,
-        gait_options=gait,
+        gait_options=typed.gait,
     )
+
+
+def _fail(path: Path, key: str, message: str) -> RobotDescriptionError:
+    return RobotDescriptionError(f"robot description {str(path)!r}: {key}: {message}")

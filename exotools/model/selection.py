@@ -38,8 +38,8 @@ def exoskeleton(spec: ModelSpec) -> ModelSelection:
         contact={
             "frames": {"left": "left_sole", "right": "right_sole"},
             "friction": spec.device.friction,
-            "sole_half_length": geo.sole_length / 2,
-            "sole_half_width": geo.sole_width / 2,
+            "sole_half_length": geo.sole_length_m / 2,
+            "sole_half_width": geo.sole_width_m / 2,
         },
         metadata={
             "patient": {"mass_kg": spec.patient.mass_kg, "height_m": spec.patient.height_m},

@@ -113,8 +113,8 @@ def build_urdf(spec: ModelSpec, mannequin: bool = True) -> str:
         mannequin_visuals(
             lengths["thigh"],
             lengths["shin"],
-            geo.ankle_height,
-            geo.sole_thickness,
+            geo.ankle_height_m,
+            geo.sole_thickness_m,
             spec.patient.height_m,
         )
         if mannequin
@@ -142,15 +142,15 @@ def build_urdf(spec: ModelSpec, mannequin: bool = True) -> str:
             size, center = spec_link.box, flip * np.asarray(spec_link.center)
         _box_visual(link, link_name(role, side), size, center, "frame")
         if role == "foot":
-            sole = (geo.sole_length, geo.sole_width, geo.sole_thickness)
-            at = (geo.sole_forward_offset, 0.0, -geo.ankle_height + 0.5 * geo.sole_thickness)
+            sole = (geo.sole_length_m, geo.sole_width_m, geo.sole_thickness_m)
+            at = (geo.sole_forward_offset_m, 0.0, -geo.ankle_height_m + 0.5 * geo.sole_thickness_m)
             _box_visual(link, f"{side}_sole_plate", sole, at, "sole")
             sole_corner_collisions(
                 link,
                 side,
-                (geo.sole_forward_offset, 0.0, -geo.ankle_height),
-                0.5 * geo.sole_length - SOLE_SPHERE_RADIUS,
-                0.5 * geo.sole_width - SOLE_SPHERE_RADIUS,
+                (geo.sole_forward_offset_m, 0.0, -geo.ankle_height_m),
+                0.5 * geo.sole_length_m - SOLE_SPHERE_RADIUS,
+                0.5 * geo.sole_width_m - SOLE_SPHERE_RADIUS,
             )
         for v in visuals:
             if v.link_role == role and (v.side == side or v.side is None):
@@ -167,7 +167,7 @@ def build_urdf(spec: ModelSpec, mannequin: bool = True) -> str:
     for side in SIDES:
         mirror_axis = np.array([-1.0, 1.0, -1.0]) if side == "right" else np.ones(3)
         offsets = {
-            "hip_frontal": (0.0, geo.hip_lateral_offset * (1 if side == "left" else -1), 0.0),
+            "hip_frontal": (0.0, geo.hip_lateral_offset_m * (1 if side == "left" else -1), 0.0),
             "knee": (0.0, 0.0, -lengths["thigh"]),
             "ankle_sagittal": (0.0, 0.0, -lengths["shin"]),
         }
@@ -185,14 +185,14 @@ def build_urdf(spec: ModelSpec, mannequin: bool = True) -> str:
                 "limit",
                 lower=f"{js.lower:.10g}",
                 upper=f"{js.upper:.10g}",
-                effort=f"{js.effort:.10g}",
-                velocity=f"{js.velocity:.10g}",
+                effort=f"{js.effort_nm:.10g}",
+                velocity=f"{js.velocity_rad_s:.10g}",
             )
             add_link(CHILD_LINK[role], side)
             parent = child
         ET.SubElement(robot, "link", name=f"{side}_sole")
         weld = ET.SubElement(robot, "joint", name=f"{side}_sole_fixed", type="fixed")
-        _origin(weld, (geo.sole_forward_offset, 0.0, -geo.ankle_height))
+        _origin(weld, (geo.sole_forward_offset_m, 0.0, -geo.ankle_height_m))
         ET.SubElement(weld, "parent", link=link_name("foot", side))
         ET.SubElement(weld, "child", link=f"{side}_sole")
     add_transmissions(robot, [f"{side}_{role}" for side in SIDES for role in JOINT_ROLES])

@@ -28,8 +28,10 @@ from __future__ import annotations
 import math
 import re
 import shutil
+import typing
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Annotated, Literal
 
 import numpy as np
 
@@ -38,14 +40,12 @@ from exotools.errors import ExotoolsError
 from exotools.provenance import strict_json
 from exotools.studies.running import load_results
 from exotools.studies.tables import groups, settle_time, stride_averages, stride_rms
-from exotools.typed_config import read_toml
+from exotools.typed_config import Range, load, require
 
-EXPECTATIONS = ("misses", "brings_to_target", "fails", "keeps_error", "rms_below_baseline")
+Expectation = Literal["misses", "brings_to_target", "fails", "keeps_error", "rms_below_baseline"]
+EXPECTATIONS: tuple[str, ...] = typing.get_args(Expectation)
 #: the expectations judged against a baseline run of the same seed
 COMPARATIVE = ("brings_to_target", "keeps_error", "rms_below_baseline")
-FILE_KEYS = {"studies", "criteria", "claim"}
-CRITERIA_KEYS = {"band_m_s", "settle_within_s", "improvement"}
-CLAIM_KEYS = {"text", "paper", "study", "cases", "expect", "reason", "baseline_cases"}
 #: the forward regulator's switch-on time, for baselines that have none (the paper's 20 s)
 SWITCH_ON_S = 20.0
 #: the files of a study folder that `publish` commits: results, table, figures
@@ -55,96 +55,62 @@ MANIFEST = "manifest.json"
 MANIFEST_FORMAT = "exotools.published_study"
 
 
+_Positive = Annotated[float, Range(0.0, None, open_low=True)]
+
+
 @dataclass(frozen=True)
 class Criteria:
-    """What the claims are judged by, fixed before the runs."""
+    """What the claims are judged by, fixed before the runs ([criteria])."""
 
-    band_m_s: float = 0.01
-    settle_within_s: float = 20.0
-    improvement: float = 0.5
+    band_m_s: _Positive = 0.01
+    settle_within_s: _Positive = 20.0
+    improvement: _Positive = 0.5
 
 
 @dataclass(frozen=True)
 class Claim:
-    """One claim of the paper and the cases that test it."""
+    """One claim of the paper and the cases that test it ([[claim]])."""
 
     text: str
     study: str
     cases: tuple[str, ...]
-    expect: str
+    expect: Expectation
     paper: str = ""
     reason: str = ""
     baseline_cases: tuple[str, ...] = ()
 
+    def check(self, where: str) -> None:
+        """At least one case; a comparative claim has one baseline case per case."""
+        require(bool(self.cases), f"{where}.cases must be a non-empty list of case names")
+        require(
+            self.expect not in COMPARATIVE or len(self.baseline_cases) == len(self.cases),
+            f"{where}: {self.expect} needs one baseline case per case",
+        )
 
-def _number(table: dict, key: str, where: str, default: float) -> float:
-    value = table.get(key, default)
-    number = not isinstance(value, bool) and isinstance(value, int | float)
-    if not (number and math.isfinite(value) and value > 0):
-        raise ExotoolsError(f"{where}: {key} must be a positive number")
-    return float(value)
+
+@dataclass(frozen=True)
+class ClaimsFile:
+    """A claims file, typed: the studies in page order, the criteria, the claims."""
+
+    studies: tuple[str, ...]
+    claim: tuple[Claim, ...] = ()
+    criteria: Criteria = Criteria()
+
+    def check(self, where: str) -> None:
+        """At least one claim, each of a listed study."""
+        require(bool(self.claim), "no [[claim]] tables")
+        for claim in self.claim:
+            require(
+                claim.study in self.studies,
+                f"claim {claim.text!r}: study {claim.study!r} is not listed in studies",
+            )
 
 
 def load_claims(path: str | Path) -> tuple[list[str], list[Claim], Criteria]:
     """(the studies, in page order; the claims; the criteria) of a claims file; errors name
     the file, the claim and the key."""
-    path = Path(path)
-    raw = read_toml(path, "claims file")
-    unknown = set(raw) - FILE_KEYS
-    if unknown:
-        raise ExotoolsError(f"{path.name}: unknown key {sorted(unknown)[0]!r}")
-    table = raw.get("criteria", {})
-    if not isinstance(table, dict) or set(table) - CRITERIA_KEYS:
-        bad = sorted(set(table) - CRITERIA_KEYS) if isinstance(table, dict) else ["criteria"]
-        raise ExotoolsError(f"{path.name}: [criteria]: unknown key {bad[0]!r}")
-    defaults = Criteria()
-    criteria = Criteria(
-        **{
-            k: _number(table, k, f"{path.name}: [criteria]", getattr(defaults, k))
-            for k in CRITERIA_KEYS
-        }
-    )
-    claims = []
-    for i, table in enumerate(raw.get("claim", []), start=1):
-        where = f"{path.name}: claim {i}"
-        unknown = set(table) - CLAIM_KEYS
-        if unknown:
-            raise ExotoolsError(f"{where}: unknown key {sorted(unknown)[0]!r}")
-        for key in ("text", "study", "cases", "expect"):
-            if key not in table:
-                raise ExotoolsError(f"{where}: missing key {key!r}")
-        if table["expect"] not in EXPECTATIONS:
-            raise ExotoolsError(f"{where}: expect must be one of {', '.join(EXPECTATIONS)}")
-        cases = table["cases"]
-        if not (isinstance(cases, list) and cases and all(isinstance(c, str) for c in cases)):
-            raise ExotoolsError(f"{where}: cases must be a non-empty list of case names")
-        baseline = table.get("baseline_cases", [])
-        if table["expect"] in COMPARATIVE and (
-            not isinstance(baseline, list) or len(baseline) != len(cases)
-        ):
-            raise ExotoolsError(f"{where}: {table['expect']} needs one baseline case per case")
-        claims.append(
-            Claim(
-                text=str(table["text"]),
-                study=str(table["study"]),
-                cases=tuple(cases),
-                expect=table["expect"],
-                paper=str(table.get("paper", "")),
-                reason=str(table.get("reason", "")),
-                baseline_cases=tuple(baseline),
-            )
-        )
-    if not claims:
-        raise ExotoolsError(f"{path.name}: no [[claim]] tables")
-    studies = raw.get("studies")
-    if not (isinstance(studies, list) and all(isinstance(s, str) for s in studies)):
-        raise ExotoolsError(f"{path.name}: studies must be a list of study names")
-    for claim in claims:
-        if claim.study not in studies:
-            raise ExotoolsError(
-                f"{path.name}: claim {claim.text!r}: study {claim.study!r} is not listed in studies"
-            )
-    return studies, claims, criteria
+    typed = load(ClaimsFile, path, "claims file")
+    return list(typed.studies), list(typed.claim), typed.criteria
 
 
 def _runs_of(records: list[dict], case: str) -> list[dict]:
