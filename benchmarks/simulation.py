@@ -1,12 +1,15 @@
 """Closed-loop simulation performance, measured in one run on this machine.
 
-    .venv/bin/python benchmarks/simulation.py [--library out/library.json] [--duration 20]
+    .venv/bin/python benchmarks/simulation.py [--library results/library.json] [--duration 20]
 
-Prints the real-time factor of a walk from rest at 0.15 m/s (`--duration` s, plant at 1 kHz):
+Every run is what a user runs: the Scenario's defaults (the device, the `paper` profile), from
+rest at 0.15 m/s on the committed library, which walks. Prints the real-time factor
+(`--duration` s, plant at 1 kHz) of:
 
-1. the plant and its servo alone: Drake's PD-controlled actuators replaying, from a Drake
-   TrajectorySource, the desired states the controller sent in run 2 (the same trajectory,
-   state for state: the ceiling any controller in the loop can reach);
+1. the plant, its servo and its drive losses alone: Drake's PD-controlled actuators replaying,
+   from a Drake TrajectorySource, the desired states the controller sent in run 2 (the same
+   trajectory, state for state, checked against the closed loop's: the ceiling any controller
+   in the loop can reach);
 2. ground truth + the heuristic foot-placement regulator;
 3. the invariant EKF + the adaptive regulator (the paper's setup);
 
@@ -17,7 +20,7 @@ periodic update at every tick reads the plant's state and does nothing else (run
 such systems: the sole sensors, the controller and the EKF; the regulator samples every
 `sample_period_s`, 10 ms).
 
-Targets (issue 25; docs/simulation.md, "Performance"): the closed loop at most 1.15x the plant
+Targets (docs/simulation.md, "Performance"): the closed loop at most 1.15x the plant
 alone on ground truth and 1.3x with the InEKF and the adaptive regulator; a real-time factor
 >= 5 with the InEKF; the EKF update <= 60 us, the controller <= 30 us.
 """
@@ -25,21 +28,21 @@ alone on ground truth and 1.3x with the InEKF and the adaptive regulator; a real
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import time
 
 import numpy as np
+from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
-from controllers.config import load_gains
 from exotools.conventions import StateConverter
-from exotools.gait.library import GaitLibrary
 from exotools.model.loaders import load_pinocchio
-from exotools.simulation.diagram import SimulationConfig, _add_plant, build_simulation
+from exotools.simulation.device import add_joint_friction
+from exotools.simulation.diagram import add_plant, build_simulation
 from exotools.simulation.run import initial_state, run_simulation
+from exotools.simulation.scenario import ResolvedScenario, resolve, scenario_from_table
 
 VELOCITY = 0.15
 
@@ -61,32 +64,44 @@ class IdlePythonSystem(LeafSystem):
         return EventStatus.Succeeded()
 
 
+def user_run(library: str, **keys) -> ResolvedScenario:
+    """The Scenario's defaults from rest at VELOCITY, with `keys` laid over them."""
+    return resolve(scenario_from_table({"library": library, "velocity": VELOCITY, **keys}, ""))
+
+
 def plant_alone(
-    library: GaitLibrary,
+    resolved: ResolvedScenario,
     times: np.ndarray,
     desired: np.ndarray,
     duration: float,
     idle_python_systems: int = 0,
 ):
-    """Real-time factor of the plant and servo replaying `desired` (a zero-order hold), with
-    `idle_python_systems` IdlePythonSystems beside it, and the final Drake state it reaches."""
-    urdf = library.model["urdf"]
+    """Real-time factor of the run's plant, servo and drive losses replaying `desired` (a
+    zero-order hold), with `idle_python_systems` IdlePythonSystems beside it, and the final
+    Drake state it reaches."""
+    s, library, urdf = resolved.scenario, resolved.library, resolved.urdf
     builder = DiagramBuilder()
-    run = SimulationConfig(velocity=VELOCITY, start="orbit")
-    plant, _, instance = _add_plant(builder, urdf, library, run.controller_gains(), run)
+    plant, _, instance = add_plant(
+        builder, urdf, library, resolved.gains, resolved.plant, s.time_step_s, s.seed
+    )
+    losses = add_joint_friction(builder, plant, resolved.plant)
+    if losses is not None:
+        builder.Connect(losses, plant.get_applied_generalized_force_input_port())
     converter = StateConverter(plant, load_pinocchio(urdf))
-    breaks = np.append(times, times[-1] + run.time_step)
+    breaks = np.append(times, times[-1] + s.time_step_s)
     hold = PiecewisePolynomial.ZeroOrderHold(breaks, np.vstack([desired, desired[-1]]).T)
     source = builder.AddSystem(TrajectorySource(hold))
     builder.Connect(source.get_output_port(), plant.get_desired_state_input_port(instance))
     zero = builder.AddSystem(ConstantVectorSource(np.zeros(plant.num_actuators())))
     builder.Connect(zero.get_output_port(), plant.get_actuation_input_port())
     for _ in range(idle_python_systems):
-        idle = builder.AddSystem(IdlePythonSystem(plant.num_multibody_states(), run.time_step))
+        idle = builder.AddSystem(IdlePythonSystem(plant.num_multibody_states(), s.time_step_s))
         builder.Connect(plant.get_state_output_port(), idle.state_port)
     diagram = builder.Build()
     simulator = Simulator(diagram)
-    plant_context = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    context = simulator.get_mutable_context()
+    diagram.SetRandomContext(context, RandomGenerator(s.seed))
+    plant_context = plant.GetMyMutableContextFromRoot(context)
     q0, v0 = initial_state(library, VELOCITY, "rest")
     plant.SetPositionsAndVelocities(plant_context, converter.x_to_drake(q0, v0))
     simulator.Initialize()
@@ -95,21 +110,14 @@ def plant_alone(
     return duration / (time.perf_counter() - start), plant.GetPositionsAndVelocities(plant_context)
 
 
-def per_tick(library: GaitLibrary, duration: float, repeat: int = 2000) -> dict[str, float]:
+def per_tick(resolved: ResolvedScenario, duration: float, repeat: int = 2000) -> dict[str, float]:
     """Mean seconds per call of each Python system's per-tick work, on a context taken from
-    `duration` s into an InEKF + adaptive walk (inputs cached, as after the first reader)."""
-    config = SimulationConfig(
-        velocity=VELOCITY,
-        regulator="adaptive",
-        estimator="inekf",
-        start="rest",
-        duration=duration,
-    )
-    q0, v0 = initial_state(library, VELOCITY, "rest")
-    config = dataclasses.replace(config, initial_state=(q0, v0))
-    sim = build_simulation(library, library.model["urdf"], config)
+    `duration` s into the run of `resolved` (inputs cached, as after the first reader)."""
+    q0, v0 = initial_state(resolved.library, VELOCITY, "rest")
+    sim = build_simulation(resolved, (q0, v0))
     simulator = Simulator(sim.diagram)
     context = simulator.get_mutable_context()
+    sim.diagram.SetRandomContext(context, RandomGenerator(resolved.scenario.seed))
     plant_context = sim.plant.GetMyMutableContextFromRoot(context)
     sim.plant.SetPositionsAndVelocities(plant_context, sim.converter.x_to_drake(q0, v0))
     simulator.AdvanceTo(duration)
@@ -138,31 +146,25 @@ def per_tick(library: GaitLibrary, duration: float, repeat: int = 2000) -> dict[
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--library", default="out/library.json")
+    parser.add_argument("--library", default="results/library.json")
     parser.add_argument("--duration", type=float, default=20.0)
     args = parser.parse_args()
-    library = GaitLibrary.load(args.library)
-    urdf = library.model["urdf"]
-    runs = {}
+    runs, resolved = {}, {}
     for label, regulator, estimator in (
         ("ground truth + foot-placement", "foot-placement", "ground-truth"),
         ("InEKF + adaptive", "adaptive", "inekf"),
     ):
-        config = SimulationConfig(
-            velocity=VELOCITY,
-            regulator=regulator,
-            estimator=estimator,
-            start="rest",
-            duration=args.duration,
+        resolved[label] = user_run(
+            args.library, regulator=regulator, estimator=estimator, duration_s=args.duration
         )
-        runs[label] = run_simulation(library, urdf, config)
-    # the same ground-truth run again, logged at every tick (untimed), for the replay
-    config = dataclasses.replace(config, regulator="foot-placement", estimator="ground-truth")
-    truth = run_simulation(library, urdf, dataclasses.replace(config, log_period=1e-3))
+        runs[label] = run_simulation(resolved[label])
+    # the ground-truth run again, logged at every tick (untimed), for the replay
+    truth_run = resolved["ground truth + foot-placement"]
+    truth = run_simulation(truth_run, log_period_s=1e-3)
     times, desired = truth.logs["desired_state"]
-    factor, final = plant_alone(library, times, desired, args.duration)
+    factor, final = plant_alone(truth_run, times, desired, args.duration)
     replayed = np.max(np.abs(final - truth.logs["plant_state"][1][-1]))
-    idle = {k: plant_alone(library, times, desired, args.duration, k)[0] for k in (1, 3)}
+    idle = {k: plant_alone(truth_run, times, desired, args.duration, k)[0] for k in (1, 3)}
     print(f"walk from rest at {VELOCITY} m/s, {args.duration:g} s, plant at 1 kHz:")
     print(
         f"  plant and servo alone (replay)    real-time factor {factor:5.2f}"
@@ -185,7 +187,7 @@ def main() -> None:
             f"{rtf:5.2f}  ({factor / rtf:.2f}x the plant alone; "
             f"{(1 / rtf - 1 / factor) / k * 1e6 / 1e3:.1f} us per system per tick)"
         )
-    timings = per_tick(library, min(args.duration, 10.0))
+    timings = per_tick(resolved["InEKF + adaptive"], min(args.duration, 10.0))
     print("each Python system's own work per update, warm (the regulator's every 10 ms):")
     targets = {"invariant EKF update": 60, "controller tick": 30}
     for name, seconds in timings.items():
@@ -194,7 +196,7 @@ def main() -> None:
     loop = 1e3 / runs["InEKF + adaptive"].summary["real_time_factor"]
     plant_tick = 1e3 / factor
     idle_tick = (1e3 / idle[3] - plant_tick) / 3
-    ticks_per_sample = load_gains().foot_placement.sample_period_s / 1e-3
+    ticks_per_sample = truth_run.gains.foot_placement.sample_period_s / 1e-3
     own = sum(timings.values()) - timings["adaptive regulator tick"] * (1 - 1 / ticks_per_sample)
     floor = (plant_tick + 3 * idle_tick + own * 1e6) / plant_tick
     print(

@@ -80,6 +80,15 @@ def library(library_file) -> GaitLibrary:
     return GaitLibrary.load(library_file)
 
 
+def user_run(library_file: Path, **keys):
+    """A run as a user describes it: the Scenario's defaults (the device, the `paper` profile,
+    the InEKF, the foot-placement regulator), with `keys` laid over them, checked and resolved
+    like a scenario file."""
+    from exotools.simulation.scenario import resolve, scenario_from_table
+
+    return resolve(scenario_from_table({"library": str(library_file), **keys}, "test"))
+
+
 def run_exotools(*args: str, cwd=None, timeout: float = 900) -> subprocess.CompletedProcess:
     """Run the `exotools` command line in a subprocess, capturing its output."""
     return subprocess.run(

@@ -15,8 +15,8 @@ from controllers.sensing import JointEncoders
 from exotools.conventions import StateConverter
 from exotools.errors import ExotoolsError
 from exotools.model.loaders import add_to_plant, load_pinocchio
-from exotools.simulation.diagram import SimulationConfig
 from exotools.simulation.run import initial_state, run_simulation
+from tests.conftest import user_run
 
 
 def _floating_plant(urdf, time_step=1e-3):
@@ -97,7 +97,7 @@ def test_the_imu_reads_gravity_and_its_bias_walks_as_configured(library):
     assert np.all(drift < 5 * walk * 2.0) and np.any(drift > 0.0)
 
 
-def test_the_estimator_converges_from_a_perturbed_start(library, tmp_path):
+def test_the_estimator_converges_from_a_perturbed_start(library_file, tmp_path):
     """Started 0.3 m/s and 5 cm off (and tilted), the invariant EKF finds the true pelvis
     velocity within a second and then tracks it."""
     settings = tmp_path / "estimator.toml"
@@ -105,15 +105,16 @@ def test_the_estimator_converges_from_a_perturbed_start(library, tmp_path):
         "[initial_std]\norientation = 0.05\nvelocity = 0.3\nposition = 0.05\n"
         "[start]\nperturbed = true\n"
     )
-    config = SimulationConfig(
+    resolved = user_run(
+        library_file,
         velocity=0.15,
         start="orbit",
-        duration=4.0,
+        duration_s=4.0,
         regulator="none",
-        estimator_settings=load_estimator_config(str(settings)),
+        estimator_file=str(settings),
         seed=5,
     )
-    logs = run_simulation(library, library.model["urdf"], config).logs
+    logs = run_simulation(resolved).logs
     times, pelvis = logs["pelvis"]
     _, estimate = logs["estimate"]
     error = np.linalg.norm(estimate[:, 3:6] - pelvis[:, 6:9], axis=1)

@@ -10,23 +10,20 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
-from controllers.config import load_gains
 from controllers.push import Push, pelvis_push_source
 from exotools.constants import GRAVITY
+from exotools.errors import ExotoolsError
 from exotools.model.loaders import add_to_plant
-from exotools.model.urdf import build_urdf
-from exotools.simulation.diagram import SimulationConfig, build_simulation
-from exotools.simulation.run import run_simulation
+from exotools.simulation.diagram import build_simulation
+from exotools.simulation.run import initial_state, run_simulation
 from exotools.simulation.summary import summarize
-from tests.conftest import run_exotools, skin_fraction_in_screenshot
+from tests.conftest import run_exotools, skin_fraction_in_screenshot, user_run
 
 
-def test_it_walks_with_the_foot_placement_regulator(library):
-    result = run_simulation(
-        library,
-        library.model["urdf"],
-        SimulationConfig(velocity=0.15, start="orbit", duration=12.0),
-    )
+def test_it_walks_with_the_foot_placement_regulator(library_file, library):
+    """A user's run on the defaults (the device, the paper profile, the InEKF), started on
+    the orbit to keep it short."""
+    result = run_simulation(user_run(library_file, velocity=0.15, start="orbit", duration_s=12.0))
     s = result.summary
     assert not s["fell"], s
     step_time = library.at(0.15).period / 2
@@ -42,34 +39,35 @@ def test_it_walks_with_the_foot_placement_regulator(library):
     assert np.all(pelvis[:, 2] > 0.85)  # and stayed upright
 
 
-def test_a_start_from_rest_reaches_the_commanded_speed(library):
+def test_a_start_from_rest_reaches_the_commanded_speed(library_file):
     """Standing in double support, the command ramps up through the library (here a single
-    gait, so it steps straight to 0.15 m/s): the last 10 steps average within 0.02 m/s."""
-    config = SimulationConfig(
-        velocity=0.15, start="rest", regulator="lateral", duration=22.0, estimator="ground-truth"
+    gait, so it steps straight to 0.15 m/s): the last 10 steps average within 0.02 m/s. The
+    lateral regulator and ground truth: the start, not the forward regulator, is under test."""
+    resolved = user_run(
+        library_file, velocity=0.15, regulator="lateral", duration_s=22.0, estimator="ground-truth"
     )
-    result = run_simulation(library, library.model["urdf"], config)
+    result = run_simulation(resolved)
     s = result.summary
     assert not s["fell"], s
     assert abs(s["steady_state_error"]) <= 0.02, s
     times, pelvis = result.logs["pelvis"]
-    standing = times < load_gains().start.stand_s
+    standing = times < resolved.gains.start.stand_s
     assert np.ptp(pelvis[standing, 0]) < 0.01  # it stood still first
     assert s["start"] == "rest" and s["velocity_schedule"].startswith("0:0,")
 
 
-def test_same_seed_gives_identical_logs(library):
-    config = SimulationConfig(velocity=0.15, start="orbit", duration=2.0, seed=7)
-    a = run_simulation(library, library.model["urdf"], config)
-    b = run_simulation(library, library.model["urdf"], config)
+def test_same_seed_gives_identical_logs(library_file):
+    resolved = user_run(library_file, velocity=0.15, start="orbit", duration_s=2.0, seed=7)
+    a = run_simulation(resolved)
+    b = run_simulation(resolved)
     for name in a.logs:
         np.testing.assert_array_equal(a.logs[name][1], b.logs[name][1])
 
 
-def test_estimator_contacts_switch_with_the_touchdowns_and_liftoffs(library):
+def test_estimator_contacts_switch_with_the_touchdowns_and_liftoffs(library_file):
     """Logged every tick: the filter's contact set is the sensor's, one tick later."""
-    config = SimulationConfig(velocity=0.15, start="orbit", duration=4.0, log_period=1e-3)
-    logs = run_simulation(library, library.model["urdf"], config).logs
+    resolved = user_run(library_file, velocity=0.15, start="orbit", duration_s=4.0)
+    logs = run_simulation(resolved, log_period_s=1e-3).logs
     sensor, ekf = logs["contact"][1], logs["estimator_contacts"][1]
     n = min(len(sensor), len(ekf))
     assert np.array_equal(ekf[1:n], sensor[: n - 1])
@@ -129,10 +127,11 @@ def test_push_source_holds_each_force_over_its_own_interval_and_sums_overlaps(ur
 @pytest.mark.parametrize(
     ("option", "value"), [("pelvis_mass_delta_kg", 30.0), ("pelvis_com_offset_m", 0.1)]
 )
-def test_variant_reaches_the_simulated_plant(library, spec, option, value):
-    config = SimulationConfig(velocity=0.15, start="orbit", estimator="ground-truth")
-    nominal = build_simulation(library, library.model["urdf"], config)
-    varied = build_simulation(library, build_urdf(spec.with_options(**{option: value})), config)
+def test_variant_reaches_the_simulated_plant(library_file, library, option, value):
+    keys = {"velocity": 0.15, "start": "orbit"}
+    start = initial_state(library, 0.15)
+    nominal = build_simulation(user_run(library_file, **keys), start)
+    varied = build_simulation(user_run(library_file, **keys, **{option: value}), start)
 
     def pelvis_inertia(sim):
         body = sim.plant.GetBodyByName("pelvis")
@@ -338,23 +337,21 @@ def test_cli_refuses_a_push_after_the_end_and_a_rerun_replaces_the_whole_folder(
     assert ran["commit"] == "unknown" or len(ran["commit"].split("+")[0]) == 40
 
 
-def test_adaptive_regulator_learns_acts_and_reloads(library, tmp_path):
-    """Forward regulator on at 4 s: Ŵ learns, Ψ really moves the hip, the robot keeps its
-    speed, and the learned weights start a new run. Whether it brings the speed to the target
-    is the speeds study's claim (docs/reproduction.md): on this gait and the rigid plant the
-    run without a forward regulator misses by 0.006 m/s, less than 10 s of learning at
-    γ = 1e-4 resolves."""
-    gains = tmp_path / "gains.toml"
-    gains.write_text("[foot_placement]\nforward_on_at_s = 4.0\n")
-    config = SimulationConfig(
-        velocity=0.15,
-        start="orbit",
-        regulator="adaptive",
-        duration=14.0,
-        estimator="ground-truth",
-        gains=load_gains(str(gains)),
+def test_adaptive_regulator_learns_acts_and_reloads(library_file, library, tmp_path):
+    """Forward regulator on at 4 s (not the paper's 20 s, to keep the run short): Ŵ learns,
+    Ψ really moves the hip, the robot keeps its speed, and the learned weights start a new
+    run. Whether it brings the speed to the target is the speeds study's claim
+    (docs/reproduction.md). Ground truth: the learning, not the estimator, is under test."""
+    keys = {"velocity": 0.15, "start": "orbit", "regulator": "adaptive"}
+    adaptive = run_simulation(
+        user_run(
+            library_file,
+            **keys,
+            duration_s=14.0,
+            estimator="ground-truth",
+            gains={"foot_placement": {"forward_on_at_s": 4.0}},
+        )
     )
-    adaptive = run_simulation(library, library.model["urdf"], config)
     assert not adaptive.summary["fell"]
     assert abs(adaptive.summary["steady_state_error"]) < 0.02
     assert adaptive.adaptive_weights.shape == (2, 1000)
@@ -364,31 +361,22 @@ def test_adaptive_regulator_learns_acts_and_reloads(library, tmp_path):
     assert np.all(psi_x[times < 4.0] == 0.0)  # nothing before the switch-on
     assert np.max(np.abs(psi_x)) > 1e-5  # the network's offset really acted
     # a new run starts from the learned weights
+    weights = tmp_path / "adaptive_weights.npz"
+    np.savez(weights, format_version=np.int64(1), weights=adaptive.adaptive_weights)
     sim = build_simulation(
-        library,
-        library.model["urdf"],
-        SimulationConfig(
-            velocity=0.15,
-            start="orbit",
-            regulator="adaptive",
-            estimator="ground-truth",
-            adaptive_weights=adaptive.adaptive_weights,
-        ),
+        user_run(library_file, **keys, adaptive_weights=str(weights)), initial_state(library, 0.15)
     )
     context = sim.diagram.CreateDefaultContext()
     start = sim.regulator.weights(sim.regulator.GetMyContextFromRoot(context))
     np.testing.assert_array_equal(start, adaptive.adaptive_weights)
 
 
-def test_fixed_joint_offsets_reach_the_controller_and_need_no_regulator(library):
-    config = SimulationConfig(
-        velocity=0.15,
-        start="orbit",
-        regulator="none",
-        estimator="ground-truth",
-        joint_offsets={"left_hip_sagittal": 0.05},
+def test_fixed_joint_offsets_reach_the_controller_and_need_no_regulator(library_file, library):
+    keys = {"velocity": 0.15, "start": "orbit"}
+    sim = build_simulation(
+        user_run(library_file, **keys, regulator="none", joint_offsets={"left_hip_sagittal": 0.05}),
+        initial_state(library, 0.15),
     )
-    sim = build_simulation(library, library.model["urdf"], config)
     context = sim.diagram.CreateDefaultContext()
     from controllers.virtual_constraint import plan_offsets
 
@@ -398,43 +386,26 @@ def test_fixed_joint_offsets_reach_the_controller_and_need_no_regulator(library)
     expected = np.zeros(12)
     expected[library.joint_names.index("left_hip_sagittal")] = 0.05
     np.testing.assert_array_equal(offsets, expected)
-    with pytest.raises(ValueError, match="regulator 'none'"):
-        build_simulation(
-            library,
-            library.model["urdf"],
-            SimulationConfig(velocity=0.15, start="orbit", joint_offsets={"left_knee": 0.1}),
-        )
-    with pytest.raises(ValueError, match="unknown joint"):
-        build_simulation(
-            library,
-            library.model["urdf"],
-            SimulationConfig(
-                velocity=0.15,
-                start="orbit",
-                regulator="none",
-                estimator="ground-truth",
-                joint_offsets={"knee": 0.1},
-            ),
-        )
+    with pytest.raises(ExotoolsError, match="regulator 'none'"):
+        user_run(library_file, **keys, joint_offsets={"left_knee": 0.1})
+    with pytest.raises(ExotoolsError, match="unknown joint"):
+        user_run(library_file, **keys, regulator="none", joint_offsets={"knee": 0.1})
 
 
-def test_contact_thresholds_come_from_the_nominal_weight_not_the_plants(library):
+def test_contact_thresholds_come_from_the_nominal_weight_not_the_plants(library_file, library):
     """The controller knows the library's model, not the true plant: a pelvis 30 kg heavier
     must not shift the contact detector's force thresholds."""
     import pinocchio as pin
 
     from exotools.model.loaders import load_pinocchio
-    from exotools.model.params import nominal_spec
 
-    config = SimulationConfig(
-        velocity=0.15, regulator="none", duration=0.1, start="orbit", estimator="ground-truth"
-    )
-    heavy_urdf = build_urdf(nominal_spec().with_options(pelvis_mass_delta_kg=30.0))
+    keys = {"velocity": 0.15, "start": "orbit"}
     thresholds = []
-    for urdf in (library.model["urdf"], heavy_urdf):
-        sim = build_simulation(library, urdf, config)
+    for variant in ({}, {"pelvis_mass_delta_kg": 30.0}):
+        resolved = user_run(library_file, **keys, **variant)
+        sim = build_simulation(resolved, initial_state(library, 0.15))
         thresholds.append(sim.diagram.GetSubsystemByName("contact_sensor").thresholds)
-    gains = load_gains()
+    gains = resolved.gains
     weight = pin.computeTotalMass(load_pinocchio(library.model["urdf"])) * GRAVITY
     assert thresholds[0] == thresholds[1]
     assert thresholds[0] == pytest.approx(
@@ -442,12 +413,13 @@ def test_contact_thresholds_come_from_the_nominal_weight_not_the_plants(library)
     )
 
 
-def test_the_lateral_regulator_has_no_forward_part(library):
+def test_the_lateral_regulator_has_no_forward_part(library_file, library):
     """`lateral` is the studies' no-forward-regulator baseline: neither hip-sagittal offsets nor
-    the gait-speed term may act (the speed term once did, from 20 s on)."""
-    config = SimulationConfig(
-        velocity=0.15, regulator="lateral", duration=0.1, start="orbit", estimator="ground-truth"
-    )
-    gains = build_simulation(library, library.model["urdf"], config).regulator.gains
-    assert (gains.kp_x, gains.kd_x, gains.speed_gain) == (0.0, 0.0, 0.0)
-    assert gains.kp_y == load_gains().foot_placement.kp_y != 0.0
+    the gait-speed term may act, in either profile."""
+    for profile in ("paper", "extended"):
+        resolved = user_run(
+            library_file, velocity=0.15, regulator="lateral", start="orbit", profile=profile
+        )
+        gains = build_simulation(resolved, initial_state(library, 0.15)).regulator.gains
+        assert (gains.kp_x, gains.kd_x, gains.speed_gain) == (0.0, 0.0, 0.0)
+        assert gains.kp_y == resolved.gains.foot_placement.kp_y != 0.0

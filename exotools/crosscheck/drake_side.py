@@ -4,8 +4,6 @@ gives the same arrays as the Jiminy side (`jiminy_worker`)."""
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 
 from exotools.constants import SIDES
@@ -60,8 +58,7 @@ def walk(scenario, log_period: float) -> dict:
     resolved = resolve(scenario)
     period = resolved.library.gait_at(scenario.velocity).period
     # the scenario's length (the cycles and a second more, as the Jiminy side) logged finely
-    config = dataclasses.replace(resolved.simulation_config(), log_period=log_period)
-    result = run_simulation(resolved.library, resolved.urdf, config)
+    result = run_simulation(resolved, log_period_s=log_period)
     times, x = result.logs["plant_state"]
     model = load_pinocchio(resolved.urdf)
     converter = StateConverter(make_plant(resolved.urdf), model)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
@@ -18,15 +18,9 @@ from pydrake.multibody.tree import PdControllerGains
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Adder, ConstantVectorSource, RandomSource
 
-from controllers.config import (
-    ControllerGains,
-    SensorSettings,
-    ServoConfig,
-    load_estimator_config,
-    load_gains,
-)
+from controllers.config import ControllerGains, SensorSettings, ServoConfig
 from controllers.foot_placement import FootPlacementRegulator
-from controllers.push import Push, pelvis_push_source
+from controllers.push import pelvis_push_source
 from controllers.sensing import JointEncoders, PelvisTruth, SoleContactSensor
 from controllers.velocity_command import VelocitySchedule
 from controllers.virtual_constraint import VirtualConstraintController, constant_plan
@@ -35,67 +29,17 @@ from exotools.conventions import StateConverter
 from exotools.gait.library import GaitLibrary
 from exotools.model.loaders import add_to_plant, load_pinocchio
 from exotools.simulation.device import (
-    RIGID,
     PlantConfig,
     add_joint_friction,
     configure_plant,
     ground_properties,
     set_sole_contact,
 )
+from exotools.simulation.scenario import ResolvedScenario, Scenario
 from exotools.simulation.signal_log import SignalLog
 
-REGULATORS = ("none", "lateral", "foot-placement", "adaptive")
-ESTIMATORS = ("inekf", "ground-truth")
-STARTS = ("orbit", "rest")
-
-
-@dataclass
-class SimulationConfig:
-    """The diagram-level description of one closed-loop run.
-
-    Users describe a run as an exotools.simulation.scenario.Scenario, which resolves to this;
-    tests and benchmarks build it directly. `velocity` is the commanded speed;
-    `velocity_schedule`, when given, commands a speed that changes over time instead (a start
-    from rest without one ramps up to `velocity`). `regulator = "lateral"` runs only the lateral
-    part of the foot-placement regulator. `gains` and `estimator_settings` default to the
-    shipped files' (controllers/gains.toml, controllers/estimator.toml).
-    """
-
-    velocity: float
-    start: str
-    regulator: str = "foot-placement"
-    duration: float = 60.0
-    time_step: float = 1e-3
-    pushes: list[Push] = field(default_factory=list)
-    seed: int = 0
-    record: bool = False
-    gains: ControllerGains | None = None
-    log_period: float = 0.01
-    estimator: str = "inekf"
-    estimator_settings: SensorSettings | None = None
-    velocity_schedule: VelocitySchedule | None = None
-    initial_state: tuple[np.ndarray, np.ndarray] | None = None  # (q, v), for the estimator
-    adaptive_weights: np.ndarray | None = None  # (2, neurons), learned in an earlier run
-    joint_offsets: dict[str, float] = field(default_factory=dict)  # constant δq, no regulator
-    plant: PlantConfig = RIGID  # the simulated device (the optimizer's own model by default)
-
-    def controller_gains(self) -> ControllerGains:
-        """The run's gains: `gains`, else the shipped defaults."""
-        return self.gains if self.gains is not None else load_gains()
-
-    def sensor_settings(self) -> SensorSettings:
-        """The run's sensor and estimator settings: `estimator_settings`, else the defaults."""
-        if self.estimator_settings is not None:
-            return self.estimator_settings
-        return load_estimator_config()
-
-    def schedule(self, gains: ControllerGains, slowest: float) -> VelocitySchedule:
-        """The commanded velocity over time."""
-        if self.velocity_schedule is not None:
-            return self.velocity_schedule
-        if self.start == "rest":
-            return VelocitySchedule.from_rest(self.velocity, slowest, gains.start)
-        return VelocitySchedule.constant(self.velocity)
+#: the logs' sampling period (s)
+LOG_PERIOD_S = 0.01
 
 
 @dataclass
@@ -115,33 +59,32 @@ class Simulation:
     schedule: VelocitySchedule
 
 
-def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) -> Simulation:
-    """The closed loop for `config`, on the model `urdf`, walking the library's gaits."""
-    if config.regulator not in REGULATORS:
-        raise ValueError(f"unknown regulator {config.regulator!r}")
-    if config.estimator not in ESTIMATORS:
-        raise ValueError(f"unknown estimator {config.estimator!r}")
-    if config.start not in STARTS:
-        raise ValueError(f"unknown start {config.start!r}")
-    if config.joint_offsets and config.regulator != "none":
-        raise ValueError("joint_offsets replace the regulator: use them with regulator 'none'")
-    gains = config.controller_gains()
-    schedule = config.schedule(gains, library.velocities[0])
-    schedule.check_within(library.velocities[0], library.velocities[-1], config.start)
+def build_simulation(
+    resolved: ResolvedScenario,
+    initial_state: tuple[np.ndarray, np.ndarray],
+    log_period_s: float = LOG_PERIOD_S,
+) -> Simulation:
+    """The closed loop of a resolved scenario, started at `initial_state` (Pinocchio q, v:
+    where the estimator starts), logging every `log_period_s`. Every rule was checked when the
+    scenario was resolved."""
+    s = resolved.scenario
+    library, urdf, gains, schedule = (
+        resolved.library, resolved.urdf, resolved.gains, resolved.schedule
+    )  # fmt: skip
     builder = DiagramBuilder()
-    plant, scene_graph, instance = _add_plant(builder, urdf, library, gains, config)
+    plant, scene_graph, instance = add_plant(
+        builder, urdf, library, gains, resolved.plant, s.time_step_s, s.seed
+    )
     model = load_pinocchio(urdf)
     converter = StateConverter(plant, model)
-    if library.joint_names != converter.joint_names:
-        raise ValueError("the simulated model's joints differ from the library's")
     nominal = model if urdf == library.model["urdf"] else load_pinocchio(library.model["urdf"])
-    settings = config.sensor_settings()
+    settings = resolved.estimator_settings
     sensors = _add_sensors(
-        builder, plant, converter, pin.computeTotalMass(nominal), gains, settings, config.time_step
+        builder, plant, converter, pin.computeTotalMass(nominal), gains, settings, s.time_step_s
     )
     command = builder.AddNamedSystem("velocity_command", schedule.source())
     controller = _add_controller(
-        builder, plant, instance, model, converter, library, gains, config, schedule.at(0.0)
+        builder, plant, instance, model, converter, library, gains, s, schedule.at(0.0)
     )
     builder.Connect(sensors.encoders.joint_state_port, controller.joint_state_port)
     builder.Connect(sensors.contact.contact_port, controller.contact_port)
@@ -150,9 +93,9 @@ def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) 
     estimator = imu = None
     velocity_source, torso_source = sensors.truth.velocity_port, sensors.truth.torso_port
     yaw_source = sensors.truth.yaw_port
-    if config.estimator == "inekf":
+    if s.estimator == "inekf":
         estimator, imu = _add_estimator(
-            builder, plant, model, library.joint_names, settings, config
+            builder, plant, model, library.joint_names, settings, s, initial_state
         )
         builder.Connect(sensors.encoders.joint_state_port, estimator.joint_state_port)
         builder.Connect(sensors.contact.contact_port, estimator.contact_port)
@@ -160,11 +103,11 @@ def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) 
         yaw_source = estimator.yaw_port
     builder.Connect(torso_source, controller.pelvis_orientation_port)
 
-    regulator = _add_regulator(builder, library.joint_names, gains, config)
+    regulator = _add_regulator(builder, library.joint_names, gains, resolved)
     if regulator is None:
         fixed = builder.AddNamedSystem(
             "no_regulator",
-            ConstantVectorSource(constant_plan(_fixed_offsets(library.joint_names, config))),
+            ConstantVectorSource(constant_plan(_fixed_offsets(library.joint_names, s))),
         )
         builder.Connect(fixed.get_output_port(), controller.offset_plan_port)
         builder.Connect(command.get_output_port(), controller.command_port)
@@ -182,11 +125,11 @@ def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) 
         builder.Connect(yaw_source, regulator.yaw_port)
         builder.Connect(regulator.plan_port, controller.offset_plan_port)
 
-    forces = [add_joint_friction(builder, plant, config.plant)]
-    if config.pushes:
+    forces = [add_joint_friction(builder, plant, resolved.plant)]
+    if resolved.pushes:
         forces.append(
             builder.AddNamedSystem(
-                "push", pelvis_push_source(plant, config.pushes)
+                "push", pelvis_push_source(plant, list(resolved.pushes))
             ).get_output_port()
         )
     forces = [f for f in forces if f is not None]
@@ -199,11 +142,11 @@ def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) 
         builder.Connect(total.get_output_port(), plant.get_applied_generalized_force_input_port())
 
     logs = _add_logs(
-        builder, plant, sensors, controller, estimator, imu, regulator, command, config
+        builder, plant, sensors, controller, estimator, imu, regulator, command, log_period_s
     )
     meshcat = visualizer = None
-    if config.record:
-        meshcat, visualizer = _add_visualizer(builder, scene_graph, schedule, config)
+    if s.record_html:
+        meshcat, visualizer = _add_visualizer(builder, scene_graph, schedule, s.duration_s)
     return Simulation(
         diagram=builder.Build(),
         plant=plant,
@@ -219,26 +162,35 @@ def build_simulation(library: GaitLibrary, urdf: str, config: SimulationConfig) 
     )
 
 
-def _add_plant(builder, urdf: str, library: GaitLibrary, gains: ControllerGains, config):
+def add_plant(
+    builder,
+    urdf: str,
+    library: GaitLibrary,
+    gains: ControllerGains,
+    device: PlantConfig,
+    time_step: float,
+    seed: int,
+):
     """The discrete SAP plant with the model, its servo, the simulated device's drives and
-    contact (exotools.simulation.device), and the ground."""
+    contact (exotools.simulation.device; each sole point's friction drawn from `seed`), and the
+    ground."""
     mu = float(library.contact["friction"])
     plant, scene_graph = AddMultibodyPlant(
         MultibodyPlantConfig(
-            time_step=config.time_step, discrete_contact_approximation="sap", contact_model="point"
+            time_step=time_step, discrete_contact_approximation="sap", contact_model="point"
         ),
         builder,
     )
     instance = add_to_plant(plant, urdf)
     if gains.pd.servo == "plant":
         _set_servo_gains(plant, gains.pd)
-    configure_plant(plant, config.plant)
+    configure_plant(plant, device)
     plant.RegisterCollisionGeometry(
         plant.world_body(),
         RigidTransform(),
         HalfSpace(),
         "ground",
-        ground_properties(config.plant, mu),
+        ground_properties(device, mu),
     )
     plant.RegisterVisualGeometry(
         plant.world_body(),
@@ -248,7 +200,7 @@ def _add_plant(builder, urdf: str, library: GaitLibrary, gains: ControllerGains,
         np.array([0.78, 0.78, 0.75, 1.0]),
     )
     plant.Finalize()
-    set_sole_contact(plant, scene_graph, config.plant, mu, config.seed)
+    set_sole_contact(plant, scene_graph, device, mu, seed)
     return plant, scene_graph, instance
 
 
@@ -308,7 +260,7 @@ def _add_sensors(
 
 
 def _add_controller(
-    builder, plant, instance, model, converter, library, gains, config, initial_velocity: float
+    builder, plant, instance, model, converter, library, gains, s: Scenario, initial_velocity: float
 ):
     """The virtual-constraint controller, wired to the servo (or to the actuation input)."""
     names = library.joint_names
@@ -323,9 +275,9 @@ def _add_controller(
             servo=gains.pd,
             balance=gains.balance,
             scheduling=gains.scheduling,
-            control_period=config.time_step,
+            control_period=s.time_step_s,
             initial_velocity=initial_velocity,
-            start=config.start,
+            start=s.start,
         ),
     )
     if gains.pd.servo == "plant":
@@ -334,30 +286,27 @@ def _add_controller(
     return controller
 
 
-def _fixed_offsets(joint_names: list[str], config: SimulationConfig) -> np.ndarray:
+def _fixed_offsets(joint_names: list[str], s: Scenario) -> np.ndarray:
     """The constant joint-target offsets of a run without a regulator (a sensitivity study)."""
     offsets = np.zeros(len(joint_names))
-    for name, value in config.joint_offsets.items():
-        if name not in joint_names:
-            raise ValueError(f"joint_offsets: unknown joint {name!r}")
-        if not np.isfinite(value):
-            raise ValueError(f"joint_offsets: {name} must be finite")
+    for name, value in s.joint_offsets.items():
         offsets[joint_names.index(name)] = value
     return offsets
 
 
-def _add_regulator(builder, joint_names, gains: ControllerGains, config: SimulationConfig):
+def _add_regulator(builder, joint_names, gains: ControllerGains, resolved: ResolvedScenario):
     """The chosen foot-placement regulator, or None."""
-    if config.regulator == "none":
+    s = resolved.scenario
+    if s.regulator == "none":
         return None
     foot = gains.foot_placement
-    if config.regulator == "lateral":
+    if s.regulator == "lateral":
         # no forward part at all: neither the hip-sagittal offsets nor the gait-speed term
         foot = gains.replace("foot_placement", kp_x=0.0, kd_x=0.0, speed_gain=0.0).foot_placement
     # a whole number of control ticks, at least one
-    ticks = max(1, round(foot.sample_period_s / config.time_step))
-    sample_period = ticks * config.time_step
-    if config.regulator == "adaptive":
+    ticks = max(1, round(foot.sample_period_s / s.time_step_s))
+    sample_period = ticks * s.time_step_s
+    if s.regulator == "adaptive":
         from controllers.adaptive import AdaptiveRegulator
 
         system = AdaptiveRegulator(
@@ -365,7 +314,7 @@ def _add_regulator(builder, joint_names, gains: ControllerGains, config: Simulat
             gains=foot,
             network=gains.adaptive,
             sample_period=sample_period,
-            initial_weights=config.adaptive_weights,
+            initial_weights=resolved.adaptive_weights,
         )
     else:
         system = FootPlacementRegulator(
@@ -374,9 +323,8 @@ def _add_regulator(builder, joint_names, gains: ControllerGains, config: Simulat
     return builder.AddNamedSystem("regulator", system)
 
 
-def _add_logs(builder, plant, sensors, controller, estimator, imu, regulator, command, config):
-    """Vector logs of everything a run's summary, figures and files need."""
-    period = config.log_period
+def _add_logs(builder, plant, sensors, controller, estimator, imu, regulator, command, period):
+    """Vector logs of everything a run's summary, figures and files need, every `period` s."""
     sources = {
         "plant_state": plant.get_state_output_port(),
         "pelvis": sensors.truth.pelvis_port,
@@ -403,7 +351,7 @@ def _add_logs(builder, plant, sensors, controller, estimator, imu, regulator, co
     return SignalLog.add_to(builder, sources, period)
 
 
-def _add_visualizer(builder, scene_graph, schedule: VelocitySchedule, config: SimulationConfig):
+def _add_visualizer(builder, scene_graph, schedule: VelocitySchedule, duration_s: float):
     """A localhost Meshcat recording, the camera on the middle of the walk."""
     from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
 
@@ -413,22 +361,28 @@ def _add_visualizer(builder, scene_graph, schedule: VelocitySchedule, config: Si
     visualizer = MeshcatVisualizer.AddToBuilder(
         builder, scene_graph, meshcat, MeshcatVisualizerParams(publish_period=1 / 30)
     )
-    ahead = 0.5 * schedule.final * config.duration
+    ahead = 0.5 * schedule.final * duration_s
     meshcat.SetCameraPose([ahead + 1.2, -2.6, 1.3], [ahead, 0.0, 0.6])
     return meshcat, visualizer
 
 
 def _add_estimator(
-    builder, plant, model, joint_names, settings: SensorSettings, config: SimulationConfig
+    builder,
+    plant,
+    model,
+    joint_names,
+    settings: SensorSettings,
+    s: Scenario,
+    initial_state: tuple[np.ndarray, np.ndarray],
 ):
     """The pelvis IMU and the invariant EKF, started at (or, by default, off) the run's initial
     state: one seeded draw from the filter's initial covariance."""
     from controllers.imu import add_pelvis_imu
     from controllers.invariant_ekf import InvariantEKF
 
-    dt = config.time_step
+    dt = s.time_step_s
     imu_cfg = settings.imu
-    rng = np.random.default_rng(config.seed)
+    rng = np.random.default_rng(s.seed)
     bias = np.concatenate(
         [
             rng.normal(scale=imu_cfg.initial_gyro_bias_std, size=3),
@@ -436,9 +390,7 @@ def _add_estimator(
         ]
     )
     imu = add_pelvis_imu(builder, plant, imu_cfg, dt, bias)
-    if config.initial_state is None:
-        raise ValueError("the estimator needs the run's initial state")
-    q0, v0 = config.initial_state
+    q0, v0 = initial_state
     R0 = StateConverter.base_rotation(q0)
     initial = (R0, R0 @ v0[:3], np.asarray(q0[:3], dtype=float))
     std = settings.initial_std

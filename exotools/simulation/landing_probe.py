@@ -14,8 +14,6 @@ Neither looks at a speed error.
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pinocchio as pin
 
@@ -66,8 +64,7 @@ def probe_walk(scenario, warmup_steps: int = 2) -> dict:
     from exotools.simulation.scenario import resolve
 
     resolved = resolve(scenario)
-    config = dataclasses.replace(resolved.simulation_config(), log_period=LOG_PERIOD_S)
-    result = run_simulation(resolved.library, resolved.urdf, config)
+    result = run_simulation(resolved, log_period_s=LOG_PERIOD_S)
     logs = result.logs
     times, phase = logs["phase"]
     force = logs["normal_force"][1]

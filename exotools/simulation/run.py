@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from collections.abc import Callable
@@ -15,7 +14,8 @@ from pydrake.systems.analysis import Simulator
 from exotools.drake_logging import quiet_drake
 from exotools.gait.bezier import derivative_coefficients, evaluate
 from exotools.gait.library import GaitLibrary
-from exotools.simulation.diagram import SimulationConfig, build_simulation
+from exotools.simulation.diagram import LOG_PERIOD_S, build_simulation
+from exotools.simulation.scenario import ResolvedScenario
 from exotools.simulation.summary import estimator_summary, servo_summary, summarize
 
 FALL_HEIGHT_FRACTION = 0.6  # of the starting pelvis height
@@ -58,19 +58,18 @@ def initial_state(
 
 
 def run_simulation(
-    library: GaitLibrary,
-    urdf: str,
-    config: SimulationConfig,
+    resolved: ResolvedScenario,
     on_progress: Callable[[float], None] | None = None,
+    log_period_s: float = LOG_PERIOD_S,
 ) -> RunResult:
-    """Simulate `config.duration` seconds (or until a fall) and summarize."""
-    q0, v0 = initial_state(library, config.velocity, config.start)
-    config = dataclasses.replace(config, initial_state=(q0, v0))
-    sim = build_simulation(library, urdf, config)
+    """Simulate the scenario's `duration_s` (or until a fall) and summarize."""
+    scenario = resolved.scenario
+    q0, v0 = initial_state(resolved.library, resolved.schedule.final, scenario.start)
+    sim = build_simulation(resolved, (q0, v0), log_period_s)
     with quiet_drake():  # the ground's warning about deformable bodies, of which there are none
         simulator = Simulator(sim.diagram)
     context = simulator.get_mutable_context()
-    sim.diagram.SetRandomContext(context, RandomGenerator(config.seed))
+    sim.diagram.SetRandomContext(context, RandomGenerator(scenario.seed))
     plant_context = sim.plant.GetMyMutableContextFromRoot(context)
     sim.plant.SetPositionsAndVelocities(plant_context, sim.converter.x_to_drake(q0, v0))
     z0 = q0[2]
@@ -86,10 +85,10 @@ def run_simulation(
     simulator.Initialize()
     start = time.perf_counter()
     # the fall check runs between short advances (FALL_CHECK_PERIOD_S), not after every step
-    ticks = math.ceil(config.duration / FALL_CHECK_PERIOD_S - 1e-9)
+    ticks = math.ceil(scenario.duration_s / FALL_CHECK_PERIOD_S - 1e-9)
     reported = 0.0
     for k in range(1, ticks + 1):
-        t = min(k * FALL_CHECK_PERIOD_S, config.duration)
+        t = min(k * FALL_CHECK_PERIOD_S, scenario.duration_s)
         simulator.AdvanceTo(t)
         if fallen():
             fell_at.append(t)
@@ -106,7 +105,7 @@ def run_simulation(
         recording = sim.meshcat.StaticHtml()
     times, pelvis = logs["pelvis"]
     regulator_on = None
-    if config.regulator in ("foot-placement", "adaptive"):
+    if scenario.regulator in ("foot-placement", "adaptive"):
         regulator_on = sim.gains.foot_placement.forward_on_at_s
     summary = summarize(
         times,
@@ -114,7 +113,7 @@ def run_simulation(
         logs["phase"][1],
         sim.schedule.final,
         fell_at[0] if fell_at else None,
-        config.duration,
+        scenario.duration_s,
         wall,
         regulator_on,
     )
@@ -134,7 +133,7 @@ def run_simulation(
                 times, pelvis, logs["phase"][1], logs["estimate"][1], logs["rejected"][1]
             )
         )
-    summary.update(start=config.start, velocity_schedule=str(sim.schedule))
+    summary.update(start=scenario.start, velocity_schedule=str(sim.schedule))
     weights = None
     if sim.regulator is not None and hasattr(sim.regulator, "weights"):
         weights = sim.regulator.weights(sim.regulator.GetMyContextFromRoot(context))

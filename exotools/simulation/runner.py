@@ -58,9 +58,7 @@ def _run_locked(resolved, out: Path, on_progress, label) -> RunOutcome:
     from exotools.simulation.run import run_simulation
 
     s = resolved.scenario
-    result = run_simulation(
-        resolved.library, resolved.urdf, resolved.simulation_config(), on_progress
-    )
+    result = run_simulation(resolved, on_progress)
     summary = {
         **result.summary,
         **(label or {}),

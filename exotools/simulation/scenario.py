@@ -4,8 +4,9 @@
 a :class:`Scenario`, loaded and checked by one typed loader (exotools.typed_config): a wrong
 key, type or range fails at load, naming the key and where it came from. Its defaults are the
 only defaults of a run. :func:`resolve` turns it into everything the simulation needs (library,
-model, gains, sensor settings) before anything is simulated, and :func:`ran_with` records what
-it resolved to.
+model, gains, sensor settings, plant, command), checking each rule once, before anything is
+simulated; the diagram is built from that (exotools.simulation.diagram), and :func:`ran_with`
+records what it resolved to.
 """
 
 from __future__ import annotations
@@ -14,10 +15,19 @@ import dataclasses
 import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 from exotools.errors import ExotoolsError
 from exotools.typed_config import build, number, read_toml, require
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from controllers.config import ControllerGains, SensorSettings
+    from controllers.push import Push
+    from controllers.velocity_command import VelocitySchedule
+    from exotools.gait.library import GaitLibrary
+    from exotools.simulation.device import PlantConfig
 
 #: the longest run a scenario may ask for (s)
 MAX_DURATION_S = 3600.0
@@ -207,42 +217,22 @@ def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
 
 @dataclass(frozen=True)
 class ResolvedScenario:
-    """A scenario with everything it names loaded and checked: ready to simulate."""
+    """A scenario with everything it names loaded and checked: what the diagram is built from.
+
+    `schedule` is the command over the whole run (a start from rest ramps up to `velocity`);
+    `plant` is the simulated device (a robot's "device" is its rigid model)."""
 
     scenario: Scenario
-    library: object  # exotools.gait.library.GaitLibrary
+    library: GaitLibrary
     urdf: str
     model_info: dict
-    gains: object  # controllers.config.ControllerGains
-    estimator_settings: object  # controllers.config.SensorSettings
-    plant: object  # exotools.simulation.device.PlantConfig
-    schedule: object  # controllers.velocity_command.VelocitySchedule
-    pushes: tuple
-    adaptive_weights: object  # np.ndarray | None
+    gains: ControllerGains
+    estimator_settings: SensorSettings
+    plant: PlantConfig
+    schedule: VelocitySchedule
+    pushes: tuple[Push, ...]
+    adaptive_weights: np.ndarray | None
     file_hashes: dict[str, str]
-
-    def simulation_config(self):
-        """The diagram-level configuration of this run."""
-        from exotools.simulation.diagram import SimulationConfig
-
-        s = self.scenario
-        return SimulationConfig(
-            velocity=self.schedule.final,
-            velocity_schedule=self.schedule if s.velocity_schedule else None,
-            start=s.start,
-            regulator=s.regulator,
-            duration=s.duration_s,
-            time_step=s.time_step_s,
-            pushes=list(self.pushes),
-            seed=s.seed,
-            record=s.record_html,
-            gains=self.gains,
-            estimator=s.estimator,
-            estimator_settings=self.estimator_settings,
-            adaptive_weights=self.adaptive_weights,
-            joint_offsets=dict(s.joint_offsets),
-            plant=self.plant,
-        )
 
 
 def resolve(scenario: Scenario) -> ResolvedScenario:
@@ -257,12 +247,6 @@ def resolve(scenario: Scenario) -> ResolvedScenario:
 
     s = scenario
     library = GaitLibrary.load(s.library)
-    if s.velocity_schedule is None:
-        library.at(s.velocity)  # a clear error outside the library's range
-        schedule = VelocitySchedule.constant(s.velocity)
-    else:
-        schedule = VelocitySchedule.parse(s.velocity_schedule)
-        schedule.check_within(library.velocities[0], library.velocities[-1], s.start)
     gains_file = run_gains(library, s.robot, s.gains_file)
     gains = with_profile(
         load_gains(gains_file, overrides=s.gains or None),
@@ -270,6 +254,16 @@ def resolve(scenario: Scenario) -> ResolvedScenario:
         read_toml(gains_file, "gains") if gains_file else None,
         s.gains,
     )
+    if s.velocity_schedule is not None:
+        schedule = VelocitySchedule.parse(s.velocity_schedule)
+    else:
+        library.at(s.velocity)  # a clear error outside the library's range
+        schedule = (
+            VelocitySchedule.from_rest(s.velocity, library.velocities[0], gains.start)
+            if s.start == "rest"
+            else VelocitySchedule.constant(s.velocity)
+        )
+    schedule.check_within(library.velocities[0], library.velocities[-1], s.start)
     settings = scale_imu(
         load_estimator_config(s.estimator_file), s.imu_noise_scale, s.imu_bias_scale
     )

@@ -117,7 +117,7 @@ class WalkingMap:
         )
         resolved = resolve(scenario)
         settings = resolved.estimator_settings
-        settings = dataclasses.replace(
+        settings = dataclasses.replace(  # noiseless sensors: the map of the loop, not of noise
             settings,
             encoders=dataclasses.replace(
                 settings.encoders, resolution_rad=0.0, angle_std_rad=0.0, rate_std_rad_s=0.0
@@ -125,10 +125,8 @@ class WalkingMap:
             sole_force=dataclasses.replace(settings.sole_force, force_std_n=0.0),
         )
         q0, v0 = initial_state(resolved.library, spec.velocity, "orbit")
-        config = dataclasses.replace(
-            resolved.simulation_config(), estimator_settings=settings, initial_state=(q0, v0)
-        )
-        self.sim = build_simulation(resolved.library, resolved.urdf, config)
+        resolved = dataclasses.replace(resolved, estimator_settings=settings)
+        self.sim = build_simulation(resolved, (q0, v0))
         self.period = resolved.library.at(spec.velocity).period
         section_domain = resolved.library.at(spec.velocity).domains[SECTION_DOMAIN]
         self._dt = spec.time_step_s
