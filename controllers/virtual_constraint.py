@@ -16,6 +16,7 @@ from controllers.config import BalanceConfig, SchedulingConfig, ServoConfig
 from exotools.constants import SIDES, smoothstep
 from exotools.gait.bezier import BezierEvaluator, derivative_coefficients
 from exotools.gait.library import GaitLibrary, GaitReference, VelocityClampedWarning
+from exotools.gait.retiming import Retimer
 
 #: The `phase` output: domain index, τ in [0, 1], single supports completed, swing side
 #: (+1 left, −1 right, 0 none), and the τ at which the previous domain ended (1 on the clock,
@@ -118,6 +119,7 @@ class GaitSelector:
     def __init__(self, library: GaitLibrary, resolution: float = 1e-4):
         """Keep the library; gaits are built on first use."""
         self.library = library
+        self._retimer = Retimer(library)
         self.min_velocity = library.velocities[0]
         self.max_velocity = library.velocities[-1]
         self._resolution = resolution
@@ -142,7 +144,7 @@ class GaitSelector:
         key = round(self.clamp(velocity) / self._resolution)
         gait = self._cache.get(key)
         if gait is None:
-            ref = self.library.at(key * self._resolution, clamp=True)
+            ref = self._retimer.at(key * self._resolution, clamp=True)
             gait = _Gait(ref, tuple(_Domain.of(d) for d in ref.domains))
             self._cache[key] = gait
         return gait

@@ -15,6 +15,8 @@ is imported), in three ways:
 - modules the entry function reaches: all of their imports, at module level and in their
   functions (an over-approximation: an import in a function the command never calls counts).
 
+Imports under `if TYPE_CHECKING:` never run, and do not count.
+
 Every parent package of a module counts too (its `__init__.py` runs first). A TOML file counts
 when a reached module names it in a string (`"defaults.toml"`), beside that module or in
 models/. tests/test_build_sources.py checks the list against the modules a real build imports.
@@ -97,6 +99,17 @@ def _body_nodes(tree: ast.Module, functions: tuple[str, ...] = ()) -> list[ast.A
     return nodes
 
 
+class _NoTypeCheckingBlocks(ast.NodeTransformer):
+    """Drops `if TYPE_CHECKING:` blocks: what they import is for type checkers, never run."""
+
+    def visit_If(self, node: ast.If):
+        test = node.test
+        name = test.id if isinstance(test, ast.Name) else getattr(test, "attr", None)
+        if name == "TYPE_CHECKING":
+            return node.orelse or None
+        return self.generic_visit(node)
+
+
 def _toml_names(tree: ast.Module) -> set[str]:
     return {
         node.value
@@ -137,6 +150,7 @@ def sources(entry: str) -> list[Path]:
         parts = module.split(".")
         todo += [(".".join(parts[:i]), "body") for i in range(1, len(parts))]
         tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+        tree = _NoTypeCheckingBlocks().visit(tree)
         is_package = path.name == "__init__.py"
         if mode == "full":
             todo += [(m, "full") for m in sorted(_imported(ast.walk(tree), module, is_package))]

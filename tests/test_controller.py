@@ -55,7 +55,7 @@ def test_domains_switch_on_the_clock_without_touchdown(library):
     simulator = Simulator(controller)
     context = simulator.get_mutable_context()
     fixed_inputs(controller, context)
-    domains = library.at(0.15).domains
+    domains = library.gait(0.15).reference().domains
     switches, last = [], 0
     t = 0.0
     while t < sum(d.duration for d in domains) + 0.01:
@@ -79,7 +79,7 @@ def test_early_touchdown_ends_the_single_support(library):
     simulator = Simulator(controller)
     context = simulator.get_mutable_context()
     fixed_inputs(controller, context, contact=(1.0, 1.0))
-    duration = library.at(0.15).domains[0].duration
+    duration = library.gait(0.15).reference().domains[0].duration
     early = load_gains().scheduling.early_touchdown_after_tau
     simulator.AdvanceTo(early * duration - 0.01)
     assert Phase(controller.phase_port.Eval(context)).domain == 0
@@ -122,7 +122,7 @@ def test_desired_state_carries_the_offset_on_its_joint_only(library):
     assert np.all(np.delete(difference, target) == 0.0)
     np.testing.assert_array_equal(qd_out, qd_d)
     # q_d is the gait's Bezier curve at τ = 0.3 s / T
-    gait = library.at(0.15).domains[0]
+    gait = library.gait(0.15).reference().domains[0]
     from exotools.gait.bezier import evaluate
 
     np.testing.assert_allclose(q_d, evaluate(gait.bezier, 0.3 / gait.duration)[0], atol=1e-12)
@@ -140,7 +140,7 @@ def test_the_rate_reference_is_the_curve_s_or_the_optimized_knots(library, rates
     simulator = Simulator(controller)
     context = simulator.get_mutable_context()
     fixed_inputs(controller, context)
-    gait = library.gait_at(0.15).domains[0]
+    gait = library.gait(0.15).domains[0]
     t = np.asarray(gait.knots["t"]) - gait.knots["t"][0]
     knot_rates = np.asarray(gait.knots["v"])[:, 6:]
     simulator.AdvanceTo(t[1])
@@ -159,7 +159,7 @@ def test_the_rate_reference_is_the_curve_s_or_the_optimized_knots(library, rates
 def test_the_optimized_joint_rates_are_continuous_at_lift_off(library):
     """What "knots" tracks has no jump where the physical velocity has none: the last knot of
     a double support and the first of the next single support hold the same joint rates."""
-    gait = library.gait_at(0.15)
+    gait = library.gait(0.15)
     for d, dom in enumerate(gait.domains):
         after = gait.domains[(d + 1) % len(gait.domains)]
         if len(dom.stance) == 2 and len(after.stance) == 1:
@@ -183,7 +183,7 @@ def test_an_offset_plan_is_blended_in_its_domain_and_held_until_the_next_one(lib
     context = simulator.get_mutable_context()
     fixed_inputs(controller, context)
     controller.offset_plan_port.FixValue(context, offset_plan(0, 0, np.zeros(n), end))
-    duration, double = (d.duration for d in library.at(0.15).domains[:2])
+    duration, double = (d.duration for d in library.gait(0.15).reference().domains[:2])
     simulator.AdvanceTo(0.5 * duration)
     applied = controller.joint_offsets_port.Eval(context)
     # the last tick computed the outputs for its next tick, τ = 0.5 (the smooth step's middle)
@@ -224,7 +224,7 @@ def test_a_new_command_takes_effect_at_the_next_domain(library):
     simulator = Simulator(controller)
     context = simulator.get_mutable_context()
     fixed_inputs(controller, context, contact=(1.0, 0.0), command=0.20)
-    first = library.at(0.15).domains[0].duration
+    first = library.gait(0.15).reference().domains[0].duration
     simulator.AdvanceTo(first - 0.01)
     assert controller.mode(context).gait_velocity == pytest.approx(0.15)
     simulator.AdvanceTo(first + 0.01)
@@ -456,7 +456,7 @@ def test_reference_velocity_integrates_to_the_gaits_progress(library):
     """The gait's pelvis velocity over one cycle integrates to velocity × period."""
     controller = make_controller(library)
     context = controller.CreateDefaultContext()
-    gait = library.at(0.15)
+    gait = library.gait(0.15).reference()
     distance, start = 0.0, 0.0
     mode = controller.mode(context)
     for d, dom in enumerate(gait.domains):

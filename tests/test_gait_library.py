@@ -18,7 +18,7 @@ from exotools.gait.library import (
     GaitLibraryError,
     VelocityClampedWarning,
 )
-from exotools.gait.offgrid import Retimer
+from exotools.gait.retiming import Retimer
 from exotools.model.selection import exoskeleton
 from gait_opt.library_build import new_library, parse_velocities
 from gait_opt.options import load_options
@@ -62,16 +62,17 @@ def library(spec):
 
 def test_at_gives_stored_gaits_and_refuses_or_clamps_outside(library):
     assert library.velocities == [0.1, 0.2]
-    assert library.gait_at(0.2) is library.gaits[1]
-    assert library.at(0.1).domains[0].duration == pytest.approx(0.5)
+    gaits = Retimer(library)
+    assert gaits.gait_at(0.2) is library.gaits[1]
+    assert gaits.at(0.1).domains[0].duration == pytest.approx(0.5)
     with pytest.raises(GaitLibraryError, match="outside the library's range"):
-        library.at(0.3)
+        gaits.at(0.3)
     with pytest.raises(GaitLibraryError, match="not a finite number"):
-        library.at(float("nan"))
+        gaits.at(float("nan"))
     with pytest.warns(VelocityClampedWarning, match="walking at 0.2 m/s"):
-        assert library.at(0.3, clamp=True).domains[0].duration == pytest.approx(1.0)
+        assert gaits.at(0.3, clamp=True).domains[0].duration == pytest.approx(1.0)
     with pytest.raises(GaitLibraryError, match="does not step forward"):
-        library.gait_at(0.125)  # the synthetic gaits stand still
+        gaits.gait_at(0.125)  # the synthetic gaits stand still
 
 
 @pytest.mark.parametrize("velocity", [0.1375, 0.1625, 0.16])
@@ -81,7 +82,7 @@ def test_a_retimed_gait_passes_both_checkers_and_walks_at_its_speed(
     """Off the grid: the nearest gait re-timed; what the file format stores, checked as such."""
     solved = GaitLibrary.load(library_file)
     gait = solved.gaits[0]
-    retimed = Retimer(solved).at(gait, velocity)
+    retimed = Retimer(solved).retime(gait, velocity)
     first, last = retimed.domains[0].knots["q"][0], retimed.domains[-1].knots["q"][-1]
     assert (last[0] - first[0]) / retimed.period == pytest.approx(velocity, abs=1e-9)
     for stored, new in zip(gait.domains, retimed.domains, strict=True):

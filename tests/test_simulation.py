@@ -26,7 +26,7 @@ def test_it_walks_with_the_foot_placement_regulator(library_file, library):
     result = run_simulation(user_run(library_file, velocity=0.15, start="orbit", duration_s=12.0))
     s = result.summary
     assert not s["fell"], s
-    step_time = library.at(0.15).period / 2
+    step_time = library.gait(0.15).period / 2
     assert s["steps"] >= int(12.0 / step_time) - 1  # every step the gait takes in 12 s, but one
     assert abs(s["steady_state_error"]) < 0.03, s
     # the regulator ran on the invariant EKF's velocity, which tracked the truth

@@ -51,12 +51,13 @@ def walk(scenario, log_period: float) -> dict:
     import pinocchio as pin
 
     from exotools.conventions import StateConverter
+    from exotools.gait.retiming import Retimer
     from exotools.model.loaders import load_pinocchio, make_plant
     from exotools.simulation.run import run_simulation
     from exotools.simulation.scenario import resolve
 
     resolved = resolve(scenario)
-    period = resolved.library.gait_at(scenario.velocity).period
+    period = Retimer(resolved.library).gait_at(scenario.velocity).period
     # the scenario's length (the cycles and a second more, as the Jiminy side) logged finely
     result = run_simulation(resolved, log_period_s=log_period)
     times, x = result.logs["plant_state"]

@@ -2,8 +2,8 @@
 validated on read.
 
 A library holds the model it was made for (with its URDF embedded), the contact geometry, the
-optimization options and the gaits sorted by velocity. Between them, `GaitLibrary.gait_at(v)`
-re-times the nearest stored gait to walk at v (stride / period = v).
+optimization options and the gaits sorted by velocity: stored gaits only. Between them,
+`exotools.gait.retiming.Retimer` re-times the nearest stored gait to walk at v.
 """
 
 from __future__ import annotations
@@ -188,8 +188,6 @@ class GaitLibrary:
     options: dict
     gaits: list[Gait] = field(default_factory=list)
     created_by: str = f"exotools {__version__}"
-    #: re-times gaits between the stored velocities, built on first use
-    _retimer: Any = field(default=None, repr=False, compare=False)
 
     @property
     def velocities(self) -> list[float]:
@@ -216,45 +214,33 @@ class GaitLibrary:
             return "no gaits"
         return f"{self.velocities[0]:g} to {self.velocities[-1]:g} m/s"
 
-    def at(self, velocity: float, clamp: bool = False) -> GaitReference:
-        """What the controller walks at `velocity`: `gait_at(velocity)`'s reference."""
-        return self.gait_at(velocity, clamp).reference()
-
-    def gait_at(self, velocity: float, clamp: bool = False) -> Gait:
-        """The gait for `velocity`: the stored one there, or between two, the nearest stored
-        gait re-timed to walk at `velocity` (every duration scaled by one factor so that
-        stride / period = velocity, torques and wrenches solved again; see
-        `exotools.gait.offgrid`). It passes the same checks as a stored gait.
-
-        Outside the library's range this is an error, unless `clamp` is set: then the
-        range's nearest end is used and a VelocityClampedWarning says so.
-        """
+    def within_range(self, velocity: float, clamp: bool = False) -> float:
+        """`velocity`, which must be finite and within the stored range; with `clamp`, a
+        velocity outside it is moved to the range's nearest end, and a VelocityClampedWarning
+        says so."""
         if not self.gaits:
             raise GaitLibraryError("the library holds no gaits")
         if not math.isfinite(velocity):
             raise GaitLibraryError(f"velocity {velocity!r} m/s is not a finite number")
         vs = self.velocities
-        if not vs[0] - 1e-9 <= velocity <= vs[-1] + 1e-9:
-            if not clamp:
-                raise GaitLibraryError(
-                    f"velocity {velocity:g} m/s is outside the library's range ({self._range()})"
-                )
-            clamped = min(max(velocity, vs[0]), vs[-1])
-            warnings.warn(
-                f"velocity {velocity:g} m/s is outside the library's range "
-                f"({self._range()}): walking at {clamped:g} m/s",
-                VelocityClampedWarning,
-                stacklevel=3,
+        if vs[0] - 1e-9 <= velocity <= vs[-1] + 1e-9:
+            return velocity
+        if not clamp:
+            raise GaitLibraryError(
+                f"velocity {velocity:g} m/s is outside the library's range ({self._range()})"
             )
-            velocity = clamped
-        nearest = min(reversed(self.gaits), key=lambda g: abs(g.velocity - velocity))
-        if math.isclose(nearest.velocity, velocity, abs_tol=1e-9):
-            return nearest
-        if self._retimer is None:
-            from exotools.gait.offgrid import Retimer
+        clamped = min(max(velocity, vs[0]), vs[-1])
+        warnings.warn(
+            f"velocity {velocity:g} m/s is outside the library's range "
+            f"({self._range()}): walking at {clamped:g} m/s",
+            VelocityClampedWarning,
+            stacklevel=3,
+        )
+        return clamped
 
-            self._retimer = Retimer(self)
-        return self._retimer.at(nearest, velocity)
+    def nearest(self, velocity: float) -> Gait:
+        """The stored gait nearest `velocity` (the faster of two as near)."""
+        return min(reversed(self.gaits), key=lambda g: abs(g.velocity - velocity))
 
     def content_sha256(self) -> str:
         """SHA-256 of what a run reads: the model, joint names, contact, options and the gaits,

@@ -18,6 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 from exotools.constants import GRAVITY, SIDES
+from exotools.gait.retiming import Retimer
 from exotools.simulation.contact_block import block_run
 from exotools.simulation.device import PlantConfig
 from exotools.simulation.landing import (
@@ -85,7 +86,7 @@ def probe_walk(scenario, warmup_steps: int = 2) -> dict:
     up = sole_up_vectors(plant, bodies, logs["plant_state"][1][start:])
     tilt = sole_tilts(up)
     order = StateConverter(plant, load_pinocchio(resolved.urdf)).actuation_order
-    gait = resolved.library.gait_at(scenario.velocity)
+    gait = Retimer(resolved.library).gait_at(scenario.velocity)
     plan = planned_torques(gait, phase[start:])[:, order]
     actuators = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices()]
     limit = np.array([a.effort_limit() for a in actuators])

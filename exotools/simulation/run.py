@@ -14,6 +14,7 @@ from pydrake.systems.analysis import Simulator
 from exotools.drake_logging import quiet_drake
 from exotools.gait.bezier import derivative_coefficients, evaluate
 from exotools.gait.library import GaitLibrary
+from exotools.gait.retiming import Retimer
 from exotools.simulation.diagram import LOG_PERIOD_S, build_simulation
 from exotools.simulation.scenario import ResolvedScenario
 from exotools.simulation.summary import estimator_summary, servo_summary, summarize
@@ -46,12 +47,12 @@ def initial_state(
     if start == "rest":
         slowest = library.gaits[0]
         q = np.array(slowest.domains[-1].knots["q"][0], dtype=float)
-        q[7:] = evaluate(library.at(slowest.velocity).domains[-1].bezier, 0.0)[0]
+        q[7:] = evaluate(slowest.reference().domains[-1].bezier, 0.0)[0]
         return q, np.zeros(len(slowest.domains[-1].knots["v"][0]))
     nearest = min(library.gaits, key=lambda g: abs(g.velocity - velocity))
     q = np.array(nearest.domains[0].knots["q"][0], dtype=float)
     v = np.array(nearest.domains[0].knots["v"][0], dtype=float)
-    first = library.at(velocity).domains[0]
+    first = Retimer(library).at(velocity).domains[0]
     q[7:] = evaluate(first.bezier, 0.0)[0]
     v[6:] = evaluate(derivative_coefficients(first.bezier), 0.0)[0] / first.duration
     return q, v

@@ -257,7 +257,7 @@ def resolve(scenario: Scenario) -> ResolvedScenario:
     if s.velocity_schedule is not None:
         schedule = VelocitySchedule.parse(s.velocity_schedule)
     else:
-        library.at(s.velocity)  # a clear error outside the library's range
+        library.within_range(s.velocity)  # a clear error outside the library's range
         schedule = (
             VelocitySchedule.from_rest(s.velocity, library.velocities[0], gains.start)
             if s.start == "rest"

@@ -96,6 +96,7 @@ class WalkingMap:
 
     def __init__(self, spec: WalkingMapSpec, section: SectionState | None = None):
         """Build the loop; warm up from the gait's orbit to the section unless given one."""
+        from exotools.gait.retiming import Retimer
         from exotools.simulation.diagram import build_simulation
         from exotools.simulation.run import initial_state
         from exotools.simulation.scenario import Scenario, resolve
@@ -127,8 +128,9 @@ class WalkingMap:
         q0, v0 = initial_state(resolved.library, spec.velocity, "orbit")
         resolved = dataclasses.replace(resolved, estimator_settings=settings)
         self.sim = build_simulation(resolved, (q0, v0))
-        self.period = resolved.library.at(spec.velocity).period
-        section_domain = resolved.library.at(spec.velocity).domains[SECTION_DOMAIN]
+        gait = Retimer(resolved.library).at(spec.velocity)
+        self.period = gait.period
+        section_domain = gait.domains[SECTION_DOMAIN]
         self._dt = spec.time_step_s
         self._section_tick = max(1, round(0.5 * section_domain.duration / self._dt))
         self.joint_names = list(resolved.library.joint_names)

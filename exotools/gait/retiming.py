@@ -1,4 +1,6 @@
-"""Gaits between the library's velocities: the nearest stored gait, re-timed to walk at v.
+"""The gait for any velocity within a library's range: the stored one, or between two, the
+nearest stored gait re-timed to walk at v. The controller holds one `Retimer`; the library file
+holds stored gaits only.
 
 Re-timing runs the same path faster or slower: every time and duration is multiplied by one
 factor c = (stride / v) / period. Positions are functions of the phase, so every position
@@ -10,8 +12,8 @@ the dynamics of the re-timed motion: unique in single support; in double support
 to the stored ones, shared as the stored gait shares the normal load, so a sole the stored gait
 leaves unloaded (the lifting sole at lift-off) stays unloaded.
 
-A blend of two neighbours (the previous `at`) breaks what each holds: the knots' rates at
-lift-off and the closed chain of double support.
+A blend of two neighbours would break what each holds: the knots' rates at lift-off and the
+closed chain of double support.
 """
 
 from __future__ import annotations
@@ -20,19 +22,43 @@ import numpy as np
 import pinocchio as pin
 
 from exotools.gait.check import LibraryChecker
-from exotools.gait.library import Domain, Gait, GaitLibrary, GaitLibraryError
+from exotools.gait.library import Domain, Gait, GaitLibrary, GaitLibraryError, GaitReference
 
 LOCAL = pin.ReferenceFrame.LOCAL
 
 
 class Retimer:
-    """Re-times a library's gaits against its embedded model (the checker's, built once)."""
+    """A library's gaits at any velocity of its range, re-timed against its embedded model (the
+    checker's, built on first use)."""
 
     def __init__(self, library: GaitLibrary):
-        """The library's embedded model, its column order and its sole frames."""
-        self.checker = LibraryChecker(library)
+        """Keep the library."""
+        self.library = library
+        self._checker: LibraryChecker | None = None
 
-    def at(self, gait: Gait, velocity: float) -> Gait:
+    @property
+    def checker(self) -> LibraryChecker:
+        """The library's embedded model, its column order and its sole frames."""
+        if self._checker is None:
+            self._checker = LibraryChecker(self.library)
+        return self._checker
+
+    def at(self, velocity: float, clamp: bool = False) -> GaitReference:
+        """What the controller walks at `velocity`: `gait_at(velocity)`'s reference."""
+        return self.gait_at(velocity, clamp).reference()
+
+    def gait_at(self, velocity: float, clamp: bool = False) -> Gait:
+        """The gait for `velocity`: the stored one there, or between two, the nearest stored
+        gait re-timed to walk at `velocity` (`retime`). It passes the same checks as a stored
+        gait. Outside the library's range this is an error, unless `clamp` is set: then the
+        range's nearest end is used, with a VelocityClampedWarning."""
+        velocity = self.library.within_range(velocity, clamp)
+        nearest = self.library.nearest(velocity)
+        if abs(nearest.velocity - velocity) <= 1e-9:
+            return nearest
+        return self.retime(nearest, velocity)
+
+    def retime(self, gait: Gait, velocity: float) -> Gait:
         """`gait` re-timed to walk at `velocity` (stride / period = velocity)."""
         if not np.isfinite(velocity) or velocity <= 0.0:
             raise GaitLibraryError(f"cannot re-time a gait to {velocity!r} m/s")
