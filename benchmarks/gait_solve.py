@@ -36,7 +36,7 @@ from exotools.model.loaders import load_pinocchio
 from exotools.model.params import nominal_spec
 from exotools.model.selection import exoskeleton
 from exotools.model.urdf import build_urdf
-from gait_opt.build import solve_gait, trajectory_of
+from gait_opt.gait_solve import solve_gait, trajectory_of
 from gait_opt.library_build import build_library, new_library, parse_velocities
 from gait_opt.options import load_options
 

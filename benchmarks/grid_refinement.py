@@ -19,7 +19,7 @@ from exotools.gait.bezier import evaluate
 from exotools.model.loaders import load_pinocchio
 from exotools.model.params import nominal_spec
 from exotools.model.selection import exoskeleton
-from gait_opt.build import GaitOutcome, solve_gait
+from gait_opt.gait_solve import GaitOutcome, solve_gait
 from gait_opt.library_build import new_library
 from gait_opt.options import load_options
 

@@ -39,9 +39,9 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from exotools.conventions import StateConverter
 from exotools.model.loaders import load_pinocchio
+from exotools.simulation.closed_loop import initial_state, run_simulation
 from exotools.simulation.device import add_joint_friction
 from exotools.simulation.diagram import add_plant, build_simulation
-from exotools.simulation.run import initial_state, run_simulation
 from exotools.simulation.scenario import ResolvedScenario, resolve, scenario_from_table
 
 VELOCITY = 0.15

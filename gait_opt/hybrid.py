@@ -9,7 +9,7 @@ from exotools.gait.library import DOMAIN_NAMES, DOMAIN_STANCE
 
 
 @dataclass(frozen=True)
-class Domain:
+class CycleDomain:
     """One domain of the cycle: which soles are on the ground."""
 
     name: str
@@ -28,7 +28,7 @@ class Domain:
 
 # the cycle as the gait library file defines it
 CYCLE = tuple(
-    Domain(name, stance) for name, stance in zip(DOMAIN_NAMES, DOMAIN_STANCE, strict=True)
+    CycleDomain(name, stance) for name, stance in zip(DOMAIN_NAMES, DOMAIN_STANCE, strict=True)
 )
 
 

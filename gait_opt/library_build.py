@@ -25,7 +25,7 @@ from exotools.gait.library import (
 from exotools.model.loaders import load_pinocchio
 from exotools.model.selection import ModelSelection
 from exotools.provenance import commit_id
-from gait_opt.build import GaitOutcome, solve_gait, trajectory_of
+from gait_opt.gait_solve import GaitOutcome, solve_gait, trajectory_of
 
 #: the most gaits one `gait build` solves (a default gait takes about 10 s)
 MAX_GAITS = 200

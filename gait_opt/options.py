@@ -16,7 +16,7 @@ from typing import Any, Literal
 
 from exotools.constants import JOINT_ROLES
 from exotools.errors import ExotoolsError
-from exotools.gait.library import MAX_DURATION_S
+from exotools.gait.library import MAX_DOMAIN_DURATION_S
 from exotools.joint_roles import PerJointRole
 from exotools.typed_config import as_table, build, key_path, merge, read_toml, require
 
@@ -55,8 +55,8 @@ def _duration_range(where: str, name: str, bounds: tuple[float, ...]) -> None:
     require(len(bounds) == 2, f"{key} must be [shortest, longest], not {list(bounds)}")
     low, high = bounds
     require(
-        0 < low <= high <= MAX_DURATION_S,
-        f"{key} must satisfy 0 < shortest <= longest <= {MAX_DURATION_S:g} s, not {list(bounds)}",
+        0 < low <= high <= MAX_DOMAIN_DURATION_S,
+        f"{key} must satisfy 0 < shortest <= longest <= {MAX_DOMAIN_DURATION_S:g} s, not {list(bounds)}",
     )
 
 
@@ -204,7 +204,7 @@ class Bezier:
 
 
 @dataclass(frozen=True)
-class Dynamics:
+class DynamicsOptions:
     """[dynamics]: which library evaluates the dynamics residual."""
 
     backend: Literal["pinocchio", "drake"]
@@ -257,7 +257,7 @@ class GaitOptions:
     cost: Cost
     guess: Guess
     bezier: Bezier
-    dynamics: Dynamics
+    dynamics: DynamicsOptions
     solver: Solver
 
 

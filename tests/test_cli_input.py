@@ -1,4 +1,4 @@
-"""Issue 22 from the command line: bad input is one line `exotools: error: ...`, exit status 2,
+"""Bad input from the command line is one line `exotools: error: ...`, exit status 2,
 no traceback and nothing written; `-o` makes missing folders; bare `exotools` shows the usage."""
 
 from __future__ import annotations

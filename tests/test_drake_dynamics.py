@@ -97,7 +97,7 @@ def test_drake_backend_gives_the_same_gait(spec):
     """
     from exotools.model.loaders import load_pinocchio
     from exotools.model.selection import exoskeleton
-    from gait_opt.build import solve_gait
+    from gait_opt.gait_solve import solve_gait
     from gait_opt.library_build import new_library
     from gait_opt.options import load_options
 

@@ -1,5 +1,5 @@
 """One front door: a Scenario from flags, a study case or a file runs through one `run`, and the
-run and study folders stay whole and inside where they were asked for (issue 22's defects)."""
+run and study folders stay whole and inside where they were asked for."""
 
 from __future__ import annotations
 

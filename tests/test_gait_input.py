@@ -1,4 +1,4 @@
-"""Bad input to the gait commands (issue 22, items 6, 7, 8 and 11): a corrupted library, bad
+"""Bad input to the gait commands: a corrupted library, bad
 gait options, oversized requests and unwritable outputs each end in one line
 `exotools: error: ...` with exit status 2, before any solve and with nothing written."""
 
@@ -16,7 +16,7 @@ from exotools.cli.main import main
 from exotools.errors import ExotoolsError
 from exotools.gait.library import MAX_FILE_BYTES, GaitLibrary, GaitLibraryError
 from exotools.model.selection import exoskeleton
-from gait_opt.build import GaitOutcome, trajectory_of
+from gait_opt.gait_solve import GaitOutcome, trajectory_of
 from gait_opt.library_build import MAX_GAITS, new_library
 from gait_opt.options import load_options
 

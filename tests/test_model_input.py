@@ -1,4 +1,4 @@
-"""Bad model input is refused by name before anything is built (issue 22): the physical bounds
+"""Bad model input is refused by name before anything is built: the physical bounds
 of the patient and the variant, every number of the parameter files, the last check of the
 lumped links; and the other inputs checked at parse time: pushes, scheduler addresses, output
 paths."""

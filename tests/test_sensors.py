@@ -15,7 +15,7 @@ from controllers.sensing import JointEncoders
 from exotools.conventions import StateConverter
 from exotools.errors import ExotoolsError
 from exotools.model.loaders import add_to_plant, load_pinocchio
-from exotools.simulation.run import initial_state, run_simulation
+from exotools.simulation.closed_loop import initial_state, run_simulation
 from tests.conftest import user_run
 
 

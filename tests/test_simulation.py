@@ -14,8 +14,8 @@ from controllers.push import Push, pelvis_push_source
 from exotools.constants import GRAVITY
 from exotools.errors import ExotoolsError
 from exotools.model.loaders import add_to_plant
+from exotools.simulation.closed_loop import initial_state, run_simulation
 from exotools.simulation.diagram import build_simulation
-from exotools.simulation.run import initial_state, run_simulation
 from exotools.simulation.summary import summarize
 from tests.conftest import run_exotools, skin_fraction_in_screenshot, user_run
 

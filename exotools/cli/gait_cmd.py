@@ -206,8 +206,8 @@ def run_show(args: argparse.Namespace) -> int:
     from exotools.atomic import atomic_write_text
     from exotools.gait.library import GaitLibrary
     from exotools.gait.playback import sample_gait
-    from exotools.meshcat_html import animation_html
     from exotools.model.loaders import load_pinocchio
+    from exotools.simulation.meshcat_html import animation_html
 
     if not 1 <= args.cycles <= MAX_CYCLES:
         raise ExotoolsError(f"--cycles must be in [1, {MAX_CYCLES}], got {args.cycles}")

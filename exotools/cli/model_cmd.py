@@ -34,9 +34,9 @@ def run_build(args: argparse.Namespace) -> int:
 
 def run_show(args: argparse.Namespace) -> int:
     """Stand the model up and export the Meshcat scene as one HTML file."""
-    from exotools.meshcat_html import standing_html
     from exotools.model.loaders import load_pinocchio
     from exotools.model.standing import standing_configuration
+    from exotools.simulation.meshcat_html import standing_html
 
     check_writable(args.output)
     urdf = model_selection_from(args).urdf

@@ -53,7 +53,7 @@ def walk(scenario, log_period: float) -> dict:
     from exotools.conventions import StateConverter
     from exotools.gait.retiming import Retimer
     from exotools.model.loaders import load_pinocchio, make_plant
-    from exotools.simulation.run import run_simulation
+    from exotools.simulation.closed_loop import run_simulation
     from exotools.simulation.scenario import resolve
 
     resolved = resolve(scenario)

@@ -8,8 +8,8 @@ import math
 
 import numpy as np
 
+from exotools.simulation.closed_loop import has_fallen
 from exotools.simulation.landing import TOUCH_SHARE, settle_time
-from exotools.simulation.run import FALL_HEIGHT_FRACTION, FALL_TILT_RAD
 
 #: a sole is loaded (its slip counts) above this share of the weight
 LOADED_SHARE = 0.2
@@ -53,19 +53,10 @@ def landing(run: dict, weight: float) -> dict:
     }
 
 
-def _tilt(quaternion_xyzw: np.ndarray) -> np.ndarray:
-    """The angle between the base's z axis and the world's, per row."""
-    x, y = quaternion_xyzw[:, 0], quaternion_xyzw[:, 1]
-    zz = 1.0 - 2.0 * (x * x + y * y)
-    return np.arccos(np.clip(zz, -1.0, 1.0))
-
-
 def fell_at(run: dict) -> float | None:
-    """The first time the closed loop's own fall rule (exotools.simulation.run) holds, or None."""
+    """The first time the closed loop's own fall rule (exotools.simulation.closed_loop) holds, or None."""
     base = run["base"]
-    fallen = (base[:, 2] < FALL_HEIGHT_FRACTION * base[0, 2]) | (
-        _tilt(base[:, 3:7]) > FALL_TILT_RAD
-    )
+    fallen = [has_fallen(row, base[0, 2]) for row in base]
     hits = np.nonzero(fallen)[0]
     return float(run["t"][hits[0]]) if len(hits) else None
 

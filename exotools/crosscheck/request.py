@@ -95,7 +95,7 @@ def build_request(library, velocities: list[float], terms: CrossCheckTerms, plan
     losses, the terms."""
     import pinocchio as pin
 
-    from exotools.simulation.run import initial_state
+    from exotools.simulation.closed_loop import initial_state
 
     urdf = library.model["urdf"]
     names = list(library.joint_names)

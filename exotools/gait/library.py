@@ -39,7 +39,7 @@ MAX_RECORD_DEPTH = 16
 #: the fastest gait (m/s)
 MAX_VELOCITY_M_S = 10.0
 #: the longest domain (s); the period is at most four of them
-MAX_DURATION_S = 30.0
+MAX_DOMAIN_DURATION_S = 30.0
 #: the longest step (m)
 MAX_STEP_LENGTH_M = 5.0
 #: the largest friction coefficient (rubber on concrete is about 1)
@@ -573,7 +573,7 @@ def gait_from_json(raw: Any, index: int, nj: int) -> Gait:
     if not isinstance(raw, dict):
         raise GaitLibraryError(f"{where} is not an object")
     velocity = _bounded(raw, "velocity", 0.0, MAX_VELOCITY_M_S, where)
-    period = _bounded(raw, "period", 0.0, 4 * MAX_DURATION_S, where)
+    period = _bounded(raw, "period", 0.0, 4 * MAX_DOMAIN_DURATION_S, where)
     step_length = _bounded(raw, "step_length", 0.0, MAX_STEP_LENGTH_M, where)
     solver = _solver_record(raw, where)
     domains_raw = _field(raw, "domains", list, where)
@@ -606,7 +606,7 @@ def gait_from_json(raw: Any, index: int, nj: int) -> Gait:
         ):
             raise GaitLibraryError(f"{w}: knot arrays must share one length")
         bezier = _bezier(_field(d, "bezier", list, w), nj, w)
-        duration = _bounded(d, "duration", 0.0, MAX_DURATION_S, w)
+        duration = _bounded(d, "duration", 0.0, MAX_DOMAIN_DURATION_S, w)
         if not np.all(np.diff(knots["t"]) > 0):
             raise GaitLibraryError(f"{w}.knots.t must increase")
         norms = np.linalg.norm(knots["q"][:, 3:7], axis=1)

@@ -70,7 +70,7 @@ class DriveInertia:
 
 
 @dataclass(frozen=True)
-class ContactModel:
+class GroundContact:
     """The soles' contact with the ground.
 
     `model = "spring_damper"`: each contact point is a spring of `stiffness_n_m` and a damper
@@ -98,14 +98,14 @@ class PlantConfig:
 
     joints: JointLosses
     drives: DriveInertia
-    contact: ContactModel
+    contact: GroundContact
 
 
 #: the optimizer's own model
 RIGID = PlantConfig(
     joints=JointLosses(JointGains(*[0.0] * 6), JointGains(*[0.0] * 6), 0.05),
     drives=DriveInertia(JointGains(*[0.0] * 6)),
-    contact=ContactModel("rigid", 1e6, 0.0, 0.0),
+    contact=GroundContact("rigid", 1e6, 0.0, 0.0),
 )
 
 

@@ -355,7 +355,7 @@ def _add_visualizer(builder, scene_graph, schedule: VelocitySchedule, duration_s
     """A localhost Meshcat recording, the camera on the middle of the walk."""
     from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
 
-    from exotools.meshcat_html import local_meshcat
+    from exotools.simulation.meshcat_html import local_meshcat
 
     meshcat = local_meshcat()
     visualizer = MeshcatVisualizer.AddToBuilder(

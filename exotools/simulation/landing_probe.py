@@ -61,7 +61,7 @@ def probe_walk(scenario, warmup_steps: int = 2) -> dict:
     landing on (from its second, in a run that falls before that)."""
     from exotools.conventions import StateConverter
     from exotools.model.loaders import load_pinocchio, make_plant
-    from exotools.simulation.run import run_simulation
+    from exotools.simulation.closed_loop import run_simulation
     from exotools.simulation.scenario import resolve
 
     resolved = resolve(scenario)

@@ -10,8 +10,8 @@ import numpy as np
 from controllers.push import Push
 from exotools.atomic_folder import check_replaceable, staging_folder, swap_in
 from exotools.provenance import strict_json
+from exotools.simulation.closed_loop import RunResult
 from exotools.simulation.plots import plot_velocity
-from exotools.simulation.run import RunResult
 
 #: every file a run folder can hold
 RUN_FILES = {"log.npz", "summary.json", "velocity.png", "adaptive_weights.npz", "recording.html"}

@@ -10,7 +10,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from exotools.simulation.run import RunResult
+from exotools.simulation.closed_loop import RunResult
 from exotools.simulation.scenario import ResolvedScenario, Scenario, ran_with, resolve
 
 
@@ -54,8 +54,8 @@ def run(
 
 
 def _run_locked(resolved, out: Path, on_progress, label) -> RunOutcome:
+    from exotools.simulation.closed_loop import run_simulation
     from exotools.simulation.outputs import push_records, write_run
-    from exotools.simulation.run import run_simulation
 
     s = resolved.scenario
     result = run_simulation(resolved, on_progress)

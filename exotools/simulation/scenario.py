@@ -30,7 +30,7 @@ if TYPE_CHECKING:
     from exotools.simulation.device import PlantConfig
 
 #: the longest run a scenario may ask for (s)
-MAX_DURATION_S = 3600.0
+MAX_RUN_DURATION_S = 3600.0
 #: the patient and variant options, which build the exoskeleton model anew
 MODEL_KEYS = ("patient_mass_kg", "patient_height_m", "pelvis_mass_delta_kg", "pelvis_com_offset_m")
 #: keys that change what is written, not what is simulated (left out of the scenario's hash)
@@ -103,7 +103,7 @@ class Scenario:
         )
         if self.velocity is not None:
             number(self.velocity, f"{at}velocity", 1e-3, 5.0)
-        number(self.duration_s, f"{at}duration_s", 1e-3, MAX_DURATION_S)
+        number(self.duration_s, f"{at}duration_s", 1e-3, MAX_RUN_DURATION_S)
         number(self.time_step_s, f"{at}time_step_s", 1e-4, 1e-2)
         require(0 <= self.seed < 2**32, f"{at}seed must be in [0, 2^32), not {self.seed}")
         for key in ("imu_noise_scale", "imu_bias_scale"):

@@ -97,8 +97,8 @@ class WalkingMap:
     def __init__(self, spec: WalkingMapSpec, section: SectionState | None = None):
         """Build the loop; warm up from the gait's orbit to the section unless given one."""
         from exotools.gait.retiming import Retimer
+        from exotools.simulation.closed_loop import initial_state
         from exotools.simulation.diagram import build_simulation
-        from exotools.simulation.run import initial_state
         from exotools.simulation.scenario import Scenario, resolve
 
         spec.check()
@@ -187,11 +187,9 @@ class WalkingMap:
         return reached and not self._fallen()
 
     def _fallen(self) -> bool:
-        from exotools.simulation.run import FALL_HEIGHT_FRACTION, FALL_TILT_RAD
+        from exotools.simulation.closed_loop import has_fallen
 
-        q, _ = self._q_v()
-        tilt = np.arccos(np.clip(self.sim.converter.base_rotation(q)[2, 2], -1.0, 1.0))
-        return q[2] < FALL_HEIGHT_FRACTION * self._start_height or tilt > FALL_TILT_RAD
+        return has_fallen(self._q_v()[0], self._start_height)
 
     def _stride_from_here(self) -> bool:
         self._target_steps = self._mode().steps + 2.0

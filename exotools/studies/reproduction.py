@@ -38,7 +38,7 @@ import numpy as np
 from exotools.atomic import atomic_write_text
 from exotools.errors import ExotoolsError
 from exotools.provenance import strict_json
-from exotools.studies.running import load_results
+from exotools.studies.running import MANIFEST, load_results
 from exotools.studies.tables import groups, settle_time, stride_averages, stride_rms
 from exotools.typed_config import Range, load, require
 
@@ -46,12 +46,8 @@ Expectation = Literal["misses", "brings_to_target", "fails", "keeps_error", "rms
 EXPECTATIONS: tuple[str, ...] = typing.get_args(Expectation)
 #: the expectations judged against a baseline run of the same seed
 COMPARATIVE = ("brings_to_target", "keeps_error", "rms_below_baseline")
-#: the forward regulator's switch-on time, for baselines that have none (the paper's 20 s)
-SWITCH_ON_S = 20.0
 #: the files of a study folder that `publish` commits: results, table, figures
 PUBLISHED = ("results.json", "results.md", "*.png", "*.svg")
-#: what `publish` writes beside them: where they came from and each one's SHA-256
-MANIFEST = "manifest.json"
 MANIFEST_FORMAT = "exotools.published_study"
 
 
@@ -129,10 +125,20 @@ def _error(run: dict) -> float | None:
     return float(error) if error is not None and math.isfinite(error) else None
 
 
-def stride_rms_after(run: dict, after: float = SWITCH_ON_S) -> float | None:
-    """RMS of the stride averages' error after `after` (None when the run fell or has none)."""
+def switch_on_s() -> float:
+    """The forward regulator's switch-on time in the shipped gains (the paper's 20 s): where a
+    comparison starts for runs that have no forward regulator."""
+    from controllers.config import load_gains
+
+    return load_gains().foot_placement.forward_on_at_s
+
+
+def stride_rms_after(run: dict, after: float | None = None) -> float | None:
+    """RMS of the stride averages' error after `after` (by default, the switch-on); None when
+    the run fell or has none."""
     if not _walked(run):
         return None
+    after = switch_on_s() if after is None else after
     return stride_rms(run["t_step"], run["v_step"], run["case"]["velocity"], after)
 
 
@@ -186,7 +192,7 @@ def criterion_text(claim: Claim, criteria: Criteria) -> str:
             f"brings inside{other}"
         ),
         "rms_below_baseline": (
-            f"walks, RMS of the stride averages' error after {SWITCH_ON_S:g} s below the run "
+            f"walks, RMS of the stride averages' error after {switch_on_s():g} s below the run "
             f"without it{base}{other}"
         ),
     }[claim.expect]

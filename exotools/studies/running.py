@@ -16,6 +16,10 @@ from exotools.studies.figures import write_figures
 from exotools.studies.study_file import Study, case_folder, case_scenario
 from exotools.studies.tables import write_results_table
 
+#: what `study publish` writes beside a published study's files: where they came from and each
+#: one's SHA-256 (a folder holding one is a copy, not a run)
+MANIFEST = "manifest.json"
+
 
 def _record(case: dict, summary: dict, t_step, v_step, **extra) -> dict:
     """A finished case's result record (JSON types)."""
@@ -189,8 +193,6 @@ def render_study(study: Study, out_dir: Path) -> list[dict]:
 
     A published folder (results/<study>/, with a manifest) is refused: its files are copies
     of a run's; render the run's folder and publish it again."""
-    from exotools.studies.reproduction import MANIFEST
-
     if (out_dir / MANIFEST).exists():
         raise ExotoolsError(
             f"{out_dir} is a published folder: its files are copies of a run's ({MANIFEST}); "

@@ -11,6 +11,7 @@ import numpy as np
 from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import Simulator
 
+from exotools.conventions import StateConverter
 from exotools.drake_logging import quiet_drake
 from exotools.gait.bezier import derivative_coefficients, evaluate
 from exotools.gait.library import GaitLibrary
@@ -22,6 +23,13 @@ from exotools.simulation.summary import estimator_summary, servo_summary, summar
 FALL_HEIGHT_FRACTION = 0.6  # of the starting pelvis height
 FALL_TILT_RAD = 0.8
 FALL_CHECK_PERIOD_S = 0.01  # a fall is dated to this resolution
+
+
+def has_fallen(q: np.ndarray, start_height: float) -> bool:
+    """The fall rule of every run (Pinocchio q): the pelvis below FALL_HEIGHT_FRACTION of its
+    starting height, or tilted more than FALL_TILT_RAD from upright."""
+    tilt = np.arccos(np.clip(StateConverter.base_rotation(q)[2, 2], -1.0, 1.0))
+    return bool(q[2] < FALL_HEIGHT_FRACTION * start_height or tilt > FALL_TILT_RAD)
 
 
 @dataclass
@@ -78,8 +86,7 @@ def run_simulation(
 
     def fallen() -> bool:
         q, _ = sim.converter.x_from_drake(sim.plant.GetPositionsAndVelocities(plant_context))
-        tilt = np.arccos(np.clip(sim.converter.base_rotation(q)[2, 2], -1.0, 1.0))
-        return q[2] < FALL_HEIGHT_FRACTION * z0 or tilt > FALL_TILT_RAD
+        return has_fallen(q, z0)
 
     if sim.visualizer is not None:
         sim.visualizer.StartRecording(set_transforms_while_recording=False)

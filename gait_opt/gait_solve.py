@@ -1,4 +1,4 @@
-"""Solve gaits and turn them into gait-library entries; build a library over velocities."""
+"""Solve one gait and turn it into a gait-library entry; a stored gait back into a trajectory."""
 
 from __future__ import annotations
 
