@@ -16,7 +16,7 @@ from exotools.crosscheck.jiminy_worker import run as run_worker
 from exotools.crosscheck.request import SAME_FRICTION, build_request, contact_points
 from exotools.crosscheck.terms import load_terms
 from exotools.errors import ExotoolsError
-from exotools.simulation.device import load_plant
+from exotools.simulation.plant_config import load_plant
 from tests.conftest import run_exotools
 
 MU = 0.7

@@ -19,15 +19,13 @@ from controllers.config import JointGains
 from exotools.errors import ExotoolsError
 from exotools.model.loaders import make_plant
 from exotools.simulation.device import (
-    RIGID,
-    PlantConfig,
     add_joint_friction,
     configure_plant,
     ground_properties,
-    load_plant,
     point_frictions,
     set_sole_contact,
 )
+from exotools.simulation.plant_config import RIGID, PlantConfig, load_plant
 
 ONE_JOINT = """<robot name="one">
   <link name="base"/>

@@ -140,7 +140,7 @@ def _base(path: str) -> dict:
 
 # ---------------------------------------------------------------- TOML configuration files
 def _plant(path):
-    from exotools.simulation.device import load_plant
+    from exotools.simulation.plant_config import load_plant
 
     load_plant(str(path))
 

@@ -6,7 +6,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from exotools.simulation.device import load_plant
 from exotools.simulation.landing import (
     EDGE_TILT_RAD,
     edge_share,
@@ -18,6 +17,7 @@ from exotools.simulation.landing import (
     unloaded_share,
 )
 from exotools.simulation.landing_probe import ground_landing
+from exotools.simulation.plant_config import load_plant
 from gait_opt.options import load_options
 from tests.conftest import run_exotools
 

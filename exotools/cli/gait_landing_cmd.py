@@ -116,8 +116,8 @@ def _run_landing(args: argparse.Namespace) -> int:
     from exotools.constants import GRAVITY
     from exotools.gait.library import GaitLibrary
     from exotools.provenance import commit_id, relative_path, strict_json, versions
-    from exotools.simulation.device import load_plant
     from exotools.simulation.landing_probe import ground_landing, plot_loads
+    from exotools.simulation.plant_config import load_plant
 
     try:
         library = GaitLibrary.load(args.library)

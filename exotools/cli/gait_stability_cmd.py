@@ -157,7 +157,7 @@ def run_stability(args: argparse.Namespace) -> int:
         warmup_strides=args.warmup_strides,
         newton_iterations=args.newton_iterations,
     )
-    from exotools.simulation.device import load_plant
+    from exotools.simulation.plant_config import load_plant
 
     load_plant(args.plant, options.plant_overrides)  # a bad plant: one line before any work
     choice = executor_choice_from(args)

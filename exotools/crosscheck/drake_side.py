@@ -8,7 +8,7 @@ import numpy as np
 
 from exotools.constants import SIDES
 from exotools.simulation.contact_block import block_run
-from exotools.simulation.device import PlantConfig
+from exotools.simulation.plant_config import PlantConfig
 
 
 def slide(config: PlantConfig, block, friction: float, ratio: float, gravity: float) -> dict:

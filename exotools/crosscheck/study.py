@@ -85,7 +85,7 @@ def run_crosscheck(
     from exotools.crosscheck.jiminy_worker import save_arrays
     from exotools.gait.library import GaitLibrary
     from exotools.provenance import commit_id, relative_path, strict_json, versions
-    from exotools.simulation.device import load_plant
+    from exotools.simulation.plant_config import load_plant
     from exotools.typed_config import as_table
 
     library = GaitLibrary.load(library_path)

@@ -22,7 +22,8 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import LogVectorOutput
 
 from exotools.model.urdf import SOLE_SPHERE_RADIUS
-from exotools.simulation.device import PlantConfig, ground_properties
+from exotools.simulation.device import ground_properties
+from exotools.simulation.plant_config import PlantConfig
 
 
 def block_run(

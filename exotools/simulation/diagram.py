@@ -29,12 +29,12 @@ from exotools.conventions import StateConverter
 from exotools.gait.library import GaitLibrary
 from exotools.model.loaders import add_to_plant, load_pinocchio
 from exotools.simulation.device import (
-    PlantConfig,
     add_joint_friction,
     configure_plant,
     ground_properties,
     set_sole_contact,
 )
+from exotools.simulation.plant_config import PlantConfig
 from exotools.simulation.scenario import ResolvedScenario, Scenario
 from exotools.simulation.signal_log import SignalLog
 

@@ -20,7 +20,6 @@ import pinocchio as pin
 from exotools.constants import GRAVITY, SIDES
 from exotools.gait.retiming import Retimer
 from exotools.simulation.contact_block import block_run
-from exotools.simulation.device import PlantConfig
 from exotools.simulation.landing import (
     edge_share,
     landings,
@@ -30,6 +29,7 @@ from exotools.simulation.landing import (
     stance_edges,
     unloaded_share,
 )
+from exotools.simulation.plant_config import PlantConfig
 
 #: the probe's logging period: a bounce lasts tens of milliseconds
 LOG_PERIOD_S = 1e-3

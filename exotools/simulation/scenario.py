@@ -27,7 +27,7 @@ if TYPE_CHECKING:
     from controllers.push import Push
     from controllers.velocity_command import VelocitySchedule
     from exotools.gait.library import GaitLibrary
-    from exotools.simulation.device import PlantConfig
+    from exotools.simulation.plant_config import PlantConfig
 
 #: the longest run a scenario may ask for (s)
 MAX_RUN_DURATION_S = 3600.0
@@ -145,7 +145,7 @@ class Scenario:
                 f"{at}velocity_schedule has a point at {last:g} s, after the run's end "
                 f"({self.duration_s:g} s)",
             )
-        from exotools.simulation.device import load_plant
+        from exotools.simulation.plant_config import load_plant
 
         try:
             load_plant(self.plant, self.plant_overrides)
@@ -243,7 +243,7 @@ def resolve(scenario: Scenario) -> ResolvedScenario:
     from exotools.model.loaders import load_pinocchio
     from exotools.model.selection import run_gains
     from exotools.provenance import file_sha256
-    from exotools.simulation.device import PLANTS, load_plant
+    from exotools.simulation.plant_config import PLANTS, load_plant
 
     s = scenario
     library = GaitLibrary.load(s.library)

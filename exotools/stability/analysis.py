@@ -53,7 +53,7 @@ def plant_sha256(plant: str, overrides: dict) -> str:
     import hashlib
     import json
 
-    from exotools.simulation.device import load_plant
+    from exotools.simulation.plant_config import load_plant
     from exotools.typed_config import as_table
 
     table = as_table(load_plant(plant, overrides))
