@@ -40,6 +40,7 @@ import numpy as np
 from pydrake.common.containers import namedview
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
+from controllers import foot_placement_law as law
 from controllers.config import FootPlacementConfig
 from controllers.virtual_constraint import (
     Phase,
@@ -242,7 +243,7 @@ class FootPlacementRegulator(LeafSystem):
         else:
             hips = (held, held)
         turn = discrete_state.get_vector(self._turn).get_value()
-        turns = self._turn_ends(phase.swing, memory.last_swing, turn)
+        turns = law.turn_ends(phase.swing, memory.last_swing, turn)
         start, end = np.zeros(self._n), np.zeros(self._n)
         self._fill_joint_offsets(start, hips[0], turns[0])
         self._fill_joint_offsets(end, hips[1], turns[1])
@@ -252,40 +253,38 @@ class FootPlacementRegulator(LeafSystem):
 
     def _heading_velocity(self, context) -> np.ndarray:
         """The pelvis velocity (x forward, y left) in the pelvis's heading frame."""
-        v = self.velocity_port.Eval(context)
-        yaw = self.yaw_port.Eval(context)[0]
-        c, s = np.cos(yaw), np.sin(yaw)
-        return np.array([c * v[0] + s * v[1], c * v[1] - s * v[0]])
+        return law.heading_velocity(
+            self.velocity_port.Eval(context), self.yaw_port.Eval(context)[0]
+        )
 
     def _new_step(self, context, discrete_state, memory, held, swing: float) -> None:
         if memory.samples > 0:  # v[k] of the single support that just ended
             memory.vx_prev, memory.vy_prev = memory.vx, memory.vy
             memory.ref_x_prev, memory.ref_y_prev = memory.ref_x, memory.ref_y
-            means = np.array([memory.sum_vx, memory.sum_vy, memory.sum_ref_x, memory.sum_ref_y])
-            means /= memory.samples
-            last = np.array([memory.last_vx, memory.last_vy, memory.last_ref_x, memory.last_ref_y])
-            measured = means
-            if self._gains.average_steps == 2 and memory.step >= 1:  # over the last stride
-                measured = 0.5 * (means + last)
+            measured, means = law.step_velocity(
+                np.array([memory.sum_vx, memory.sum_vy, memory.sum_ref_x, memory.sum_ref_y]),
+                memory.samples,
+                np.array([memory.last_vx, memory.last_vy, memory.last_ref_x, memory.last_ref_y]),
+                over_stride=self._gains.average_steps == 2 and memory.step >= 1,
+            )
             memory.vx, memory.vy, memory.ref_x, memory.ref_y = measured
             memory.last_vx, memory.last_vy, memory.last_ref_x, memory.last_ref_y = means
             memory.step += 1.0
         memory.sum_vx = memory.sum_vy = memory.sum_ref_x = memory.sum_ref_y = 0.0
         memory.samples = 0.0
         self._update_speed(context, discrete_state, memory)
-        v = np.array([memory.vx, memory.vy])
-        error = np.array([memory.ref_x, memory.ref_y]) - v
-        # the change of v[k] relative to the gait's own change (the gait's lateral mid-step
-        # velocity alternates with the stance side)
-        v_prev = np.array([memory.vx_prev, memory.vy_prev])
-        ref = np.array([memory.ref_x, memory.ref_y])
-        derivative = (v - ref) - (v_prev - np.array([memory.ref_x_prev, memory.ref_y_prev]))
-        if memory.step < 2:
-            derivative[:] = 0.0
+        error, derivative = law.error_terms(
+            np.array([memory.vx, memory.vy]),
+            np.array([memory.ref_x, memory.ref_y]),
+            np.array([memory.vx_prev, memory.vy_prev]),
+            np.array([memory.ref_x_prev, memory.ref_y_prev]),
+            memory.step,
+        )
         psi = self.correction(context, discrete_state, memory, error)
         active = (context.get_time() >= self._on) & (memory.step >= 1)
-        delta = self._kp * error + self._kd * derivative + psi
-        delta = np.where(active, np.clip(delta, -self._gains.max_offset, self._gains.max_offset), 0)
+        delta = law.hip_offsets(
+            error, derivative, psi, self._kp, self._kd, self._gains.max_offset, active
+        )
         memory.psi_x, memory.psi_y = np.where(active, psi, 0.0)
         # "release" returns the stance hip to nominal; "hold" and "both" keep its offsets
         new = np.zeros_like(held) if self._gains.stance_offset == "release" else held.copy()
@@ -297,12 +296,12 @@ class FootPlacementRegulator(LeafSystem):
         if self._gains.stance_offset == "both":  # the sagittal offsets stay left/right symmetric
             goal.left_x = goal.right_x = delta[0]
         if self._gains.heading_gain and context.get_time() >= self._on[1]:
-            yaw = float(self.yaw_port.Eval(context)[0])
-            axis = 1.0 if swing > 0 else -1.0  # the hips' transverse axes are +z left, -z right
-            limit = self._gains.max_heading_offset
             turn = discrete_state.get_mutable_vector(self._turn).get_mutable_value()
-            turn[0 if swing > 0 else 1] = np.clip(
-                -self._gains.heading_gain * yaw / axis, -limit, limit
+            turn[0 if swing > 0 else 1] = law.heading_offset(
+                float(self.yaw_port.Eval(context)[0]),
+                swing,
+                self._gains.heading_gain,
+                self._gains.max_heading_offset,
             )
         discrete_state.get_mutable_vector(self._blend_from).SetFromVector(held)
         discrete_state.get_mutable_vector(self._blend_to).SetFromVector(new)
@@ -311,10 +310,15 @@ class FootPlacementRegulator(LeafSystem):
     def _update_speed(self, context, discrete_state, memory: StepMemory) -> None:
         """c[k] from the step that just ended, once the forward regulator is on."""
         if memory.step_samples > 0 and context.get_time() >= self._on[0] and memory.step >= 2:
-            error = (memory.sum_step_command - memory.sum_step_vx) / memory.step_samples
             offset = discrete_state.get_mutable_vector(self._speed).get_mutable_value()
-            limit = self._gains.max_speed_offset
-            offset[0] = np.clip(offset[0] + self._gains.speed_gain * error, -limit, limit)
+            offset[0] = law.speed_offset(
+                offset[0],
+                memory.sum_step_command,
+                memory.sum_step_vx,
+                memory.step_samples,
+                self._gains.speed_gain,
+                self._gains.max_speed_offset,
+            )
         memory.sum_step_vx = memory.sum_step_command = memory.step_samples = 0.0
 
     @staticmethod
@@ -324,20 +328,6 @@ class FootPlacementRegulator(LeafSystem):
         if swing != 0.0:
             return start + (goal - start) * smoothstep(tau)
         return np.array(held, dtype=float)
-
-    @staticmethod
-    def _turn_ends(swing: float, last_swing: float, turn) -> tuple[tuple, tuple]:
-        """Transverse offsets of the left and right hip at the start and at the end of the
-        domain: in over the leg's swing, held through the double support after it, out over
-        its stance."""
-        start, end = [0.0, 0.0], [0.0, 0.0]
-        for i, side in enumerate((1.0, -1.0)):
-            if swing == side:
-                end[i] = turn[i]
-            elif last_swing == side:
-                start[i] = turn[i]
-                end[i] = 0.0 if swing == -side else turn[i]
-        return tuple(start), tuple(end)
 
     def _fill_joint_offsets(self, out: np.ndarray, hips: np.ndarray, turn) -> None:
         left_x, right_x, left_y, right_y = hips

@@ -63,28 +63,3 @@ def robot(path: str | Path) -> ModelSelection:
         gains_file=desc.gains_file,
         source=str(desc.path),
     )
-
-
-def run_gains(library, robot_file: str | Path | None, gains_file: str | Path | None):
-    """The gains file a run on `library` uses: `gains_file`, else the robot description's own.
-
-    A library built from a robot description needs that description (or explicit gains), and
-    the description must be the one the library was built from.
-    """
-    from exotools.errors import ExotoolsError
-
-    built_for = library.model.get("robot")
-    if robot_file is None:
-        if built_for is not None and gains_file is None:
-            raise ExotoolsError(
-                f"the library was built for the robot {built_for!r}; "
-                "give its description (--robot, or `robot` in a study) or its gains"
-            )
-        return gains_file
-    model = robot(robot_file)
-    if model.urdf != library.model["urdf"]:
-        raise ExotoolsError(
-            f"the library was not built from {robot_file} "
-            f"(it holds the model {library.model.get('name')!r}, or an older version of it)"
-        )
-    return gains_file or model.gains_file

@@ -241,7 +241,6 @@ def resolve(scenario: Scenario) -> ResolvedScenario:
     from controllers.velocity_command import VelocitySchedule
     from exotools.gait.library import GaitLibrary
     from exotools.model.loaders import load_pinocchio
-    from exotools.model.selection import run_gains
     from exotools.provenance import file_sha256
     from exotools.simulation.plant_config import PLANTS, load_plant
 
@@ -296,6 +295,33 @@ def resolve(scenario: Scenario) -> ResolvedScenario:
         adaptive_weights=weights,
         file_hashes=hashes,
     )
+
+
+def run_gains(
+    library: GaitLibrary, robot_file: str | None, gains_file: str | None
+) -> str | Path | None:
+    """The gains file a run on `library` uses: `gains_file`, else the robot description's own.
+
+    A library built from a robot description needs that description (or explicit gains), and
+    the description must be the one the library was built from.
+    """
+    from exotools.model.selection import robot
+
+    built_for = library.model.get("robot")
+    if robot_file is None:
+        if built_for is not None and gains_file is None:
+            raise ExotoolsError(
+                f"the library was built for the robot {built_for!r}; "
+                "give its description (--robot, or `robot` in a study) or its gains"
+            )
+        return gains_file
+    model = robot(robot_file)
+    if model.urdf != library.model["urdf"]:
+        raise ExotoolsError(
+            f"the library was not built from {robot_file} "
+            f"(it holds the model {library.model.get('name')!r}, or an older version of it)"
+        )
+    return gains_file or model.gains_file
 
 
 def device_of(s: Scenario) -> str:
