@@ -13,6 +13,16 @@ from pydrake.common.containers import namedview
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from controllers.config import BalanceConfig, SchedulingConfig, ServoConfig
+from controllers.domain_schedule import (
+    DOMAIN,
+    END_TAU,
+    GAIT_VELOCITY,
+    START,
+    STEPS,
+    WALKING,
+    Mode,
+    next_mode,
+)
 from exotools.constants import SIDES, smoothstep
 from exotools.gait.bezier import BezierEvaluator, derivative_coefficients
 from exotools.gait.library import GaitLibrary, GaitReference, VelocityClampedWarning
@@ -22,10 +32,6 @@ from exotools.gait.retiming import Retimer
 #: (+1 left, −1 right, 0 none), and the τ at which the previous domain ended (1 on the clock,
 #: less at an early touchdown).
 Phase = namedview("Phase", ["domain", "tau", "steps", "swing", "end_tau"])
-#: The controller's discrete state: current domain and its start time, single supports done,
-#: whether it walks yet (a start from rest stands until the command reaches the library), the
-#: velocity of the gait it walks, and the τ at which the previous domain ended.
-Mode = namedview("Mode", ["domain", "start_time", "steps", "walking", "gait_velocity", "end_tau"])
 
 
 # An offset plan, what the `offset_plan` input carries: [domain, steps, δq at the domain's
@@ -54,8 +60,6 @@ def plan_offsets(plan: np.ndarray, tau: float) -> np.ndarray:
 
 
 _ZERO3 = np.zeros(3)
-# the fields of Mode, by index, for the per-tick code
-_DOMAIN, _START, _STEPS, _WALKING, _GAIT_VELOCITY, _END_TAU = range(6)
 
 
 @dataclass(frozen=True)
@@ -291,37 +295,36 @@ class VirtualConstraintController(LeafSystem):
 
     def _tau(self, mode, time: float) -> float:
         """τ of `mode` (any sequence in Mode's field order) at `time`; unclipped, 0 standing."""
-        if not mode[_WALKING]:
+        if not mode[WALKING]:
             return 0.0
-        gait = self._gaits.get(mode[_GAIT_VELOCITY])
-        return (time - mode[_START]) / gait.domains[int(mode[_DOMAIN])].duration
+        gait = self._gaits.get(mode[GAIT_VELOCITY])
+        return (time - mode[START]) / gait.domains[int(mode[DOMAIN])].duration
 
     def _schedule(self, context, discrete_state) -> EventStatus:
         now = context.get_time()
         old = context.get_discrete_state(self._mode).get_value()
         new = discrete_state.get_mutable_vector(self._mode).get_mutable_value()
         command = float(self.command_port.Eval(context)[0])
-        if not old[_WALKING]:
-            if command >= self._gaits.min_velocity - 1e-9:
-                new[_WALKING] = 1.0
-                new[_START] = now
-                new[_GAIT_VELOCITY] = self._gaits.clamp(command, warn=True)
-        else:
+        tau, touched = 0.0, False
+        if old[WALKING]:
             tau = self._tau(old, now)
-            d = int(old[_DOMAIN])
-            swing = self._swing[d]
-            touched = False
+            swing = self._swing[int(old[DOMAIN])]
             if swing != 0.0 and tau >= self._early:
                 touched = self.contact_port.Eval(context)[0 if swing > 0 else 1] > 0.5
-            if tau >= 1.0 or touched:
-                new[_DOMAIN] = (d + 1) % len(self._swing)
-                new[_END_TAU] = min(max(tau, 0.0), 1.0)
-                new[_START] = now
-                new[_STEPS] = old[_STEPS] + (1.0 if swing != 0.0 else 0.0)
-                new[_GAIT_VELOCITY] = self._gaits.clamp(command, warn=True)
+        next_mode(
+            old,
+            now,
+            command,
+            tau,
+            touched,
+            self._swing,
+            self._gaits.min_velocity,
+            self._clamp_warning,
+            new,
+        )
         orientation = self.pelvis_orientation_port.Eval(context) if self._uses_balance else None
         plan = self.offset_plan_port.Eval(context)
-        if plan_applies(plan, new[_DOMAIN], new[_STEPS]):
+        if plan_applies(plan, new[DOMAIN], new[STEPS]):
             offsets = plan_offsets(plan, min(max(self._tau(new, now + self._period), 0.0), 1.0))
             discrete_state.get_mutable_vector(self._applied).SetFromVector(offsets)
         else:  # the next domain's plan is not there yet: hold
@@ -335,6 +338,9 @@ class VirtualConstraintController(LeafSystem):
         if self._servo.feedforward:
             discrete_state.get_mutable_vector(self._feedforward).SetFromVector(feedforward)
         return EventStatus.Succeeded()
+
+    def _clamp_warning(self, command: float) -> float:
+        return self._gaits.clamp(command, warn=True)
 
     def set_joint_offsets(self, context, offsets) -> None:
         """Set the δq the controller holds, and the servo targets that carry it, as if it had
@@ -350,11 +356,11 @@ class VirtualConstraintController(LeafSystem):
     def desired(self, context) -> tuple[np.ndarray, np.ndarray]:
         """q_d and q̇_d of the current gait at the context's time (q̇_d = 0 while standing)."""
         mode = context.get_discrete_state(self._mode).get_value()
-        dom = self._gaits.get(mode[_GAIT_VELOCITY]).domains[int(mode[_DOMAIN])]
+        dom = self._gaits.get(mode[GAIT_VELOCITY]).domains[int(mode[DOMAIN])]
         return self._desired_at(mode, dom, self._tau(mode, context.get_time()))
 
     def _desired_at(self, mode, dom: _Domain, tau: float) -> tuple[np.ndarray, np.ndarray]:
-        if not mode[_WALKING]:
+        if not mode[WALKING]:
             return dom.basis.value(0.0)[: self._n], np.zeros(self._n)
         clipped = min(max(tau, 0.0), 1.0)
         both = dom.basis.value(clipped)
@@ -380,17 +386,17 @@ class VirtualConstraintController(LeafSystem):
 
     def _evaluate(self, mode, time: float, offsets, orientation):
         """(desired state, phase, reference velocity, feedforward) of `mode` at `time`."""
-        d = int(mode[_DOMAIN])
-        dom = self._gaits.get(mode[_GAIT_VELOCITY]).domains[d]
+        d = int(mode[DOMAIN])
+        dom = self._gaits.get(mode[GAIT_VELOCITY]).domains[d]
         tau = self._tau(mode, time)
         clipped = min(max(tau, 0.0), 1.0)
         q_d, qd_d = self._desired_at(mode, dom, tau)
         q_t = q_d + offsets
         if self._uses_balance:
             q_t += self._balance_offsets(dom, tau, orientation)
-        walking = bool(mode[_WALKING])
+        walking = bool(mode[WALKING])
         swing = self._swing[d] if walking else 0.0
-        phase = np.array([d, clipped, mode[_STEPS], swing, mode[_END_TAU]])
+        phase = np.array([d, clipped, mode[STEPS], swing, mode[END_TAU]])
         reference = dom.interpolate(dom.pelvis_velocity_knots, clipped) if walking else _ZERO3
         feedforward = None
         if self._servo.feedforward:
