@@ -89,9 +89,9 @@ def dynamics_per_knot(repeat: int) -> None:
     floor_binding = empty.AddConstraint(nothing, r, r, empty.NewContinuousVariables(n)).evaluator()
     floor = timeit(lambda: floor_binding.Eval(xad), repeat)
 
-    knot = problem.knots[1][1]
-    q, _ = problem.config(knot.config, np.zeros(model.nv))
-    v = x0[prog.FindDecisionVariableIndices(problem.v[knot.velocity])]
+    knot = problem.layout.knots[1][1]
+    q, _ = problem.layout.config(knot.config, np.zeros(model.nv))
+    v = x0[prog.FindDecisionVariableIndices(problem.layout.v[knot.velocity])]
     a = x0[prog.FindDecisionVariableIndices(knot.a)]
     wrenches = {"left": np.zeros(6), "right": np.zeros(6)}
     raw = timeit(lambda: problem.kf.dynamics(q, v, a, np.zeros(12), wrenches), repeat)

@@ -14,13 +14,14 @@ collocation of q and v would then over-determine the contact directions at secon
 both collocation equations get a relaxation along the contact normals (J_cᵀ γ, as in DIRCON,
 Posa et al. 2016); its slack is driven to zero by the cost.
 
-The nonlinear families live in `gait_opt.constraints`; this module declares the variables and
-binds each family instance to its blocks.
+The variables are declared by `gait_opt.knot_layout` (which also reads a gait back from a
+solution), the nonlinear families live in `gait_opt.constraints`; this module binds each family
+instance to its blocks, and adds the costs and the initial guess.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
@@ -35,22 +36,10 @@ from gait_opt import constraints as cf
 from gait_opt.drake_glue import block_evaluator, scalar_cost_evaluator
 from gait_opt.hybrid import CYCLE, transition
 from gait_opt.knot_functions import KnotFunctions, SoleGeometry
+from gait_opt.knot_layout import KnotLayout
 from gait_opt.mirror import SWAP, Mirror
 from gait_opt.options import Effort
-from gait_opt.trajectory import DomainTrajectory, GaitTrajectory, knot_counts
-
-
-@dataclass
-class Knot:
-    """Indices of one knot's variables."""
-
-    domain: int
-    k: int
-    config: int
-    velocity: int
-    a: np.ndarray = field(default=None)
-    u: np.ndarray = field(default=None)
-    w: dict[str, np.ndarray] = field(default_factory=dict)
+from gait_opt.trajectory import GaitTrajectory, knot_counts
 
 
 @dataclass(frozen=True)
@@ -107,7 +96,17 @@ class GaitProblem:
         self.degrees = [min(int(options["bezier"]["degree"]), n - 1) for n in self.counts]
         self.prog = MathematicalProgram()
         self._probe_rng = np.random.default_rng(0)
-        self._declare_variables(reference)
+        self.layout = KnotLayout(
+            self.prog,
+            model,
+            self.domains,
+            self.counts,
+            self.degrees,
+            self.hermite_simpson,
+            self.mirror is None,
+            reference,
+            self._sole_jacobian,
+        )
         self._add_bounds()
         self._add_virtual_constraints()
         self._add_curves_follow_knots()
@@ -136,96 +135,16 @@ class GaitProblem:
             return None
         return mirror if mirror.holds(self.contact.frames, np.random.default_rng(0)) else None
 
-    # ------------------------------------------------------------------ variables
-    def _declare_variables(self, ref: GaitTrajectory) -> None:
-        prog = self.prog
-        nd = len(self.domains)
-        self.T = prog.NewContinuousVariables(nd, "T")
-        self.anchor = prog.NewContinuousVariables(4, "anchor")  # xL, yL, xR, yR
-        self.charts: list[cf.Chart] = []
-        self.dq: list[np.ndarray] = []
-        self.v: list[np.ndarray] = []
-        self.knots: list[list[Knot]] = []
-        for d, (dom, n) in enumerate(zip(self.domains, self.counts, strict=True)):
-            knots = []
-            for k in range(n):
-                if k == 0 and d > 0:
-                    config = self.knots[d - 1][-1].config
-                else:
-                    config = self._new_config(ref.domains[d].q[k])
-                liftoff_in = d > 0 and transition(d - 1)[0] == "liftoff"
-                if k == 0 and liftoff_in:
-                    velocity = self.knots[d - 1][-1].velocity
-                elif k == 0 and d == 0 and self.mirror is None:
-                    velocity = -1  # the cycle's last velocity, set below
-                else:
-                    velocity = len(self.v)
-                    self.v.append(prog.NewContinuousVariables(self.nv, f"v{d}_{k}"))
-                knot = Knot(d, k, config, velocity)
-                knot.a = prog.NewContinuousVariables(self.nv, f"a{d}_{k}")
-                knot.u = prog.NewContinuousVariables(self.nu, f"u{d}_{k}")
-                for side in dom.stance:
-                    knot.w[side] = prog.NewContinuousVariables(6, f"w{side[0]}{d}_{k}")
-                knots.append(knot)
-            self.knots.append(knots)
-        if self.mirror is None:
-            # the cycle ends with a lift-off into its own start: same velocity variable
-            self.knots[0][0].velocity = self.knots[-1][-1].velocity
-        self.impulse = {
-            d: prog.NewContinuousVariables(12, f"impulse{d}")
-            for d in range(nd)
-            if transition(d)[0] == "impact"
-        }
-        self.alpha = [
-            prog.NewContinuousVariables(self.nu, m + 1, f"alpha{d}")
-            for d, m in enumerate(self.degrees)
-        ]
-        # one step-length variable per interval, chained equal: keeps each collocation
-        # constraint local, so the KKT factorization does not fill in along T
-        self.h = {
-            (d, k): prog.NewContinuousVariables(1, f"h{d}_{k}")
-            for d in range(nd)
-            for k in range(self.counts[d] - 1)
-        }
-        self.slack = {}
-        for d, dom in enumerate(self.domains):
-            nc = 6 * len(dom.stance) * (2 if self.hermite_simpson else 1)
-            for k in self.segments(d):
-                self.slack[d, k] = (
-                    prog.NewContinuousVariables(nc, f"gq{d}_{k}"),
-                    prog.NewContinuousVariables(nc, f"gv{d}_{k}"),
-                )
-        # constant relaxation directions: the stance Jacobians at the reference
-        self.relax = {}
-        for d, dom in enumerate(self.domains):
-            for k in self.segments(d):
-                q = ref.domains[d].q[k]
-                self.relax[d, k] = np.hstack([self._sole_jacobian(q, s).T for s in dom.stance])
-
     @property
     def hermite_simpson(self) -> bool:
         """Whether the transcription is Hermite–Simpson (else trapezoidal)."""
         return self.options["transcription"]["method"] == "hermite_simpson"
-
-    def segments(self, d: int) -> range:
-        """First knots of domain d's collocation segments: every interval (trapezoidal), or
-        every pair of intervals, whose middle knot is the Hermite–Simpson midpoint."""
-        return range(0, self.counts[d] - 1, 2 if self.hermite_simpson else 1)
-
-    def _new_config(self, q_ref: np.ndarray) -> int:
-        self.charts.append(cf.Chart(self.model, np.array(q_ref, dtype=float)))
-        self.dq.append(self.prog.NewContinuousVariables(self.nv, f"dq{len(self.dq)}"))
-        return len(self.dq) - 1
 
     def _sole_jacobian(self, q: np.ndarray, side: str) -> np.ndarray:
         data = self.kf.data
         pin.computeJointJacobians(self.model, data, q)
         pin.updateFramePlacements(self.model, data)
         return self.kf.sole_jacobian(side)
-
-    def config(self, c: int, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Configuration c at displacement dq, and the chart's Jacobian d(q_ref ⊕ dq)/d dq."""
-        return self.charts[c](dq)
 
     # ------------------------------------------------------------------ binding helpers
     def _bind(self, fn: cf.GaitFunction, lb, ub, blocks: list[np.ndarray], index) -> None:
@@ -257,10 +176,6 @@ class GaitProblem:
         rows, cols = np.nonzero(pattern)
         return list(zip(rows.tolist(), cols.tolist(), strict=True))
 
-    def _all_knots(self):
-        for knots in self.knots:
-            yield from knots
-
     def cone(self) -> np.ndarray:
         """The wrench-cone rows A (A w ≤ 0), centre of pressure kept the margin inside, with
         the friction pyramid inscribed in Coulomb's cone (μ/√2: its corners lie on the cone)."""
@@ -280,30 +195,38 @@ class GaitProblem:
         prog, model, tr = self.prog, self.model, self.options["transcription"]
         for d, dom in enumerate(self.domains):
             lo, hi = tr["single_support_duration_s" if dom.single else "double_support_duration_s"]
-            prog.AddBoundingBoxConstraint(lo, hi, self.T[d])
+            prog.AddBoundingBoxConstraint(lo, hi, self.layout.T[d])
         for d, n in enumerate(self.counts):
-            prog.AddLinearEqualityConstraint(self.T[d] - (n - 1) * self.h[d, 0][0], 0.0)
+            prog.AddLinearEqualityConstraint(
+                self.layout.T[d] - (n - 1) * self.layout.h[d, 0][0], 0.0
+            )
             for k in range(n - 2):
-                prog.AddLinearEqualityConstraint(self.h[d, k][0] - self.h[d, k + 1][0], 0.0)
+                prog.AddLinearEqualityConstraint(
+                    self.layout.h[d, k][0] - self.layout.h[d, k + 1][0], 0.0
+                )
         if tr["symmetric_durations"] and self.mirror is None:  # the mirror makes them so
-            prog.AddLinearEqualityConstraint(self.T[0] - self.T[2], 0.0)
-            prog.AddLinearEqualityConstraint(self.T[1] - self.T[3], 0.0)
-        prog.AddBoundingBoxConstraint(0.0, 0.0, self.anchor[0])  # the left sole starts at x = 0
-        prog.AddLinearEqualityConstraint(self.anchor[1] + self.anchor[3], 0.0)  # centred in y
+            prog.AddLinearEqualityConstraint(self.layout.T[0] - self.layout.T[2], 0.0)
+            prog.AddLinearEqualityConstraint(self.layout.T[1] - self.layout.T[3], 0.0)
+        prog.AddBoundingBoxConstraint(
+            0.0, 0.0, self.layout.anchor[0]
+        )  # the left sole starts at x = 0
+        prog.AddLinearEqualityConstraint(
+            self.layout.anchor[1] + self.layout.anchor[3], 0.0
+        )  # centred in y
         lo_q, hi_q = model.lowerPositionLimit[7:], model.upperPositionLimit[7:]
-        for chart, dq in zip(self.charts, self.dq, strict=True):
+        for chart, dq in zip(self.layout.charts, self.layout.dq, strict=True):
             prog.AddBoundingBoxConstraint(lo_q - chart.q_ref[7:], hi_q - chart.q_ref[7:], dq[6:])
         vmax = model.velocityLimit[6:]
-        for v in self.v:
+        for v in self.layout.v:
             prog.AddBoundingBoxConstraint(-vmax, vmax, v[6:])
         effort = model.effortLimit[6:] * (1.0 - self._effort_reserve()) / self.u_scale
         cone = self.cone()
         below = np.full(len(cone), -np.inf)
-        for knot in self._all_knots():
+        for knot in self.layout.all_knots():
             prog.AddBoundingBoxConstraint(-effort, effort, knot.u)
             for w in knot.w.values():
                 prog.AddLinearConstraint(cone, below, np.zeros(len(cone)), w)
-        for d, lam in self.impulse.items():
+        for d, lam in self.layout.impulse.items():
             # the ground can only push: each sole's impact impulse lies in its own cone
             for i, _ in enumerate(CYCLE[(d + 1) % 4].stance):
                 binding = prog.AddLinearConstraint(
@@ -313,7 +236,7 @@ class GaitProblem:
         for d in range(len(self.domains)):
             kind, side = transition(d)
             if kind == "liftoff":  # the lifting sole's wrench ends at zero
-                prog.AddBoundingBoxConstraint(0.0, 0.0, self.knots[d][-1].w[side])
+                prog.AddBoundingBoxConstraint(0.0, 0.0, self.layout.knots[d][-1].w[side])
                 self._add_weight_transfer(d, side)
 
     def _add_weight_transfer(self, d: int, lifting: str) -> None:
@@ -323,7 +246,7 @@ class GaitProblem:
         c = self.options["contact"]
         if not c["even_transfer"]:
             return
-        knots = self.knots[d]
+        knots = self.layout.knots[d]
         n = len(knots)
         band = c["transfer_band_intervals"] / (n - 1)
         leading = SWAP[lifting]
@@ -345,16 +268,16 @@ class GaitProblem:
 
         Linear in (α, dq): the joints' part of q_ref ⊕ dq is q_ref + dq.
         """
-        for d, knots in enumerate(self.knots):
-            n, alpha = len(knots), self.alpha[d]
+        for d, knots in enumerate(self.layout.knots):
+            n, alpha = len(knots), self.layout.alpha[d]
             basis = bezier.bernstein(self.degrees[d], np.linspace(0.0, 1.0, n))
             flat = alpha.reshape(-1)  # row-major: joint i's coefficients are contiguous
             for knot in knots:
                 A = np.hstack([np.kron(np.eye(self.nu), basis[knot.k]), -np.eye(self.nu)])
                 binding = self.prog.AddLinearEqualityConstraint(
                     A,
-                    self.charts[knot.config].q_ref[7:],
-                    np.concatenate([flat, self.dq[knot.config][6:]]),
+                    self.layout.charts[knot.config].q_ref[7:],
+                    np.concatenate([flat, self.layout.dq[knot.config][6:]]),
                 )
                 binding.evaluator().set_description(f"virtual_constraint[{d},{knot.k}]")
 
@@ -364,7 +287,7 @@ class GaitProblem:
         `max_rate_gap_at_liftoff_rad_s` at a lift-off, where both domains share the knot: the
         tracked rate is continuous there to twice that bound, as the physical velocity is."""
         bezier_options = self.options["bezier"]
-        for d, knots in enumerate(self.knots):
+        for d, knots in enumerate(self.layout.knots):
             n = len(knots)
             liftoff_in = transition((d - 1) % len(CYCLE))[0] == "liftoff"
             liftoff_out = transition(d)[0] == "liftoff"
@@ -376,8 +299,8 @@ class GaitProblem:
                 if bound == 0.0:
                     continue  # off
                 fn = cf.KnotRatesOnCurve(self.degrees[d], knot.k / (n - 1), self.nu, n - 1)
-                h = self.h[d, min(knot.k, n - 2)]
-                blocks = [self.v[knot.velocity][6:], self.alpha[d].reshape(-1), h]
+                h = self.layout.h[d, min(knot.k, n - 2)]
+                blocks = [self.layout.v[knot.velocity][6:], self.layout.alpha[d].reshape(-1), h]
                 lb, ub = np.full(self.nu, -bound), np.full(self.nu, bound)
                 self._bind(fn, lb, ub, blocks, f"{d},{knot.k}")
 
@@ -385,33 +308,44 @@ class GaitProblem:
         """At every mid-interval, each curve within `[bezier] max_between_knots_rad` of the
         cubic Hermite through the knots' angles and rates (the check's `bezier_between`)."""
         bound = self.options["bezier"]["max_between_knots_rad"]
-        for d, knots in enumerate(self.knots):
+        for d, knots in enumerate(self.layout.knots):
             n = len(knots)
             for k in range(n - 1):
                 fn = cf.CurveFollowsKnots(self.degrees[d], k / (n - 1), (k + 1) / (n - 1), self.nu)
-                v0, v1 = self.v[knots[k].velocity][6:], self.v[knots[k + 1].velocity][6:]
-                blocks = [self.alpha[d].reshape(-1), v0, v1, self.h[d, k]]
+                v0, v1 = (
+                    self.layout.v[knots[k].velocity][6:],
+                    self.layout.v[knots[k + 1].velocity][6:],
+                )
+                blocks = [self.layout.alpha[d].reshape(-1), v0, v1, self.layout.h[d, k]]
                 self._bind(
                     fn, np.full(self.nu, -bound), np.full(self.nu, bound), blocks, f"{d},{k}"
                 )
 
     # ------------------------------------------------------------------ dynamics
     def _add_dynamics(self) -> None:
-        for knot in self._all_knots():
+        for knot in self.layout.all_knots():
             sides = list(knot.w)
             fn = cf.Dynamics(
-                self.charts[knot.config], self.dynamics_function, sides, self.weight, self.u_scale
+                self.layout.charts[knot.config],
+                self.dynamics_function,
+                sides,
+                self.weight,
+                self.u_scale,
             )
-            blocks = [self.dq[knot.config], self.v[knot.velocity], knot.a, knot.u]
+            blocks = [self.layout.dq[knot.config], self.layout.v[knot.velocity], knot.a, knot.u]
             self._bind_equal(fn, self.nv, blocks + list(knot.w.values()), f"{knot.domain},{knot.k}")
 
     # ------------------------------------------------------------------ stance soles
     def _add_stance(self) -> None:
         done_pos, done_vel = set(), set()
-        first = self.knots[0][0]
-        for knot in self._all_knots():
+        first = self.layout.knots[0][0]
+        for knot in self.layout.all_knots():
             dom = self.domains[knot.domain]
-            chart, dq, v = self.charts[knot.config], self.dq[knot.config], self.v[knot.velocity]
+            chart, dq, v = (
+                self.layout.charts[knot.config],
+                self.layout.dq[knot.config],
+                self.layout.v[knot.velocity],
+            )
             index = f"{knot.domain},{knot.k},"
             for side in dom.stance:
                 periodic_image = knot is first  # fixed by periodicity and the last knot
@@ -420,7 +354,9 @@ class GaitProblem:
                     ax = 0 if side == "left" else 2
                     shifted = side == "left" and knot.domain == 3  # next stride's left sole
                     fn = cf.SolePosition(chart, self.kf, side, self.velocity if shifted else None)
-                    blocks = [dq, self.anchor[ax : ax + 2]] + ([self.T] if shifted else [])
+                    blocks = [dq, self.layout.anchor[ax : ax + 2]] + (
+                        [self.layout.T] if shifted else []
+                    )
                     self._bind_equal(fn, 6, blocks, index + side)
                 key = (knot.config, knot.velocity, side)
                 if key not in done_vel and not periodic_image:
@@ -435,25 +371,27 @@ class GaitProblem:
     # ------------------------------------------------------------------ collocation
     def _add_collocation(self) -> None:
         for d in range(len(self.domains)):
-            for k in self.segments(d):
-                P = self.relax[d, k]
-                gq, gv = self.slack[d, k]
-                h = self.h[d, k]
+            for k in self.layout.segments(d):
+                P = self.layout.relax[d, k]
+                gq, gv = self.layout.slack[d, k]
+                h = self.layout.h[d, k]
                 if self.hermite_simpson:
-                    k0, kc, k1 = self.knots[d][k : k + 3]
-                    charts = [self.charts[x.config] for x in (k0, kc, k1)]
-                    dqs = [self.dq[x.config] for x in (k0, kc, k1)]
-                    vs = [self.v[x.velocity] for x in (k0, kc, k1)]
+                    k0, kc, k1 = self.layout.knots[d][k : k + 3]
+                    charts = [self.layout.charts[x.config] for x in (k0, kc, k1)]
+                    dqs = [self.layout.dq[x.config] for x in (k0, kc, k1)]
+                    vs = [self.layout.v[x.velocity] for x in (k0, kc, k1)]
                     fq = cf.HermiteSimpsonConfiguration(*charts, P)
                     self._bind_equal(fq, 2 * self.nv, [*dqs, *vs, gq, h], f"{d},{k}")
                     fv = cf.HermiteSimpsonVelocity(P)
                     accelerations = [k0.a, kc.a, k1.a]
                     self._bind_equal(fv, 2 * self.nv, [*vs, *accelerations, gv, h], f"{d},{k}")
                     continue
-                k0, k1 = self.knots[d][k], self.knots[d][k + 1]
-                v0, v1 = self.v[k0.velocity], self.v[k1.velocity]
-                fq = cf.ConfigurationCollocation(self.charts[k0.config], self.charts[k1.config], P)
-                blocks = [self.dq[k0.config], self.dq[k1.config], v0, v1, gq, h]
+                k0, k1 = self.layout.knots[d][k], self.layout.knots[d][k + 1]
+                v0, v1 = self.layout.v[k0.velocity], self.layout.v[k1.velocity]
+                fq = cf.ConfigurationCollocation(
+                    self.layout.charts[k0.config], self.layout.charts[k1.config], P
+                )
+                blocks = [self.layout.dq[k0.config], self.layout.dq[k1.config], v0, v1, gq, h]
                 self._bind_equal(fq, self.nv, blocks, f"{d},{k}")
                 fv = cf.VelocityCollocation(P)
                 self._bind_equal(fv, self.nv, [v0, v1, k0.a, k1.a, gv, h], f"{d},{k}")
@@ -465,11 +403,11 @@ class GaitProblem:
             kind, side = transition(d)
             if kind != "impact":
                 continue
-            pre, post = self.knots[d][-1], self.knots[d + 1][0]
-            chart, dq = self.charts[pre.config], self.dq[pre.config]
-            vm, vp = self.v[pre.velocity], self.v[post.velocity]
+            pre, post = self.layout.knots[d][-1], self.layout.knots[d + 1][0]
+            chart, dq = self.layout.charts[pre.config], self.layout.dq[pre.config]
+            vm, vp = self.layout.v[pre.velocity], self.layout.v[post.velocity]
             fn = cf.Impact(chart, self.kf, CYCLE[d + 1].stance, self.mass)
-            self._bind_equal(fn, self.nv, [dq, vm, vp, self.impulse[d]], d)
+            self._bind_equal(fn, self.nv, [dq, vm, vp, self.layout.impulse[d]], d)
             self._bind(
                 cf.TouchdownSpeed(chart, self.kf, side),
                 [-swing["max_impact_speed_m_s"]],
@@ -479,37 +417,44 @@ class GaitProblem:
             )
 
     def _add_periodicity(self) -> None:
-        first, last = self.knots[0][0].config, self.knots[-1][-1].config
-        fn = cf.Periodicity(self.charts[first], self.charts[last], self.velocity)
-        self._bind_equal(fn, self.nv, [self.dq[first], self.dq[last], self.T], "cycle")
+        first, last = self.layout.knots[0][0].config, self.layout.knots[-1][-1].config
+        fn = cf.Periodicity(self.layout.charts[first], self.layout.charts[last], self.velocity)
+        self._bind_equal(
+            fn, self.nv, [self.layout.dq[first], self.layout.dq[last], self.layout.T], "cycle"
+        )
 
     def _add_mirror_periodicity(self) -> None:
         """The first step's end is its start mirrored and shifted by one step, in q and v."""
-        first, last = self.knots[0][0], self.knots[-1][-1]
+        first, last = self.layout.knots[0][0], self.layout.knots[-1][-1]
         fn = cf.Periodicity(
-            self.charts[first.config], self.charts[last.config], self.velocity, self.mirror
+            self.layout.charts[first.config],
+            self.layout.charts[last.config],
+            self.velocity,
+            self.mirror,
         )
-        blocks = [self.dq[first.config], self.dq[last.config], self.T]
+        blocks = [self.layout.dq[first.config], self.layout.dq[last.config], self.layout.T]
         self._bind_equal(fn, self.nv, blocks, "half_cycle")
         A = np.hstack([self.mirror.tangent_matrix(), -np.eye(self.nv)])
         binding = self.prog.AddLinearEqualityConstraint(
-            A, np.zeros(self.nv), np.concatenate([self.v[first.velocity], self.v[last.velocity]])
+            A,
+            np.zeros(self.nv),
+            np.concatenate([self.layout.v[first.velocity], self.layout.v[last.velocity]]),
         )
         binding.evaluator().set_description("half_cycle_velocity")
         # the start's stance sole is the image of the end's right sole: one step ahead of the
         # left anchor (the rest of its placement follows from the mirror)
         self.prog.AddLinearEqualityConstraint(
-            self.anchor[2] - self.velocity * sum(self.T), 0.0
+            self.layout.anchor[2] - self.velocity * sum(self.layout.T), 0.0
         ).evaluator().set_description("half_cycle_step")
 
     # ------------------------------------------------------------------ swing and torso
     def _add_swing_and_torso(self) -> None:
         torso = self.options["torso"]
         bound = np.radians([torso["max_roll_deg"], torso["max_pitch_deg"], torso["max_yaw_deg"]])
-        first = self.knots[0][0].config
-        for c, chart in enumerate(self.charts):
+        first = self.layout.knots[0][0].config
+        for c, chart in enumerate(self.layout.charts):
             if c != first:
-                self._bind(cf.TorsoAttitude(chart, self.kf), -bound, bound, [self.dq[c]], c)
+                self._bind(cf.TorsoAttitude(chart, self.kf), -bound, bound, [self.layout.dq[c]], c)
         for d in range(len(self.domains)):
             self._add_curve_geometry(d)
 
@@ -520,10 +465,10 @@ class GaitProblem:
         gap. Each sample's joint angles are variables tied to the curves by linear rows, so
         no constraint row spans a whole domain's coefficients."""
         swing, dom = self.options["swing"], self.domains[d]
-        knots = self.knots[d]
+        knots = self.layout.knots[d]
         n = len(knots)
         edge = self.contact.half_width + swing["min_sole_gap_m"]
-        q_base = self.charts[knots[0].config].q_ref
+        q_base = self.layout.charts[knots[0].config].q_ref
         zero = np.zeros(self.nu)
         per = self.between(d) + 1
         for i in range((n - 1) * per + 1):
@@ -537,7 +482,7 @@ class GaitProblem:
             ub += [swing["max_lateral_gap_m"]] + [np.inf] * 4
             if i % per == 0:  # a knot: its own joint angles
                 c = knots[i // per].config
-                block, offset = self.dq[c][6:], self.charts[c].q_ref[7:]
+                block, offset = self.layout.dq[c][6:], self.layout.charts[c].q_ref[7:]
             else:
                 block, offset = self.samples[d, i], zero
             fn = cf.SolesOnCurve(self.kf, q_base, offset, dom.stance[0], dom.single)
@@ -553,7 +498,7 @@ class GaitProblem:
         """Joint-angle variables at the curve samples between the knots, y = B(τ) α."""
         self.samples: dict[tuple[int, int], np.ndarray] = {}
         for d, n in enumerate(self.counts):
-            flat = self.alpha[d].reshape(-1)
+            flat = self.layout.alpha[d].reshape(-1)
             per = self.between(d) + 1
             for i in range((n - 1) * per + 1):
                 if i % per == 0:
@@ -574,17 +519,17 @@ class GaitProblem:
     def _add_costs(self) -> None:
         """Mean over the cycle of ||u/u_scale||² (+ small ||a||²), and the relaxation slack."""
         cost = self.options["cost"]
-        for knot in self._all_knots():
+        for knot in self.layout.all_knots():
             n = self.counts[knot.domain]
             edge = self._quadrature_weight(knot.k, n)
-            h = self.h[knot.domain, min(knot.k, n - 2)]
+            h = self.layout.h[knot.domain, min(knot.k, n - 2)]
             fn = cf.KnotEffort(cost["torque_weight"], cost["acceleration_weight"], edge)
-            blocks = [knot.u, knot.a, h, self.T]
+            blocks = [knot.u, knot.a, h, self.layout.T]
             binding = self.prog.AddCost(
                 scalar_cost_evaluator(fn, [len(b) for b in blocks]), np.concatenate(blocks)
             )
             binding.evaluator().set_description(f"{fn.name}[{knot.domain},{knot.k}]")
-        slack = np.concatenate([np.concatenate(pair) for pair in self.slack.values()])
+        slack = np.concatenate([np.concatenate(pair) for pair in self.layout.slack.values()])
         self.prog.AddQuadraticCost(
             cost["slack_weight"] * np.eye(len(slack)), np.zeros(len(slack)), slack, is_convex=True
         )
@@ -602,25 +547,25 @@ class GaitProblem:
     def _set_initial_guess(self, ref: GaitTrajectory) -> None:
         prog = self.prog
         nd = len(self.domains)
-        prog.SetInitialGuess(self.T, [d.duration for d in ref.domains[:nd]])
-        for (d, _), h in self.h.items():
+        prog.SetInitialGuess(self.layout.T, [d.duration for d in ref.domains[:nd]])
+        for (d, _), h in self.layout.h.items():
             prog.SetInitialGuess(h, [ref.domains[d].duration / (self.counts[d] - 1)])
-        for dq in self.dq:
+        for dq in self.layout.dq:
             prog.SetInitialGuess(dq, np.zeros(self.nv))
         data = self.kf.data
         pin.framesForwardKinematics(self.model, data, ref.domains[0].q[0])
         pl = data.oMf[self.contact.frames["left"]].translation
         pin.framesForwardKinematics(self.model, data, ref.domains[1].q[0])
         pr = data.oMf[self.contact.frames["right"]].translation
-        prog.SetInitialGuess(self.anchor, [0.0, pl[1], pr[0] - pl[0], pr[1]])
-        for knot in self._all_knots():
+        prog.SetInitialGuess(self.layout.anchor, [0.0, pl[1], pr[0] - pl[0], pr[1]])
+        for knot in self.layout.all_knots():
             dom = ref.domains[knot.domain]
-            prog.SetInitialGuess(self.v[knot.velocity], dom.v[knot.k])
+            prog.SetInitialGuess(self.layout.v[knot.velocity], dom.v[knot.k])
             prog.SetInitialGuess(knot.a, dom.a[knot.k])
             prog.SetInitialGuess(knot.u, dom.u[knot.k] / self.u_scale)
             for side, w in knot.w.items():
                 prog.SetInitialGuess(w, dom.wrench[side][knot.k] / self.weight)
-        for d, lam in self.impulse.items():
+        for d, lam in self.layout.impulse.items():
             guess = ref.impulses.get(d)
             if guess is None:
                 guess = self._impulse_of(ref, d)
@@ -628,10 +573,12 @@ class GaitProblem:
         for d, dom in enumerate(ref.domains[:nd]):
             tau = np.linspace(0.0, 1.0, self.counts[d])
             coeffs, _ = bezier.fit(tau, dom.q[:, 7:], self.degrees[d])
-            prog.SetInitialGuess(self.alpha[d], coeffs)
+            prog.SetInitialGuess(self.layout.alpha[d], coeffs)
         for (d, i), y in self.samples.items():
-            prog.SetInitialGuess(y, prog.GetInitialGuess(self.alpha[d]) @ self.sample_basis(d, i))
-        for gq, gv in self.slack.values():
+            prog.SetInitialGuess(
+                y, prog.GetInitialGuess(self.layout.alpha[d]) @ self.sample_basis(d, i)
+            )
+        for gq, gv in self.layout.slack.values():
             prog.SetInitialGuess(gq, np.zeros(len(gq)))
             prog.SetInitialGuess(gv, np.zeros(len(gv)))
 
@@ -645,68 +592,6 @@ class GaitProblem:
 
     def trajectory(self, x: np.ndarray) -> GaitTrajectory:
         """The gait held by a decision vector (e.g. a solver's answer)."""
-        prog = self.prog
-
-        def val(var):
-            return np.asarray(x)[prog.FindDecisionVariableIndices(np.atleast_1d(var).ravel())]
-
-        T = val(self.T)
-        domains = []
-        t0 = 0.0
-        for d, dom in enumerate(self.domains):
-            n = self.counts[d]
-            qs, vs, as_, us, ws = [], [], [], [], {s: [] for s in dom.stance}
-            for knot in self.knots[d]:
-                qs.append(self.charts[knot.config](val(self.dq[knot.config]))[0])
-                vs.append(val(self.v[knot.velocity]))
-                as_.append(val(knot.a))
-                us.append(val(knot.u) * self.u_scale)
-                for s in dom.stance:
-                    ws[s].append(val(knot.w[s]) * self.weight)
-            domains.append(
-                DomainTrajectory(
-                    dom.name,
-                    dom.stance,
-                    float(T[d]),
-                    t0 + np.linspace(0, T[d], n),
-                    np.array(qs),
-                    np.array(vs),
-                    np.array(as_),
-                    np.array(us),
-                    {s: np.array(w) for s, w in ws.items()},
-                    val(self.alpha[d]).reshape(self.alpha[d].shape),
-                )
-            )
-            t0 += float(T[d])
-        impulses = {d: val(lam) * self.mass for d, lam in self.impulse.items()}
-        if self.mirror is not None:
-            step = self.velocity * float(np.sum(T))
-            for d in range(len(self.domains)):
-                domains.append(self._mirrored(domains[d], CYCLE[d + 2], step, t0))
-                if d in impulses:
-                    impulses[d + 2] = self._mirrored_impulse(impulses[d], CYCLE[d + 1].stance)
-        return GaitTrajectory(self.velocity, domains, impulses)
-
-    def _mirrored(self, dom: DomainTrajectory, target, step: float, dt: float):
-        """Domain `target` of the second step: `dom` mirrored, `step` ahead and `dt` later."""
-        m = self.mirror
-        q = np.array([m.configuration(qk) for qk in dom.q])
-        q[:, 0] += step
-        wrench = {side: m.wrench(dom.wrench[SWAP[side]]) for side in target.stance}
-        return DomainTrajectory(
-            target.name,
-            target.stance,
-            dom.duration,
-            dom.t + dt,
-            q,
-            m.tangent(dom.v),
-            m.tangent(dom.a),
-            m.joints(dom.u),
-            wrench,
-            m.joints(dom.bezier.T).T,
+        return self.layout.trajectory(
+            x, self.u_scale, self.weight, self.mass, self.mirror, self.velocity
         )
-
-    def _mirrored_impulse(self, impulse: np.ndarray, stance: tuple[str, ...]) -> np.ndarray:
-        """Stacked per-sole impulses of an impact, mirrored (the soles swap places)."""
-        per_sole = dict(zip(stance, np.split(impulse, len(stance)), strict=True))
-        return np.concatenate([self.mirror.wrench(per_sole[SWAP[s]]) for s in stance])

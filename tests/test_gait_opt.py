@@ -368,7 +368,7 @@ def test_the_effort_reserve_bounds_every_knot_torque(pin_model, soles):
     names = list(pin_model.names[2:])
     share = np.array([1.0 - reserve.get(n.split("_", 1)[1], 0.0) for n in names])
     expected = pin_model.effortLimit[6:] * share / problem.u_scale
-    knot = next(iter(problem._all_knots()))
+    knot = next(iter(problem.layout.all_knots()))
     bounds = [
         b.evaluator()
         for b in problem.prog.bounding_box_constraints()
