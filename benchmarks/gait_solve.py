@@ -38,7 +38,7 @@ from exotools.model.selection import exoskeleton
 from exotools.model.urdf import build_urdf
 from gait_opt.gait_solve import solve_gait, trajectory_of
 from gait_opt.library_build import build_library, new_library, parse_velocities
-from gait_opt.options import load_options
+from gait_opt.options import gait_options, load_options
 
 
 def timeit(fn, repeat: int) -> float:
@@ -60,7 +60,7 @@ def dynamics_per_knot(repeat: int) -> None:
     urdf = build_urdf(nominal_spec(), mannequin=False)
     model = load_pinocchio(urdf)
     frames = {s: model.getFrameId(f"{s}_sole") for s in SIDES}
-    options = load_options()
+    options, _ = gait_options(load_options())
     problem = GaitProblem(
         model,
         ContactModel(frames, 0.1375, 0.0595, 0.7),

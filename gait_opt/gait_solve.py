@@ -13,6 +13,7 @@ from exotools.errors import ExotoolsError
 from exotools.gait.check import LibraryChecker, bezier_between, tracked_rate_gaps
 from exotools.gait.library import Domain, Gait, GaitLibrary
 from gait_opt.initial_guess import StepOutOfReachError, initial_guess
+from gait_opt.options import GaitOptions, gait_options
 from gait_opt.solver import SolveReport, solve
 from gait_opt.trajectory import DomainTrajectory, GaitTrajectory
 from gait_opt.transcription import ContactModel, GaitProblem
@@ -70,9 +71,9 @@ def to_gait(traj: GaitTrajectory, report: SolveReport) -> tuple[Gait, float]:
     return gait, worst
 
 
-def dynamics_backend(library: GaitLibrary, model: pin.Model, options: dict):
+def dynamics_backend(library: GaitLibrary, model: pin.Model, options: GaitOptions):
     """The dynamics residual function the options ask for (None: Pinocchio's, the default)."""
-    backend = options["dynamics"]["backend"]
+    backend = options.dynamics.backend
     if backend == "pinocchio":
         return None
     if backend == "drake":
@@ -90,11 +91,13 @@ def solve_gait(
     velocity: float,
     warm: GaitTrajectory | None = None,
 ) -> GaitOutcome:
-    """Solve one gait at `velocity`, from `warm` (a neighbour) or the default kinematic guess.
+    """Solve one gait at `velocity`, from `warm` (a neighbour) or the default kinematic guess,
+    with `options` as a library stores them (`load_options`' tables).
 
     The gait is kept only if the solver converged and the physical check passes.
     """
     start = time.perf_counter()
+    options, ipopt = gait_options(options)
     contact = contact_model(model, library.contact)
     try:
         guess = (
@@ -106,10 +109,10 @@ def solve_gait(
     problem = GaitProblem(
         model, contact, options, velocity, guess, dynamics_backend(library, model, options)
     )
-    report = solve(problem.prog, options["solver"])
+    report = solve(problem.prog, options.solver, ipopt)
     traj = problem.trajectory(report.x)
     elapsed = time.perf_counter() - start
-    tolerance = 10 * float(options["solver"]["constraint_tolerance"]) + 1e-6
+    tolerance = 10 * options.solver.constraint_tolerance + 1e-6
     if not report.success or report.max_constraint_violation > tolerance:
         infeasible = "infeasib" in report.status.lower()
         status = "infeasible" if infeasible else "failed"

@@ -6,6 +6,8 @@ from central differences of that motion; u and the wrenches from contact inverse
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pinocchio as pin
 
@@ -14,6 +16,7 @@ from exotools.errors import ExotoolsError
 from exotools.model.contact_dynamics import contact_inverse_dynamics
 from exotools.model.standing import standing_configuration
 from gait_opt.hybrid import CYCLE
+from gait_opt.options import GaitOptions
 from gait_opt.trajectory import DomainTrajectory, GaitTrajectory, knot_counts
 
 #: how the guess lowers its pelvis when the steps are out of the legs' reach (fractions of the
@@ -84,7 +87,7 @@ class LegIK:
 
 
 def initial_guess(
-    model: pin.Model, sole_frames: dict[str, int], velocity: float, options: dict
+    model: pin.Model, sole_frames: dict[str, int], velocity: float, options: GaitOptions
 ) -> GaitTrajectory:
     """The default kinematic guess for a gait at `velocity` (m/s).
 
@@ -93,8 +96,8 @@ def initial_guess(
     shortest step time the bounds allow, and raises StepOutOfReachError if even those steps are
     too long.
     """
-    for fraction in _pelvis_heights(options["guess"]["pelvis_height_fraction"]):
-        lowered = {**options, "guess": {**options["guess"], "pelvis_height_fraction": fraction}}
+    for fraction in _pelvis_heights(options.guess.pelvis_height_fraction):
+        lowered = replace(options, guess=replace(options.guess, pelvis_height_fraction=fraction))
         try:
             return _guess(model, sole_frames, velocity, lowered, shortest=False)
         except StepOutOfReachError:
@@ -113,24 +116,28 @@ def _pelvis_heights(fraction: float) -> list[float]:
 
 
 def _guess(
-    model: pin.Model, sole_frames: dict[str, int], velocity: float, options: dict, shortest: bool
+    model: pin.Model,
+    sole_frames: dict[str, int],
+    velocity: float,
+    options: GaitOptions,
+    shortest: bool,
 ) -> GaitTrajectory:
-    g, tr = options["guess"], options["transcription"]
+    g, tr = options.guess, options.transcription
     data = model.createData()
     pin.framesForwardKinematics(model, data, pin.neutral(model))
     leg = -float(data.oMf[sole_frames["left"]].translation[2])
     stand = standing_configuration(
-        model, pelvis_height=g["pelvis_height_fraction"] * leg, check_limits=False
+        model, pelvis_height=g.pelvis_height_fraction * leg, check_limits=False
     )
     pin.framesForwardKinematics(model, data, stand)
     half_width = float(data.oMf[sole_frames["left"]].translation[1])
     # durations from a step length that grows with speed, within the bounds
-    step = g["step_length_at_zero_m"] + g["step_length_per_m_s"] * velocity
+    step = g.step_length_at_zero_m + g.step_length_per_m_s * velocity
     t_step = step / max(velocity, 1e-3)
-    ss = np.clip((1 - g["double_support_fraction"]) * t_step, *tr["single_support_duration_s"])
-    ds = np.clip(g["double_support_fraction"] * t_step, *tr["double_support_duration_s"])
+    ss = np.clip((1 - g.double_support_fraction) * t_step, *tr.single_support_duration_s)
+    ds = np.clip(g.double_support_fraction * t_step, *tr.double_support_duration_s)
     if shortest:
-        ss, ds = tr["single_support_duration_s"][0], tr["double_support_duration_s"][0]
+        ss, ds = tr.single_support_duration_s[0], tr.double_support_duration_s[0]
     durations = [ss if dom.single else ds for dom in CYCLE]
     period = float(sum(durations))
     stride = velocity * period
@@ -145,7 +152,7 @@ def _guess(
     ankle_behind_sole = float(
         data.oMi[ankle].translation[0] - data.oMf[sole_frames["left"]].translation[0]
     )
-    pelvis_x0 = ankle_behind_sole + g["pelvis_ahead_of_ankle_m"] - velocity * durations[0] / 2
+    pelvis_x0 = ankle_behind_sole + g.pelvis_ahead_of_ankle_m - velocity * durations[0] / 2
     ik = LegIK(model, sole_frames)
 
     def pose(t: float) -> np.ndarray:
@@ -153,7 +160,7 @@ def _guess(
         shift = stride * np.floor(t / period)
         q = stand.copy()
         q[0] = pelvis_x0 + velocity * t
-        q[1] = g["lateral_sway_m"] * np.cos(2 * np.pi * (t_wrapped - durations[0] / 2) / period)
+        q[1] = g.lateral_sway_m * np.cos(2 * np.pi * (t_wrapped - durations[0] / 2) / period)
         t0 = 0.0
         for i, dur in enumerate(durations):
             if t_wrapped <= t0 + dur or i == 3:
@@ -164,7 +171,7 @@ def _guess(
             x0, x1 = foot_x[side][i]
             x = x0 + (x1 - x0) * _smootherstep(tau) + shift
             swinging = CYCLE[i].single and CYCLE[i].swing == side
-            z = g["swing_height_m"] * np.sin(np.pi * tau) ** 2 if swinging else 0.0
+            z = g.swing_height_m * np.sin(np.pi * tau) ** 2 if swinging else 0.0
             q = ik.solve(q, side, pin.SE3(np.eye(3), np.array([x, y, z])))
         return q
 

@@ -2,9 +2,9 @@
 
 Each section of the file is a frozen dataclass below, read through the typed loader
 (`exotools.typed_config`): every key must be known, of its type and within its range, or the
-load fails naming the file and the key. The consumers (transcription, guess, solver, the
-library's record of its options) read plain tables, so `load_options` returns the validated
-options as a dict; `gait_options` returns them typed.
+load fails naming the file and the key. A library stores its options as plain tables, which
+`load_options` returns; `gait_options` gives them typed, the form the transcription, the guess
+and the solver read.
 """
 
 from __future__ import annotations

@@ -8,11 +8,15 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pydrake.solvers import IpoptSolver, MathematicalProgram, SnoptSolver, SolverOptions
 
 from exotools.errors import ExotoolsError
+
+if TYPE_CHECKING:
+    from gait_opt.options import Solver
 
 
 @dataclass(frozen=True)
@@ -64,49 +68,46 @@ def max_constraint_violation(prog: MathematicalProgram, x: np.ndarray) -> float:
     return worst
 
 
-def solve(prog: MathematicalProgram, options: dict) -> SolveReport:
-    """Solve with the configured solver ([solver] options), from the program's initial guess."""
-    name = options["name"].lower()
+def solve(
+    prog: MathematicalProgram, options: Solver, ipopt: dict[str, str | int | float] | None = None
+) -> SolveReport:
+    """Solve with the configured solver ([solver] options, and IPOPT's own `ipopt` options),
+    from the program's initial guess."""
+    name = options.name.lower()
     opts = SolverOptions()
     if name == "ipopt":
         solver = IpoptSolver()
-        if options.get("log_file"):
-            log = Path(options["log_file"])
-        else:  # IPOPT writes its iteration count only to a file
-            fd, tmp = tempfile.mkstemp(prefix="exotools_ipopt_", suffix=".txt")
-            os.close(fd)
-            log = Path(tmp)
+        # IPOPT writes its iteration count only to a file
+        fd, tmp = tempfile.mkstemp(prefix="exotools_ipopt_", suffix=".txt")
+        os.close(fd)
+        log = Path(tmp)
         sid = solver.solver_id()
-        opts.SetOption(sid, "max_iter", int(options["max_iterations"]))
-        opts.SetOption(sid, "tol", float(options["tolerance"]))
-        opts.SetOption(sid, "constr_viol_tol", float(options["constraint_tolerance"]))
-        opts.SetOption(sid, "dual_inf_tol", float(options["dual_tolerance"]))
-        opts.SetOption(sid, "compl_inf_tol", float(options["complementarity_tolerance"]))
+        opts.SetOption(sid, "max_iter", options.max_iterations)
+        opts.SetOption(sid, "tol", options.tolerance)
+        opts.SetOption(sid, "constr_viol_tol", options.constraint_tolerance)
+        opts.SetOption(sid, "dual_inf_tol", options.dual_tolerance)
+        opts.SetOption(sid, "compl_inf_tol", options.complementarity_tolerance)
         # an acceptable point is feasible to the constraint tolerance with its dual
         # infeasibility and complementarity below finite, stated bounds
-        opts.SetOption(sid, "acceptable_iter", int(options["acceptable_iterations"]))
-        opts.SetOption(sid, "acceptable_tol", float(options["acceptable_tolerance"]))
-        opts.SetOption(sid, "acceptable_dual_inf_tol", float(options["acceptable_dual_tolerance"]))
-        opts.SetOption(
-            sid, "acceptable_compl_inf_tol", float(options["acceptable_complementarity"])
-        )
-        opts.SetOption(sid, "acceptable_constr_viol_tol", float(options["constraint_tolerance"]))
-        for key, value in options.get("ipopt", {}).items():
+        opts.SetOption(sid, "acceptable_iter", options.acceptable_iterations)
+        opts.SetOption(sid, "acceptable_tol", options.acceptable_tolerance)
+        opts.SetOption(sid, "acceptable_dual_inf_tol", options.acceptable_dual_tolerance)
+        opts.SetOption(sid, "acceptable_compl_inf_tol", options.acceptable_complementarity)
+        opts.SetOption(sid, "acceptable_constr_viol_tol", options.constraint_tolerance)
+        for key, value in (ipopt or {}).items():
             opts.SetOption(sid, key, value)
-        if options.get("timing"):
-            opts.SetOption(sid, "print_timing_statistics", "yes")
         opts.SetOption(sid, "print_level", 0)
         opts.SetOption(sid, "output_file", str(log))
-        opts.SetOption(sid, "file_print_level", int(options.get("log_level", 3)))
+        opts.SetOption(sid, "file_print_level", 3)
     elif name == "snopt":
         solver = SnoptSolver()
         sid = solver.solver_id()
         log = None
-        opts.SetOption(sid, "Major iterations limit", int(options["max_iterations"]))
-        opts.SetOption(sid, "Major optimality tolerance", float(options["tolerance"]))
-        opts.SetOption(sid, "Major feasibility tolerance", float(options["constraint_tolerance"]))
+        opts.SetOption(sid, "Major iterations limit", options.max_iterations)
+        opts.SetOption(sid, "Major optimality tolerance", options.tolerance)
+        opts.SetOption(sid, "Major feasibility tolerance", options.constraint_tolerance)
     else:
-        raise ExotoolsError(f"unknown solver {options['name']!r} (ipopt or snopt)")
+        raise ExotoolsError(f"unknown solver {options.name!r} (ipopt or snopt)")
     start = time.perf_counter()
     result = solver.Solve(prog, prog.initial_guess(), opts)
     elapsed = time.perf_counter() - start
@@ -115,8 +116,7 @@ def solve(prog: MathematicalProgram, options: dict) -> SolveReport:
     if name == "ipopt":
         status = result.get_solver_details().ConvertStatusToString()
         text = log.read_text(errors="replace") if log.exists() else ""
-        if not options.get("log_file"):
-            log.unlink(missing_ok=True)
+        log.unlink(missing_ok=True)
         found = re.findall(r"Number of Iterations\.+:\s*(\d+)", text)
         iterations = int(found[-1]) if found else -1
         dual = _final_measure(text, "Dual infeasibility")

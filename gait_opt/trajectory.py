@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from gait_opt.hybrid import CYCLE
+
+if TYPE_CHECKING:
+    from gait_opt.options import GaitOptions
 
 
 @dataclass
@@ -50,9 +54,7 @@ class GaitTrajectory:
         return float(self.domains[-1].q[-1, 0] - self.domains[0].q[0, 0])
 
 
-def knot_counts(options: dict) -> list[int]:
+def knot_counts(options: GaitOptions) -> list[int]:
     """Knots per domain of the cycle."""
-    tr = options["transcription"]
-    return [
-        tr["knots_single_support"] if dom.single else tr["knots_double_support"] for dom in CYCLE
-    ]
+    tr = options.transcription
+    return [tr.knots_single_support if dom.single else tr.knots_double_support for dom in CYCLE]

@@ -38,7 +38,7 @@ from gait_opt.hybrid import CYCLE, transition
 from gait_opt.knot_functions import KnotFunctions, SoleGeometry
 from gait_opt.knot_layout import KnotLayout
 from gait_opt.mirror import SWAP, Mirror
-from gait_opt.options import Effort
+from gait_opt.options import GaitOptions
 from gait_opt.trajectory import GaitTrajectory, knot_counts
 
 
@@ -64,7 +64,7 @@ class GaitProblem:
         self,
         model: pin.Model,
         contact: ContactModel,
-        options: dict,
+        options: GaitOptions,
         velocity: float,
         reference: GaitTrajectory,
         dynamics: cf.DynamicsFunction | None = None,
@@ -79,21 +79,16 @@ class GaitProblem:
         self.nv, self.nu = model.nv, model.nv - 6
         self.weight = sum(i.mass for i in model.inertias) * GRAVITY
         self.mass = self.weight / GRAVITY
-        self.u_scale = float(options["cost"]["torque_scale_nm"])
+        self.u_scale = options.cost.torque_scale_nm
         self.mirror = self._mirror_if_symmetric()
         self.domains = CYCLE[:2] if self.mirror is not None else CYCLE
         self.counts = knot_counts(options)[: len(self.domains)]
-        method = options["transcription"]["method"]
-        if method not in ("trapezoidal", "hermite_simpson"):
-            raise ExotoolsError(
-                f"gait option transcription.method = {method!r}: trapezoidal or hermite_simpson"
-            )
-        if method == "hermite_simpson" and any(n % 2 == 0 for n in self.counts):
+        if self.hermite_simpson and any(n % 2 == 0 for n in self.counts):
             raise ExotoolsError(
                 "gait option transcription.method = 'hermite_simpson' needs an odd number of "
                 f"knots per domain (pairs of intervals), got {self.counts}"
             )
-        self.degrees = [min(int(options["bezier"]["degree"]), n - 1) for n in self.counts]
+        self.degrees = [min(options.bezier.degree, n - 1) for n in self.counts]
         self.prog = MathematicalProgram()
         self._probe_rng = np.random.default_rng(0)
         self.layout = KnotLayout(
@@ -127,7 +122,7 @@ class GaitProblem:
     def _mirror_if_symmetric(self) -> Mirror | None:
         """The left/right mirror, when the options ask for a half cycle and the model is its
         own mirror image (else the whole cycle is transcribed)."""
-        if not self.options["transcription"]["half_cycle"]:
+        if not self.options.transcription.half_cycle:
             return None
         try:
             mirror = Mirror(self.model)
@@ -138,7 +133,7 @@ class GaitProblem:
     @property
     def hermite_simpson(self) -> bool:
         """Whether the transcription is Hermite–Simpson (else trapezoidal)."""
-        return self.options["transcription"]["method"] == "hermite_simpson"
+        return self.options.transcription.method == "hermite_simpson"
 
     def _sole_jacobian(self, q: np.ndarray, side: str) -> np.ndarray:
         data = self.kf.data
@@ -179,7 +174,7 @@ class GaitProblem:
     def cone(self) -> np.ndarray:
         """The wrench-cone rows A (A w ≤ 0), centre of pressure kept the margin inside, with
         the friction pyramid inscribed in Coulomb's cone (μ/√2: its corners lie on the cone)."""
-        margin = self.options["contact"]["zmp_margin_m"]
+        margin = self.options.contact.zmp_margin_m
         return wrench_cone_matrix(
             self.contact.friction / np.sqrt(2.0),
             self.contact.half_length - margin,
@@ -189,12 +184,12 @@ class GaitProblem:
     # ------------------------------------------------------------------ bounds
     def _effort_reserve(self) -> np.ndarray:
         """Per actuated joint, the share of its limit `[effort]` keeps out of the plan."""
-        return Effort(**self.options["effort"]).for_joints(list(self.model.names[2:]))
+        return self.options.effort.for_joints(list(self.model.names[2:]))
 
     def _add_bounds(self) -> None:
-        prog, model, tr = self.prog, self.model, self.options["transcription"]
+        prog, model, tr = self.prog, self.model, self.options.transcription
         for d, dom in enumerate(self.domains):
-            lo, hi = tr["single_support_duration_s" if dom.single else "double_support_duration_s"]
+            lo, hi = tr.single_support_duration_s if dom.single else tr.double_support_duration_s
             prog.AddBoundingBoxConstraint(lo, hi, self.layout.T[d])
         for d, n in enumerate(self.counts):
             prog.AddLinearEqualityConstraint(
@@ -204,7 +199,7 @@ class GaitProblem:
                 prog.AddLinearEqualityConstraint(
                     self.layout.h[d, k][0] - self.layout.h[d, k + 1][0], 0.0
                 )
-        if tr["symmetric_durations"] and self.mirror is None:  # the mirror makes them so
+        if tr.symmetric_durations and self.mirror is None:  # the mirror makes them so
             prog.AddLinearEqualityConstraint(self.layout.T[0] - self.layout.T[2], 0.0)
             prog.AddLinearEqualityConstraint(self.layout.T[1] - self.layout.T[3], 0.0)
         prog.AddBoundingBoxConstraint(
@@ -243,12 +238,12 @@ class GaitProblem:
         """With `[contact] even_transfer`: at knot k of the double support d, the leading sole
         carries k / (n − 1) of the two soles' normal load, give or take
         `transfer_band_intervals` of one interval's share. Linear in the wrenches."""
-        c = self.options["contact"]
-        if not c["even_transfer"]:
+        c = self.options.contact
+        if not c.even_transfer:
             return
         knots = self.layout.knots[d]
         n = len(knots)
-        band = c["transfer_band_intervals"] / (n - 1)
+        band = c.transfer_band_intervals / (n - 1)
         leading = SWAP[lifting]
         for knot in knots:
             share = knot.k / (n - 1)
@@ -286,16 +281,18 @@ class GaitProblem:
         Bezier rates (what the controller tracks; 0: free), and within
         `max_rate_gap_at_liftoff_rad_s` at a lift-off, where both domains share the knot: the
         tracked rate is continuous there to twice that bound, as the physical velocity is."""
-        bezier_options = self.options["bezier"]
+        bezier_options = self.options.bezier
         for d, knots in enumerate(self.layout.knots):
             n = len(knots)
             liftoff_in = transition((d - 1) % len(CYCLE))[0] == "liftoff"
             liftoff_out = transition(d)[0] == "liftoff"
             for knot in knots:
                 at_liftoff = (knot.k == 0 and liftoff_in) or (knot.k == n - 1 and liftoff_out)
-                bound = bezier_options[
-                    "max_rate_gap_at_liftoff_rad_s" if at_liftoff else "max_rate_gap_rad_s"
-                ]
+                bound = (
+                    bezier_options.max_rate_gap_at_liftoff_rad_s
+                    if at_liftoff
+                    else bezier_options.max_rate_gap_rad_s
+                )
                 if bound == 0.0:
                     continue  # off
                 fn = cf.KnotRatesOnCurve(self.degrees[d], knot.k / (n - 1), self.nu, n - 1)
@@ -307,7 +304,7 @@ class GaitProblem:
     def _add_curves_follow_knots(self) -> None:
         """At every mid-interval, each curve within `[bezier] max_between_knots_rad` of the
         cubic Hermite through the knots' angles and rates (the check's `bezier_between`)."""
-        bound = self.options["bezier"]["max_between_knots_rad"]
+        bound = self.options.bezier.max_between_knots_rad
         for d, knots in enumerate(self.layout.knots):
             n = len(knots)
             for k in range(n - 1):
@@ -398,7 +395,7 @@ class GaitProblem:
 
     # ------------------------------------------------------------------ switches
     def _add_transitions(self) -> None:
-        swing = self.options["swing"]
+        swing = self.options.swing
         for d in range(len(self.domains) - 1):  # the last switch closes the cycle
             kind, side = transition(d)
             if kind != "impact":
@@ -410,7 +407,7 @@ class GaitProblem:
             self._bind_equal(fn, self.nv, [dq, vm, vp, self.layout.impulse[d]], d)
             self._bind(
                 cf.TouchdownSpeed(chart, self.kf, side),
-                [-swing["max_impact_speed_m_s"]],
+                [-swing.max_impact_speed_m_s],
                 [0.0],
                 [dq, vm],
                 d,
@@ -449,8 +446,8 @@ class GaitProblem:
 
     # ------------------------------------------------------------------ swing and torso
     def _add_swing_and_torso(self) -> None:
-        torso = self.options["torso"]
-        bound = np.radians([torso["max_roll_deg"], torso["max_pitch_deg"], torso["max_yaw_deg"]])
+        torso = self.options.torso
+        bound = np.radians([torso.max_roll_deg, torso.max_pitch_deg, torso.max_yaw_deg])
         first = self.layout.knots[0][0].config
         for c, chart in enumerate(self.layout.charts):
             if c != first:
@@ -464,10 +461,10 @@ class GaitProblem:
         and every corner of the other sole beyond the reference sole's edge by the minimum
         gap. Each sample's joint angles are variables tied to the curves by linear rows, so
         no constraint row spans a whole domain's coefficients."""
-        swing, dom = self.options["swing"], self.domains[d]
+        swing, dom = self.options.swing, self.domains[d]
         knots = self.layout.knots[d]
         n = len(knots)
-        edge = self.contact.half_width + swing["min_sole_gap_m"]
+        edge = self.contact.half_width + swing.min_sole_gap_m
         q_base = self.layout.charts[knots[0].config].q_ref
         zero = np.zeros(self.nu)
         per = self.between(d) + 1
@@ -476,10 +473,14 @@ class GaitProblem:
             lb, ub = [], []
             if dom.single:
                 inside = 0.0 < t < 1.0  # at the ends the sole is a stance sole, flat
-                lb += [swing_floor(swing, t) if inside else -np.inf] * 4 + [-np.inf]
-                ub += [np.inf] * 4 + [swing_ceiling(swing, t) if inside else np.inf]
-            lb += [swing["min_lateral_gap_m"]] + [edge] * 4
-            ub += [swing["max_lateral_gap_m"]] + [np.inf] * 4
+                lb += [swing_floor(swing.min_height_peak_m, t) if inside else -np.inf] * 4 + [
+                    -np.inf
+                ]
+                ub += [np.inf] * 4 + [
+                    swing_ceiling(swing.max_height_peak_m, t) if inside else np.inf
+                ]
+            lb += [swing.min_lateral_gap_m] + [edge] * 4
+            ub += [swing.max_lateral_gap_m] + [np.inf] * 4
             if i % per == 0:  # a knot: its own joint angles
                 c = knots[i // per].config
                 block, offset = self.layout.dq[c][6:], self.layout.charts[c].q_ref[7:]
@@ -492,7 +493,7 @@ class GaitProblem:
         """Curve samples inside each knot interval of domain d: `[swing]
         samples_between_knots` in single support; none in double support, where both soles
         are held flat at every knot and the curves barely move them between."""
-        return self.options["swing"]["samples_between_knots"] if self.domains[d].single else 0
+        return self.options.swing.samples_between_knots if self.domains[d].single else 0
 
     def _declare_curve_samples(self) -> None:
         """Joint-angle variables at the curve samples between the knots, y = B(τ) α."""
@@ -518,12 +519,12 @@ class GaitProblem:
     # ------------------------------------------------------------------ costs
     def _add_costs(self) -> None:
         """Mean over the cycle of ||u/u_scale||² (+ small ||a||²), and the relaxation slack."""
-        cost = self.options["cost"]
+        cost = self.options.cost
         for knot in self.layout.all_knots():
             n = self.counts[knot.domain]
             edge = self._quadrature_weight(knot.k, n)
             h = self.layout.h[knot.domain, min(knot.k, n - 2)]
-            fn = cf.KnotEffort(cost["torque_weight"], cost["acceleration_weight"], edge)
+            fn = cf.KnotEffort(cost.torque_weight, cost.acceleration_weight, edge)
             blocks = [knot.u, knot.a, h, self.layout.T]
             binding = self.prog.AddCost(
                 scalar_cost_evaluator(fn, [len(b) for b in blocks]), np.concatenate(blocks)
@@ -531,7 +532,7 @@ class GaitProblem:
             binding.evaluator().set_description(f"{fn.name}[{knot.domain},{knot.k}]")
         slack = np.concatenate([np.concatenate(pair) for pair in self.layout.slack.values()])
         self.prog.AddQuadraticCost(
-            cost["slack_weight"] * np.eye(len(slack)), np.zeros(len(slack)), slack, is_convex=True
+            cost.slack_weight * np.eye(len(slack)), np.zeros(len(slack)), slack, is_convex=True
         )
 
     def _quadrature_weight(self, k: int, n: int) -> float:

@@ -12,7 +12,7 @@ from exotools.gait.bezier import evaluate, fit
 from exotools.gait.cone import cone_violation, wrench_cone_matrix
 from gait_opt.initial_guess import StepOutOfReachError, initial_guess
 from gait_opt.knot_functions import KnotFunctions, SoleGeometry
-from gait_opt.options import load_options
+from gait_opt.options import gait_options, load_options
 from gait_opt.transcription import ContactModel, GaitProblem
 from tests.conftest import random_configuration
 
@@ -33,7 +33,7 @@ def soles(pin_model):
 
 @pytest.fixture(scope="module")
 def coarse_problem(pin_model, soles):
-    options = load_options(overrides=COARSE)
+    options, _ = gait_options(load_options(overrides=COARSE))
     guess = initial_guess(pin_model, soles, 0.15, options)
     return GaitProblem(pin_model, ContactModel(soles, 0.1375, 0.0595, 0.7), options, 0.15, guess)
 
@@ -128,12 +128,14 @@ def test_knot_function_jacobians_match_finite_differences(pin_model, soles):
 
 @pytest.fixture(scope="module")
 def coarse_hermite_simpson(pin_model, soles):
-    options = load_options(
-        overrides={
-            **COARSE,
-            "transcription.method": "hermite_simpson",
-            "transcription.knots_single_support": 5,
-        }
+    options, _ = gait_options(
+        load_options(
+            overrides={
+                **COARSE,
+                "transcription.method": "hermite_simpson",
+                "transcription.knots_single_support": 5,
+            }
+        )
     )
     guess = initial_guess(pin_model, soles, 0.15, options)
     return GaitProblem(pin_model, ContactModel(soles, 0.1375, 0.0595, 0.7), options, 0.15, guess)
@@ -321,7 +323,7 @@ def test_bezier_fit_keeps_the_ends_and_reports_its_error():
 def test_hermite_simpson_needs_odd_knot_counts(pin_model, soles):
     from exotools.errors import ExotoolsError
 
-    options = load_options(overrides={"transcription.method": "hermite_simpson"})  # 8 / 4
+    options, _ = gait_options(load_options(overrides={"transcription.method": "hermite_simpson"}))
     guess = initial_guess(pin_model, soles, 0.15, options)
     with pytest.raises(ExotoolsError, match="odd number of knots"):
         GaitProblem(pin_model, ContactModel(soles, 0.1375, 0.0595, 0.7), options, 0.15, guess)
@@ -329,7 +331,7 @@ def test_hermite_simpson_needs_odd_knot_counts(pin_model, soles):
 
 def test_unreachable_speed_is_reported_not_guessed(pin_model, soles):
     with pytest.raises(StepOutOfReachError, match="shortest allowed step time"):
-        initial_guess(pin_model, soles, 2.0, load_options())
+        initial_guess(pin_model, soles, 2.0, gait_options(load_options())[0])
 
 
 def test_mirror_is_an_automorphism_and_detects_an_asymmetric_model(pin_model, soles):
@@ -362,7 +364,9 @@ def test_the_effort_reserve_bounds_every_knot_torque(pin_model, soles):
     """With `[effort]` reserves, every knot's torque variable is bounded at (1 - reserve) of its
     joint's limit, per joint role; a joint outside the six roles is refused by name."""
     reserve = {"ankle_frontal": 0.75, "knee": 0.25}
-    options = load_options(overrides={**COARSE, **{f"effort.{k}": v for k, v in reserve.items()}})
+    options, _ = gait_options(
+        load_options(overrides={**COARSE, **{f"effort.{k}": v for k, v in reserve.items()}})
+    )
     guess = initial_guess(pin_model, soles, 0.15, options)
     problem = GaitProblem(pin_model, ContactModel(soles, 0.1375, 0.0595, 0.7), options, 0.15, guess)
     names = list(pin_model.names[2:])

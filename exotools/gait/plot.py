@@ -125,8 +125,20 @@ def plot_gait(library: GaitLibrary, gait: Gait, path: Path) -> None:
         (line,) = ax.plot(dense, lowest, "-", lw=1.2, label=f"{side} sole ({d.name})")
         ax.plot(tau, _lowest_swing_corner(checker, d, tau), "o", ms=3, color=line.get_color())
     if swing:
-        ax.plot(dense, swing_floor(swing, dense), "k--", lw=1, label="h_min (corners)")
-        ax.plot(dense, swing_ceiling(swing, dense), "k:", lw=1, label="h_max (centre)")
+        ax.plot(
+            dense,
+            swing_floor(swing["min_height_peak_m"], dense),
+            "k--",
+            lw=1,
+            label="h_min (corners)",
+        )
+        ax.plot(
+            dense,
+            swing_ceiling(swing["max_height_peak_m"], dense),
+            "k:",
+            lw=1,
+            label="h_max (centre)",
+        )
     ax.set(
         title="lowest swing-sole corner on the curves (dots: knots)",
         xlabel="phase τ of the single support",

@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 
 
-def swing_floor(swing: dict, tau):
+def swing_floor(min_height_peak_m: float, tau):
     """h_min(τ): the lowest a swing-sole corner may be, in the stance sole's frame."""
-    return swing["min_height_peak_m"] * np.sin(np.pi * tau) ** 2
+    return min_height_peak_m * np.sin(np.pi * tau) ** 2
 
 
-def swing_ceiling(swing: dict, tau):
+def swing_ceiling(max_height_peak_m: float, tau):
     """h_max(τ): the highest the swing sole's centre may be, in the stance sole's frame."""
-    return swing["max_height_peak_m"] * np.sin(np.pi * tau) + 0.005
+    return max_height_peak_m * np.sin(np.pi * tau) + 0.005
