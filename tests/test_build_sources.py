@@ -20,21 +20,19 @@ PROJECT = ("exotools", "gait_opt", "controllers")
 
 
 @pytest.fixture(scope="module")
-def two_builds(tmp_path_factory) -> tuple[Path, Path, str]:
-    """Two `exotools gait build` runs of one gait (0.15 m/s) at this commit, the first one
-    with `-X importtime` (every module it imports, its workers' too, on stderr)."""
+def two_builds(tmp_path_factory, library_file) -> tuple[Path, Path, str]:
+    """Two builds of one gait (0.15 m/s) at this commit: `exotools gait build` with
+    `-X importtime` (every module it imports, its workers' too, on stderr), and the session's
+    library, built through the Python API with the same defaults."""
     folder = tmp_path_factory.mktemp("builds")
-    runs = []
-    for name, flags in (("first", ["-X", "importtime"]), ("second", [])):
-        out = folder / f"{name}.json"
-        r = subprocess.run(
-            [sys.executable, *flags, "-m", "exotools.cli.main", "gait", "build",
-             "--velocities", "0.15", "-o", str(out)],
-            capture_output=True, text=True, timeout=900, cwd=folder,
-        )  # fmt: skip
-        assert r.returncode == 0, r.stderr[-2000:]
-        runs.append((out, r.stderr))
-    return runs[0][0], runs[1][0], runs[0][1]
+    out = folder / "first.json"
+    r = subprocess.run(
+        [sys.executable, "-X", "importtime", "-m", "exotools.cli.main", "gait", "build",
+         "--velocities", "0.15", "-o", str(out)],
+        capture_output=True, text=True, timeout=900, cwd=folder,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr[-2000:]
+    return out, library_file, r.stderr
 
 
 def test_two_builds_share_the_content_hash_not_the_file_hash(two_builds):
