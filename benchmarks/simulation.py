@@ -37,12 +37,16 @@ import time
 from pathlib import Path
 
 import numpy as np
-from pydrake.common import RandomGenerator
+from pydrake.common import RandomDistribution, RandomGenerator
+from pydrake.common.value import AbstractValue
+from pydrake.multibody.plant import ContactResults
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
-from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
+from pydrake.systems.primitives import ConstantVectorSource, RandomSource, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
+from controllers.imu import add_pelvis_imu
+from controllers.sensing import JointEncoders
 from exotools.conventions import StateConverter
 from exotools.model.loaders import load_pinocchio
 from exotools.simulation.closed_loop import initial_state, run_simulation
@@ -51,6 +55,25 @@ from exotools.simulation.diagram import add_plant, build_simulation
 from exotools.simulation.scenario import ResolvedScenario, resolve, scenario_from_table
 
 VELOCITY = 0.15
+
+
+class ContactResultsReader(LeafSystem):
+    """A Python system that reads the plant's contact results at every tick, as the sole
+    sensors do, and keeps only how many contacts there are."""
+
+    def __init__(self, period: float):
+        """One abstract input (the contact results), one discrete state, one periodic update."""
+        super().__init__()
+        self.results_port = self.DeclareAbstractInputPort(
+            "contact_results", AbstractValue.Make(ContactResults())
+        )
+        self._kept = self.DeclareDiscreteState(1)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+
+    def _update(self, context, discrete_state) -> EventStatus:
+        count = self.results_port.Eval(context).num_point_pair_contacts()
+        discrete_state.get_mutable_vector(self._kept).SetAtIndex(0, count)
+        return EventStatus.Succeeded()
 
 
 class IdlePythonSystem(LeafSystem):
@@ -81,10 +104,15 @@ def plant_alone(
     desired: np.ndarray,
     duration: float,
     idle_python_systems: int = 0,
+    sensors: bool = False,
 ):
     """Real-time factor of the run's plant, servo and drive losses replaying `desired` (a
     zero-order hold), with `idle_python_systems` IdlePythonSystems beside it, and the final
-    Drake state it reaches."""
+    Drake state it reaches. With `sensors`, the closed loop's sensors that are Drake systems
+    (the encoders, the IMU and their seeded noise) are there too, each read at every tick by an
+    idle Python system as the controller and the EKF read them, and the contact results are
+    read at every tick by a Python system, as the sole sensors read them: three Python systems,
+    as in the closed loop with the InEKF, doing no work of their own."""
     s, library, urdf = resolved.scenario, resolved.library, resolved.urdf
     builder = DiagramBuilder()
     plant, _, instance = add_plant(
@@ -103,6 +131,21 @@ def plant_alone(
     for _ in range(idle_python_systems):
         idle = builder.AddSystem(IdlePythonSystem(plant.num_multibody_states(), s.time_step_s))
         builder.Connect(plant.get_state_output_port(), idle.state_port)
+    if sensors:
+        settings, dt = resolved.estimator_settings, s.time_step_s
+        enc = settings.encoders
+        encoders = builder.AddSystem(
+            JointEncoders(converter, enc.angle_std_rad, enc.resolution_rad, enc.rate_std_rad_s)
+        )
+        builder.Connect(plant.get_state_output_port(), encoders.plant_state_port)
+        white = RandomSource(RandomDistribution.kGaussian, encoders.white_port.size(), dt)
+        builder.Connect(builder.AddSystem(white).get_output_port(), encoders.white_port)
+        imu = add_pelvis_imu(builder, plant, settings.imu, dt, np.zeros(6))
+        for port in (encoders.joint_state_port, imu.imu_port):
+            reader = builder.AddSystem(IdlePythonSystem(port.size(), dt))
+            builder.Connect(port, reader.state_port)
+        contact = builder.AddSystem(ContactResultsReader(dt))
+        builder.Connect(plant.get_contact_results_output_port(), contact.results_port)
     diagram = builder.Build()
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
@@ -213,6 +256,7 @@ def main() -> None:
     factor, final = plant_alone(truth_run, times, desired, args.duration)
     replayed = np.max(np.abs(final - truth.logs["plant_state"][1][-1]))
     idle = {k: plant_alone(truth_run, times, desired, args.duration, k)[0] for k in (1, 3)}
+    sensed = plant_alone(truth_run, times, desired, args.duration, sensors=True)[0]
     print(f"walk from rest at {VELOCITY} m/s, {args.duration:g} s, plant at 1 kHz:")
     print(
         f"  plant and servo alone (replay)    real-time factor {factor:5.2f}"
@@ -254,6 +298,13 @@ def main() -> None:
     print(
         f"floor with the InEKF: the plant, three idle Python systems and the systems' own work "
         f"per tick = {floor:.2f}x the plant alone (target 1.6x)"
+    )
+    sensed_tick = 1e3 / sensed
+    print(
+        f"the replay + the closed loop's Drake sensors (encoders, IMU, noise) and contact "
+        f"results, read by three idle Python systems: {sensed_tick:.0f} us per tick = "
+        f"{factor / sensed:.2f}x the plant alone; with the controller's own dispatch and the "
+        f"systems' own work: {(sensed_tick + idle_tick + own * 1e6) / plant_tick:.2f}x"
     )
     call_table(resolved["InEKF + adaptive"], min(args.duration, 3.0))
 
