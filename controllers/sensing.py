@@ -106,10 +106,20 @@ class PelvisTruth(LeafSystem):
         self.plant_state_port = self.DeclareVectorInputPort(
             "plant_state", converter.nq + converter.nv
         )
-        self.pelvis_port = self.DeclareVectorOutputPort("pelvis", 12, self._calc)
-        self.velocity_port = self.DeclareVectorOutputPort("velocity", 3, self._calc_velocity)
-        self.torso_port = self.DeclareVectorOutputPort("torso", 2, self._calc_torso)
-        self.yaw_port = self.DeclareVectorOutputPort("yaw", 1, self._calc_yaw)
+        # each output is a function of the plant's state alone
+        state = {self.plant_state_port.ticket()}
+        self.pelvis_port = self.DeclareVectorOutputPort(
+            "pelvis", 12, self._calc, prerequisites_of_calc=state
+        )
+        self.velocity_port = self.DeclareVectorOutputPort(
+            "velocity", 3, self._calc_velocity, prerequisites_of_calc=state
+        )
+        self.torso_port = self.DeclareVectorOutputPort(
+            "torso", 2, self._calc_torso, prerequisites_of_calc=state
+        )
+        self.yaw_port = self.DeclareVectorOutputPort(
+            "yaw", 1, self._calc_yaw, prerequisites_of_calc=state
+        )
 
     def _calc(self, context, output: BasicVector) -> None:
         q, v = self._conv.x_from_drake(self.plant_state_port.Eval(context))
