@@ -51,13 +51,6 @@ class Range:
             raise ExotoolsError(f"{where} must be in {bounds}{unit}, not {value!r}")
 
 
-#: a positive length within 2 m, a signed one within ±2 m: the sizes of a person-sized frame
-PositiveLength = Annotated[float, Range(0.0, 2.0, open_low=True, unit="m")]
-SignedLength = Annotated[float, Range(-2.0, 2.0, unit="m")]
-#: a share of a whole, in (0, 1]
-Fraction = Annotated[float, Range(0.0, 1.0, open_low=True)]
-
-
 def require(condition: bool, message: str) -> None:
     """Raise ExotoolsError(message) unless `condition`."""
     if not condition:

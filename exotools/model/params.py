@@ -16,14 +16,7 @@ from typing import Annotated, Literal
 from exotools import paths
 from exotools.constants import JOINT_ROLES, SIDES
 from exotools.errors import ModelError
-from exotools.typed_config import (
-    Fraction,
-    PositiveLength,
-    Range,
-    SignedLength,
-    load,
-    require,
-)
+from exotools.typed_config import Range, load, require
 
 LinkRole = Literal["pelvis", "hip_frontal", "hip_transverse", "thigh", "shin", "ankle", "foot"]
 LINK_ROLES: tuple[str, ...] = typing.get_args(LinkRole)
@@ -44,9 +37,10 @@ PATIENT_HEIGHT_BOUNDS_M = (0.5, 2.75)
 PELVIS_MASS_DELTA_MAX_KG = 300.0
 #: Largest shift of the pelvis COM, m: half a metre from the pelvis is outside body and frame.
 PELVIS_COM_OFFSET_MAX_M = 0.5
-# Device-file bounds, generous for any person-sized frame (lengths and offsets: within 2 m,
-# typed_config's `PositiveLength` and `SignedLength`): frame mass in kg, joint limits in degrees, efforts in N·m, speeds in rad/s; link masses are
+# Device-file bounds, generous for any person-sized frame: lengths and offsets in metres,
+# frame mass in kg, joint limits in degrees, efforts in N·m, speeds in rad/s; link masses are
 # proportions, so only their ratios matter.
+_LENGTH_MAX_M = 2.0
 _DEVICE_MASS_MAX_KG = 1000.0
 #: an exoskeleton's frame weighs kilograms (ATALANTE's 75): below 1 kg a mass is a typo, and a
 #: 1e-300 kg frame gives links no inertia
@@ -72,6 +66,11 @@ class ModelValueError(ModelError):
         self.field = field
 
 
+#: a positive length within 2 m, a signed one within ±2 m: the sizes of a person-sized frame
+PositiveLength = Annotated[float, Range(0.0, _LENGTH_MAX_M, open_low=True, unit="m")]
+SignedLength = Annotated[float, Range(-_LENGTH_MAX_M, _LENGTH_MAX_M, unit="m")]
+#: a share of a whole, in (0, 1]
+Fraction = Annotated[float, Range(0.0, 1.0, open_low=True)]
 #: a link's mass proportion (only the ratios matter), an angle in degrees, an effort, a speed
 _Proportion = Annotated[float, Range(0.0, _MASS_PROPORTION_MAX, open_low=True)]
 _Degrees = Annotated[float, Range(-_JOINT_LIMIT_MAX_DEG, _JOINT_LIMIT_MAX_DEG, unit="deg")]
