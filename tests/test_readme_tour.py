@@ -17,11 +17,11 @@ SMALL = (
     (r"--duration \d+", "--duration 0.4"),
     (r"--push 30:0\.1:-200", "--push 0.2:0.1:-200"),
     (r"studies/speeds\.toml", "tiny_study.toml"),
-    # one finite-difference size, straight from the orbit: the command's own test covers the
-    # warm-up, Newton and the convergence check
+    # one finite-difference size, straight from the orbit, at a 2 ms step: the command's own
+    # test covers the warm-up, Newton and the convergence check
     (
         r"(gait stability out/library\.json --jobs 2)",
-        r"\1 --warmup-strides 0 --newton-iterations 0 --perturbations 3e-3",
+        r"\1 --warmup-strides 0 --newton-iterations 0 --perturbations 3e-3 --time-step 0.002",
     ),
 )
 

@@ -192,8 +192,9 @@ def test_gait_stability_command_stores_check_prints_and_plots(tmp_path):
     assert done.returncode == 0, done.stderr
     assert "fallen by" in done.stdout + done.stderr
     # the rigid plant walks it: a periodic record beside the device's, in the same file (one
-    # size and no warm-up, to keep the test short)
+    # size, no warm-up and a 2 ms step, to keep the test short)
     short = ["--warmup-strides", "0", "--newton-iterations", "0", "--perturbations", "3e-3"]
+    short += ["--time-step", "0.002"]
     done = run_exotools("gait", "stability", str(out), "--plant", "rigid", *short, "--jobs", "2")
     assert done.returncode == 0, done.stderr
     assert "<- kept" in done.stdout  # the convergence check, printed
