@@ -174,8 +174,10 @@ browser:
 		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; \
 	fi
 
+# the suite on every core (pytest-xdist), a test file per worker so that each module's
+# fixtures are built once; `pytest -m slow` runs the tests a benchmark covers
 test: install browser
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --dist loadfile
 
 lint: install
 	$(BIN)/ruff check .

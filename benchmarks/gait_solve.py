@@ -9,7 +9,12 @@ Prints, measured in this run, each against its target (docs/gait_optimization.md
   Drake MultibodyPlant<AutoDiffXd> backend;
 - one gait from the default guess (cold) and from a neighbour (warm), with IPOPT;
 - the 9-gait nominal library 0.05:0.25:0.025 with two jobs;
-- SNOPT per major iteration on the cold problem (capped).
+- SNOPT per major iteration on the cold problem (capped);
+- two builds of the 0.15 m/s library, by `exotools gait build` and through the Python API:
+  whether they share the content hash (tests/test_build_sources.py's `slow` test);
+- one coarse gait solved with either dynamics backend, Pinocchio's and Drake's
+  MultibodyPlant<AutoDiffXd>: their differences (period, cost, knots) and wall times (the
+  figure of tests/test_drake_dynamics.py's `slow` whole-gait test).
 
 With `--baseline DIR` (a checkout of an earlier commit, e.g. `git archive REV | tar -x -C DIR`)
 the same run first runs that tree's own benchmark, so both sets of figures come from one run on
@@ -32,6 +37,7 @@ from pydrake.autodiffutils import ExtractValue, InitializeAutoDiff
 from pydrake.solvers import MathematicalProgram
 
 from exotools.constants import SIDES
+from exotools.gait.library import GaitLibrary
 from exotools.model.loaders import load_pinocchio
 from exotools.model.params import nominal_spec
 from exotools.model.selection import exoskeleton
@@ -137,6 +143,58 @@ def solves(quick: bool) -> None:
     )
 
 
+def backends_agree() -> None:
+    """The same coarse gait with either dynamics backend: both are exact, so IPOPT takes the
+    same path up to round-off (what tests/test_drake_dynamics.py's slow test asserts)."""
+    outcomes = {}
+    for backend in ("pinocchio", "drake"):
+        options = load_options(
+            overrides={
+                "transcription.knots_single_support": 5,
+                "transcription.knots_double_support": 3,
+                "dynamics.backend": backend,
+            }
+        )
+        library = new_library(exoskeleton(nominal_spec()), options)
+        outcomes[backend] = solve_gait(
+            library, load_pinocchio(library.model["urdf"]), options, 0.15
+        )
+    pin_run, drake_run = outcomes["pinocchio"], outcomes["drake"]
+    print("coarse gait (5 + 3 knots), either dynamics backend:")
+    for name, run in outcomes.items():
+        print(f"  {name:9s} {run.line()}")
+    if pin_run.gait is None or drake_run.gait is None:
+        return
+    pairs = list(zip(pin_run.gait.domains, drake_run.gait.domains, strict=True))
+    dq = max(np.max(np.abs(np.asarray(a.knots["q"]) - b.knots["q"])) for a, b in pairs)
+    du = max(np.max(np.abs(np.asarray(a.knots["u"]) - b.knots["u"])) for a, b in pairs)
+    print(
+        f"  Drake - Pinocchio: period {drake_run.gait.period - pin_run.gait.period:+.1e} s "
+        f"(test: |.| <= 1e-3), cost {drake_run.report.cost / pin_run.report.cost - 1:+.1e} "
+        f"(<= 1e-3), q {dq:.1e} rad (< 5e-3), u {du:.1e} N·m (< 5); wall time "
+        f"{drake_run.wall_time_s / pin_run.wall_time_s:.1f}x Pinocchio's"
+    )
+
+
+def two_builds() -> None:
+    """The 0.15 m/s library built twice, by the command line and through the API: the same
+    content hash, different files (the solver's wall times)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        cli, api = Path(tmp) / "cli.json", Path(tmp) / "api.json"
+        command = [sys.executable, "-m", "exotools.cli.main", "gait", "build"]
+        subprocess.run([*command, "--velocities", "0.15", "-o", str(cli)], check=True,
+                       capture_output=True)  # fmt: skip
+        build_library(new_library(exoskeleton(nominal_spec()), load_options()), [0.15], api)
+        a, b = GaitLibrary.load(cli), GaitLibrary.load(api)
+        same = a.content_sha256() == b.content_sha256()
+        print(
+            f"two builds of 0.15 m/s (command line, API): content hash "
+            f"{a.content_sha256()[:12]} and {b.content_sha256()[:12]}: "
+            f"{'the same' if same else 'DIFFERENT'}; files "
+            f"{'differ' if cli.read_bytes() != api.read_bytes() else 'identical'}"
+        )
+
+
 def library_build() -> None:
     """The 9-gait nominal library with two jobs, timed end to end."""
     library = new_library(exoskeleton(nominal_spec()), load_options())
@@ -173,6 +231,8 @@ def main() -> None:
         print("=== this tree ===", flush=True)
     dynamics_per_knot(200 if args.quick else 1000)
     solves(args.quick)
+    backends_agree()
+    two_builds()
     if not args.no_library:
         library_build()
 

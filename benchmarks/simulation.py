@@ -1,6 +1,7 @@
 """Closed-loop simulation performance, measured in one run on this machine.
 
     .venv/bin/python benchmarks/simulation.py [--library results/library.json] [--duration 20]
+                                              [--baseline DIR]
 
 Every run is what a user runs: the Scenario's defaults (the device, the `paper` profile), from
 rest at 0.15 m/s on the committed library, which walks. Prints the real-time factor
@@ -25,6 +26,10 @@ for each of the project's functions and each Drake binding, its calls per tick a
 call (inflated by the profiler; the counts are exact), and the C++ time AdvanceTo spends
 outside every Python callback (the plant, Drake's primitives, the dispatch into Python).
 
+With `--baseline DIR` (a checkout of an earlier commit, e.g. `git archive REV | tar -x -C DIR`)
+that tree's own benchmark runs first, on the same library, so that both sets of figures come
+from one run on one machine state.
+
 Targets (docs/simulation.md, "Performance"): the closed loop at most 1.3x the plant alone on
 ground truth and 1.6x with the InEKF and the adaptive regulator; a real-time factor >= 3 with
 the InEKF; the EKF update <= 60 us, the controller <= 30 us.
@@ -33,6 +38,9 @@ the InEKF; the EKF update <= 60 us, the controller <= 30 us.
 from __future__ import annotations
 
 import argparse
+import os
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -239,7 +247,19 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--library", default="results/library.json")
     parser.add_argument("--duration", type=float, default=20.0)
+    parser.add_argument("--baseline", help="an earlier tree whose own benchmark runs first")
     args = parser.parse_args()
+    if args.baseline:
+        library = str(Path(args.library).resolve())
+        print(f"=== baseline: {args.baseline} ===", flush=True)
+        subprocess.run(
+            [sys.executable, "benchmarks/simulation.py", "--library", library,
+             "--duration", str(args.duration)],
+            cwd=args.baseline,
+            env={**os.environ, "PYTHONPATH": str(Path(args.baseline).resolve())},
+            check=False,
+        )  # fmt: skip
+        print("=== this tree ===", flush=True)
     runs, resolved = {}, {}
     for label, regulator, estimator in (
         ("ground truth + foot-placement", "foot-placement", "ground-truth"),

@@ -99,21 +99,34 @@ def _body_nodes(tree: ast.Module, functions: tuple[str, ...] = ()) -> list[ast.A
     return nodes
 
 
-class _NoTypeCheckingBlocks(ast.NodeTransformer):
-    """Drops `if TYPE_CHECKING:` blocks: what they import is for type checkers, never run."""
-
-    def visit_If(self, node: ast.If):
-        test = node.test
-        name = test.id if isinstance(test, ast.Name) else getattr(test, "attr", None)
-        if name == "TYPE_CHECKING":
-            return node.orelse or None
-        return self.generic_visit(node)
+def _is_type_checking(test: ast.expr) -> bool:
+    name = test.id if isinstance(test, ast.Name) else getattr(test, "attr", None)
+    return name == "TYPE_CHECKING"
 
 
-def _toml_names(tree: ast.Module) -> set[str]:
+def _without_type_checking(statements: list[ast.stmt]) -> list[ast.stmt]:
+    """The statements with every `if TYPE_CHECKING:` block dropped (its `else` kept), in
+    nested blocks too: what they import is for type checkers, never run. Only statement lists
+    are visited, not expressions, which keeps it cheap (make runs this on every call)."""
+    kept: list[ast.stmt] = []
+    for node in statements:
+        if isinstance(node, ast.If) and _is_type_checking(node.test):
+            kept += _without_type_checking(node.orelse)
+            continue
+        for field in ("body", "orelse", "finalbody"):
+            block = getattr(node, field, None)
+            if isinstance(block, list):
+                setattr(node, field, _without_type_checking(block))
+        for part in (*getattr(node, "handlers", ()), *getattr(node, "cases", ())):
+            part.body = _without_type_checking(part.body)
+        kept.append(node)
+    return kept
+
+
+def _toml_names(nodes) -> set[str]:
     return {
         node.value
-        for node in ast.walk(tree)
+        for node in nodes
         if isinstance(node, ast.Constant)
         and isinstance(node.value, str)
         and node.value.endswith(".toml")
@@ -150,10 +163,11 @@ def sources(entry: str) -> list[Path]:
         parts = module.split(".")
         todo += [(".".join(parts[:i]), "body") for i in range(1, len(parts))]
         tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
-        tree = _NoTypeCheckingBlocks().visit(tree)
+        tree.body = _without_type_checking(tree.body)
+        every_node = list(ast.walk(tree))
         is_package = path.name == "__init__.py"
         if mode == "full":
-            todo += [(m, "full") for m in sorted(_imported(ast.walk(tree), module, is_package))]
+            todo += [(m, "full") for m in sorted(_imported(every_node, module, is_package))]
         elif mode == "body":
             todo += [(m, "body") for m in sorted(_imported(_body_nodes(tree), module, is_package))]
         else:  # a dispatch module: what builds the parser, and the entry function
@@ -164,7 +178,7 @@ def sources(entry: str) -> list[Path]:
             if module == entry_module:
                 entry = _imported(_body_nodes(tree, (entry_function,)), module, is_package)
                 todo += [(m, "full") for m in sorted(entry)]
-        for name in _toml_names(tree):
+        for name in _toml_names(every_node):
             for folder in (path.parent, MODELS_DIR):
                 if (folder / name).is_file():
                     files.add(folder / name)

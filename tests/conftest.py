@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
 import subprocess
 import sys
@@ -14,10 +15,29 @@ import pytest
 from exotools.gait.library import GaitLibrary
 from exotools.model.loaders import load_pinocchio, make_plant
 from exotools.model.params import nominal_spec
-from exotools.model.selection import exoskeleton
 from exotools.model.urdf import build_urdf
-from gait_opt.library_build import build_library, new_library
-from gait_opt.options import load_options
+
+#: the files whose tests take longest (pytest --durations, 2-core machine), in that order.
+#: `make test` hands each worker whole files (pytest-xdist, --dist loadfile), in collection
+#: order; a long file handed out last leaves the other core idle while it runs, so these go
+#: first. A wrong or stale list costs only time.
+LONGEST_FILES = (
+    "test_readme_tour.py",
+    "test_simulation.py",
+    "test_build_sources.py",
+    "test_gait_library.py",
+    "test_stability.py",
+    "test_studies.py",
+    "test_robot_description.py",
+    "test_front_door.py",
+)
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    """The longest files first (LONGEST_FILES), every other file after them in its usual
+    order; the tests inside a file keep theirs."""
+    rank = {name: i for i, name in enumerate(LONGEST_FILES)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
 
 
 @pytest.fixture(scope="session")
@@ -65,13 +85,18 @@ def random_configuration(model: pin.Model, rng: np.random.Generator) -> np.ndarr
     return q
 
 
+#: the committed nominal library: what the studies, the benchmarks and the README walk
+COMMITTED_LIBRARY = Path(__file__).resolve().parents[1] / "results" / "library.json"
+
+
 @pytest.fixture(scope="session")
-def library_file(tmp_path_factory, spec) -> Path:
-    """A one-gait library at 0.15 m/s, built with the default options (~20 s)."""
-    path = tmp_path_factory.mktemp("library") / "library.json"
-    results = build_library(new_library(exoskeleton(spec), load_options()), [0.15], path)
-    assert results[0]["status"] == "solved", results[0]["line"]
-    return path
+def library_file(tmp_path_factory) -> Path:
+    """The committed library's 0.15 m/s gait alone in a library file: the tests walk the gait
+    users walk, and the suite does not solve it again (the builds themselves are tested in
+    tests/test_build_sources.py, tests/test_gait_library.py and the README tour)."""
+    committed = GaitLibrary.load(COMMITTED_LIBRARY)
+    one = dataclasses.replace(committed, gaits=[committed.gait(0.15)])
+    return one.save(tmp_path_factory.mktemp("library") / "library.json")
 
 
 @pytest.fixture(scope="session")

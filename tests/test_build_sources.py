@@ -3,27 +3,38 @@
 
 from __future__ import annotations
 
+import ast
 import json
 import os
 import re
 import shutil
 import subprocess
 import sys
+import textwrap
 from pathlib import Path
 
 import pytest
 
-from exotools.build_sources import ROOT, module_file, sources
+from exotools.build_sources import (
+    ROOT,
+    _imported,
+    _without_type_checking,
+    module_file,
+    sources,
+)
 from exotools.gait.library import GaitLibrary
+from exotools.model.params import nominal_spec
+from exotools.model.selection import exoskeleton
+from gait_opt.library_build import build_library, new_library
+from gait_opt.options import load_options
 
 PROJECT = ("exotools", "gait_opt", "controllers")
 
 
 @pytest.fixture(scope="module")
-def two_builds(tmp_path_factory, library_file) -> tuple[Path, Path, str]:
-    """Two builds of one gait (0.15 m/s) at this commit: `exotools gait build` with
-    `-X importtime` (every module it imports, its workers' too, on stderr), and the session's
-    library, built through the Python API with the same defaults."""
+def cli_build(tmp_path_factory) -> tuple[Path, str]:
+    """A build of one gait (0.15 m/s) at this commit by `exotools gait build` with
+    `-X importtime` (every module it imports, its workers' too, on stderr)."""
     folder = tmp_path_factory.mktemp("builds")
     out = folder / "first.json"
     r = subprocess.run(
@@ -32,11 +43,19 @@ def two_builds(tmp_path_factory, library_file) -> tuple[Path, Path, str]:
         capture_output=True, text=True, timeout=900, cwd=folder,
     )  # fmt: skip
     assert r.returncode == 0, r.stderr[-2000:]
-    return out, library_file, r.stderr
+    return out, r.stderr
 
 
-def test_two_builds_share_the_content_hash_not_the_file_hash(two_builds):
-    first, second, _ = two_builds
+@pytest.mark.slow
+def test_two_builds_share_the_content_hash_not_the_file_hash(cli_build, tmp_path):
+    """The CLI's build and one through the Python API with the same defaults (slow: a second
+    solve; benchmarks/gait_solve.py prints the same comparison)."""
+    first = cli_build[0]
+    second = tmp_path / "second.json"
+    results = build_library(
+        new_library(exoskeleton(nominal_spec()), load_options()), [0.15], second
+    )
+    assert results[0]["status"] == "solved", results[0]["line"]
     a, b = GaitLibrary.load(first), GaitLibrary.load(second)
     assert a.content_sha256() == b.content_sha256()
     assert json.loads(first.read_text())["content_sha256"] == a.content_sha256()
@@ -50,11 +69,11 @@ def test_two_builds_share_the_content_hash_not_the_file_hash(two_builds):
     assert r.returncode == 0 and "(the same)" in r.stdout and "0.15 m/s: identical" in r.stdout
 
 
-def test_every_module_a_build_imports_is_a_derived_source(two_builds):
+def test_every_module_a_build_imports_is_a_derived_source(cli_build):
     """The modules a real build imports (python -X importtime) are all in the derived list;
     so are the ones a hand-written list once missed."""
     imported = set()
-    for line in two_builds[2].splitlines():
+    for line in cli_build[1].splitlines():
         m = re.match(r"import time:\s+\d+\s+\|\s+\d+\s+\|\s+(\S+)", line)
         if m and m.group(1).split(".")[0] in PROJECT:
             imported.add(m.group(1))
@@ -98,3 +117,32 @@ def test_touching_any_source_or_the_options_rebuilds_the_library(tmp_path):
     for path in [*sources("gait-build"), "constraints.txt"]:
         assert "gait build" in dry_run("-W", str(path)), f"touching {path} rebuilds nothing"
     assert "gait build" in dry_run("LIBRARY_ARGS=--velocities 0.1:0.2:0.05")
+
+
+def test_imports_under_type_checking_never_count_at_any_depth():
+    """`if TYPE_CHECKING:` blocks drop out of module bodies, functions and handlers, and
+    their `else` stays."""
+    tree = ast.parse(
+        textwrap.dedent(
+            """
+            import typing
+            from typing import TYPE_CHECKING
+            if TYPE_CHECKING:
+                import gait_opt.transcription
+            else:
+                import exotools.constants
+            def f():
+                if typing.TYPE_CHECKING:
+                    import controllers.imu
+                try:
+                    import exotools.paths
+                except ImportError:
+                    if TYPE_CHECKING:
+                        import controllers.adaptive
+            """
+        )
+    )
+    tree.body = _without_type_checking(tree.body)
+    found = _imported(ast.walk(tree), "exotools.example", False)
+    assert {"typing", "exotools.constants", "exotools.paths"} <= found
+    assert not found & {"gait_opt.transcription", "controllers.imu", "controllers.adaptive"}

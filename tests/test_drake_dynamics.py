@@ -89,8 +89,11 @@ def test_joint_damping_is_not_included(urdf, pin_model, backends):
     assert np.max(np.abs(forces.generalized_forces())) > 1.0
 
 
+@pytest.mark.slow
 def test_drake_backend_gives_the_same_gait(spec):
-    """The same coarse gait solved with either dynamics backend: same period, cost and knots.
+    """The same coarse gait solved with either dynamics backend: same period, cost and knots
+    (slow: benchmarks/gait_solve.py prints the same comparison; the per-knot values and
+    Jacobians are compared above in the default run).
 
     Both backends are exact, so the solver takes the same path up to round-off; the tolerance
     allows for IPOPT's stopping point moving by its own tolerance.

@@ -85,8 +85,7 @@ def run_simulation(
     fell_at: list[float] = []
 
     def fallen() -> bool:
-        q, _ = sim.converter.x_from_drake(sim.plant.GetPositionsAndVelocities(plant_context))
-        return has_fallen(q, z0)
+        return has_fallen(sim.converter.q_from_drake(sim.plant.GetPositions(plant_context)), z0)
 
     if sim.visualizer is not None:
         sim.visualizer.StartRecording(set_transforms_while_recording=False)

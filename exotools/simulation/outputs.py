@@ -4,14 +4,16 @@ from __future__ import annotations
 
 import shutil
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from controllers.push import Push
 from exotools.atomic_folder import check_replaceable, staging_folder, swap_in
 from exotools.provenance import strict_json
-from exotools.simulation.closed_loop import RunResult
-from exotools.simulation.plots import plot_velocity
+
+if TYPE_CHECKING:  # types only: checking a run folder (RUN_FILES) imports no Drake
+    from controllers.push import Push
+    from exotools.simulation.closed_loop import RunResult
 
 #: every file a run folder can hold
 RUN_FILES = {"log.npz", "summary.json", "velocity.png", "adaptive_weights.npz", "recording.html"}
@@ -22,6 +24,8 @@ def write_run(
 ) -> None:
     """Build the run folder beside `out`, then swap it in whole: a crash or a kill leaves the
     old complete run or the new one, never a mix (exotools.atomic_folder)."""
+    from exotools.simulation.plots import plot_velocity
+
     out = Path(out).absolute()
     check_replaceable(out, RUN_FILES)
     staging = staging_folder(out)

@@ -9,9 +9,12 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from exotools.simulation.closed_loop import RunResult
 from exotools.simulation.scenario import ResolvedScenario, Scenario, ran_with, resolve
+
+if TYPE_CHECKING:  # a type only: checking a run folder imports no Drake
+    from exotools.simulation.closed_loop import RunResult
 
 
 @dataclass(frozen=True)
