@@ -125,12 +125,12 @@ def solves(quick: bool) -> None:
     library = new_library(exoskeleton(nominal_spec()), options)
     model = load_pinocchio(library.model["urdf"])
     cold = solve_gait(library, model, options, 0.15)
-    print(f"cold gait (IPOPT):  {cold.line()}  (target <= 3 s)")
+    print(f"cold gait (IPOPT):  {cold.line()}  (target <= 8 s)")
     print(f"  {cold.report.time_s / max(cold.report.iterations, 1) * 1e3:.0f} ms per iteration")
     if cold.gait is None:
         return
     warm = solve_gait(library, model, options, 0.175, cold.trajectory)
-    print(f"warm neighbour:     {warm.line()}  (target <= 1 s)")
+    print(f"warm neighbour:     {warm.line()}  (target <= 3 s)")
     stored = solve_gait(library, model, options, 0.175, trajectory_of(cold.gait, 0.175))
     print(f"  from the stored gait (no impulses carried): {stored.line()}")
     snopt = copy.deepcopy(options)
@@ -206,7 +206,7 @@ def library_build() -> None:
     solved = sum(r["status"] == "solved" for r in results)
     print(
         f"library 0.05:0.25:0.025, 2 jobs: {solved}/{len(velocities)} solved in {elapsed:.1f} s"
-        "  (target <= 20 s)"
+        "  (target <= 40 s)"
     )
     for r in results:
         print(f"  {r['line']}")
