@@ -90,8 +90,10 @@ def test_every_module_a_build_imports_is_a_derived_source(cli_build):
 
 @pytest.mark.skipif(shutil.which("make") is None, reason="needs make")
 def test_touching_any_source_or_the_options_rebuilds_the_library(tmp_path):
-    """`make -n -W FILE` (FILE pretended modified): each derived source, the lock and the
-    recipe's options make $(OUT)/library.json rebuild; nothing else does."""
+    """`make -n -W FILE` (FILE pretended modified): the derived sources, the lock and the
+    recipe's options make $(OUT)/library.json rebuild; nothing else does. Make's list is the
+    derived one, whole (its database, `make -p`), so touching one file of each kind (a module
+    of each package, each TOML file, the lock) shows the rule rebuilds on all of them."""
     out = tmp_path / "out"
     out.mkdir()
     makefile = (ROOT / "Makefile").read_text()
@@ -112,9 +114,13 @@ def test_touching_any_source_or_the_options_rebuilds_the_library(tmp_path):
         assert r.returncode == 0, r.stderr
         return r.stdout
 
+    derived = [*map(str, sources("gait-build")), "constraints.txt"]
+    listed = re.search(r"^GAIT_SOURCES := (.*)$", dry_run("-p"), re.M).group(1).split()
+    assert listed == derived
     assert "gait build" not in dry_run()  # up to date: the test can fail
     assert "gait build" not in dry_run("-W", "controllers/adaptive.py")
-    for path in [*sources("gait-build"), "constraints.txt"]:
+    one_of_each = {Path(p).parts[0]: p for p in derived if p.endswith(".py")}
+    for path in [*one_of_each.values(), *(p for p in derived if not p.endswith(".py"))]:
         assert "gait build" in dry_run("-W", str(path)), f"touching {path} rebuilds nothing"
     assert "gait build" in dry_run("LIBRARY_ARGS=--velocities 0.1:0.2:0.05")
 
