@@ -162,11 +162,7 @@ class SoleContactSensor(LeafSystem):
         super().__init__()
         if not (np.isfinite(force_std) and force_std >= 0.0):
             raise ValueError(f"sole force noise must be finite and >= 0, got {force_std!r}")
-        # body index -> 0 (left) or 1 (right); plain ints, since comparing Drake's BodyIndex
-        # objects costs a Python call each
-        self._side = {
-            int(plant.GetBodyByName(foot_bodies[s]).index()): k for k, s in enumerate(SIDES)
-        }
+        self._bodies = [plant.GetBodyByName(foot_bodies[s]).index() for s in SIDES]
         self._on, self._off = on_force, off_force
         self._force_std = force_std
         self.contact_results_port = self.DeclareAbstractInputPort(
@@ -185,22 +181,20 @@ class SoleContactSensor(LeafSystem):
         return self._on, self._off
 
     def normal_forces(self, context) -> np.ndarray:
-        """True vertical ground force on each foot (N): every contact pair's force on body B,
-        added to B's sole and taken from A's."""
+        """True vertical ground force on each foot (N)."""
         results = self.contact_results_port.Eval(context)
-        force = [0.0, 0.0]
-        side = self._side
+        force = np.zeros(2)
+        left, right = self._bodies
         for i in range(results.num_point_pair_contacts()):
             info = results.point_pair_contact_info(i)
-            b, a = side.get(int(info.bodyB_index())), side.get(int(info.bodyA_index()))
-            if b is None and a is None:
-                continue
             fz = info.contact_force()[2]
-            if b is not None:
-                force[b] += fz
-            if a is not None:
-                force[a] -= fz
-        return np.array(force)
+            b, a = info.bodyB_index(), info.bodyA_index()
+            for k, body in ((0, left), (1, right)):
+                if b == body:
+                    force[k] += fz
+                elif a == body:
+                    force[k] -= fz
+        return force
 
     def _update(self, context, discrete_state) -> EventStatus:
         reading = self.normal_forces(context)
