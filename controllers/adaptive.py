@@ -6,6 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from controllers import foot_placement_law as law
 from controllers.config import AdaptiveConfig, FootPlacementConfig
 from controllers.foot_placement import FootPlacementRegulator, StepMemory
 
@@ -24,7 +25,8 @@ class AdaptiveRegulator(FootPlacementRegulator):
     ΔŴ_i = −γ (E_i h_i + σ Ŵ_i) with E_i the mid-step velocity error and σ the leakage (0 in the
     paper; σ > 0 is the σ-modification, which bounds Ŵ). Ŵ is its own discrete-state group,
     so a run is reproducible and can be restarted from a context. The forward network learns
-    only once the forward regulator is on.
+    only once the forward regulator is on, the lateral one from `lateral_learning_on_at_s`
+    (0, from the start, in the paper).
     """
 
     def __init__(
@@ -51,6 +53,11 @@ class AdaptiveRegulator(FootPlacementRegulator):
         self._k = np.array([network.k_x, network.k_y])
         self._gamma = network.learning_rate
         self._leakage = network.leakage
+        # the forward network learns once the forward regulator is on; the lateral one from
+        # the lateral regulator's start, or later (`lateral_learning_on_at_s`, not the paper's)
+        self._learning_on = np.array(
+            [self._on[0], max(self._on[1], network.lateral_learning_on_at_s)]
+        )
         self._scale = np.array(
             [network.velocity_scale, network.angle_scale, network.error_scale, 1.0]
         )
@@ -70,15 +77,13 @@ class AdaptiveRegulator(FootPlacementRegulator):
         """Ψ for this step, after learning from the error of the step that just ended."""
         roll, pitch = self.torso_port.Eval(context)
         W = self.weights(context)
-        learning = np.array([context.get_time() >= self._on[0], True])
+        learning = context.get_time() >= self._learning_on
         psi = np.zeros(2)
         for i, (velocity, angle) in enumerate(((memory.vx, pitch), (memory.vy, roll))):
             if not learning[i]:
                 continue
             h = self.hidden(i, velocity, angle, error[i])
-            leak = self._gamma * self._leakage * W[i]  # zero without leakage: the paper's rule,
-            W[i] -= self._gamma * error[i] * h  # bit for bit as the committed runs used it
-            W[i] -= leak
+            W[i] = law.delta_rule(W[i], h, error[i], self._gamma, self._leakage)
             psi[i] = self._k[i] * W[i] @ h
         discrete_state.get_mutable_vector(self._weights).SetFromVector(W.ravel())
         return psi

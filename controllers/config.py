@@ -118,6 +118,7 @@ class FootPlacementConfig:
     kd_x: float
     kp_y: float
     kd_y: float
+    velocity_measure: Literal["step", "window"]
     mid_step_window: float
     average_steps: Literal[1, 2]
     stance_offset: Literal["hold", "release", "both"]
@@ -148,6 +149,7 @@ class AdaptiveConfig:
     seed: int
     learning_rate: float
     leakage: float
+    lateral_learning_on_at_s: float
     k_x: float
     k_y: float
     velocity_scale: float
@@ -160,6 +162,9 @@ class AdaptiveConfig:
         require(self.seed >= 0, f"{where}.seed must be >= 0")
         require(self.learning_rate >= 0.0, f"{where}.learning_rate must be >= 0")
         require(self.leakage >= 0.0, f"{where}.leakage must be >= 0")
+        require(
+            self.lateral_learning_on_at_s >= 0.0, f"{where}.lateral_learning_on_at_s must be >= 0"
+        )
         require(
             self.learning_rate * self.leakage < 1.0,
             f"{where}: learning_rate * leakage must be < 1 (each step keeps 1 - their product of Ŵ)",
@@ -360,6 +365,7 @@ ADDITIONS = {
     "feedforward": ("pd", "feedforward", False),
     "knot-rate reference": ("pd", "rates", "curve"),
     "leakage": ("adaptive", "leakage", 0.0),
+    "late lateral learning": ("adaptive", "lateral_learning_on_at_s", 0.0),
 }
 #: `paper`: the paper's controller and nothing else; `extended`: the gains as the files give them
 PROFILES = ("paper", "extended")

@@ -83,18 +83,40 @@ StepMemory = namedview(
         "sum_step_vx",  # sums over the whole step in progress (lift-off to lift-off)
         "sum_step_command",
         "step_samples",
+        "step_open",  # 1 once a lift-off has started a step (the stand before is no step)
+        "step_yaw0",  # the yaw ψ0 at the step's lift-off, and the step's sums relative to it:
+        "sum_step_ux",  # the velocity in ψ0's frame, R_z(ψ0)ᵀ v
+        "sum_step_uy",
+        "sum_step_sin",  # sin and cos of ψ − ψ0
+        "sum_step_cos",
+        "last_step_vx",  # the previous step's velocity along and across its mean heading
+        "last_step_vy",
     ],
 )
 _M = {name: i for i, name in enumerate(StepMemory.get_fields())}  # its fields, by index
-#: What `section_memory` holds, in a double support: the hips' held offsets, the mean pelvis
-#: velocity over the last single support's window (the next lift-off's v[k]) and the v[k] before
-#: it (for Δ). The gait's own reference sums are left out: the controller's clock fixes them.
-SECTION_MEMORY = ("held_left_x", "held_right_x", "held_left_y", "held_right_y")
-SECTION_MEMORY += ("window_vx", "window_vy", "v_x", "v_y")
-#: The `regulator` output: the swing hip's new offsets, v[k], Ψ, step count, |Ŵ|.
+#: What `section_memory` holds, in a double support, per velocity measure: the hips' held
+#: offsets, then for "window" the mean pelvis velocity over the last single support's window (the
+#: next lift-off's v[k]) and the v[k] before it (for Δ); for "step" the means so far of the step
+#: in progress (its velocity in its lift-off heading frame, sin and cos of its turn since then),
+#: the turn ψ − ψ0 itself, v[k] and the last whole step's velocity. The gait's reference and
+#: the command are left out: the controller's clock fixes them.
+HELD = ("held_left_x", "held_right_x", "held_left_y", "held_right_y")
+SECTION_MEMORY = {
+    "window": (*HELD, "window_vx", "window_vy", "v_x", "v_y"),
+    "step": (
+        *HELD,
+        *("step_ux", "step_uy", "step_sin", "step_cos", "step_turn"),
+        *("v_x", "v_y", "last_step_vx", "last_step_vy"),
+    ),
+}
+#: The `regulator` output: the swing hip's new offsets, v[k], Ψ, step count, |Ŵ|, the
+#: gait-speed offset and the error v^d[k] − v[k] the last step was regulated on.
 RegulatorInfo = namedview(
     "RegulatorInfo",
-    ["dq_x", "dq_y", "v_x", "v_y", "psi_x", "psi_y", "step", "w_x", "w_y", "speed_offset"],
+    [
+        *("dq_x", "dq_y", "v_x", "v_y", "psi_x", "psi_y", "step", "w_x", "w_y"),
+        *("speed_offset", "e_x", "e_y"),
+    ],
 )
 
 
@@ -137,6 +159,7 @@ class FootPlacementRegulator(LeafSystem):
         self._on = np.array([gains.forward_on_at_s, gains.lateral_on_at_s])
         half = gains.mid_step_window / 2
         self._window = (0.5 - half, 0.5 + half)
+        self._by_step = gains.velocity_measure == "step"
         self._sagittal = [names.index(f"{s}_hip_sagittal") for s in SIDES]
         self._frontal = [names.index(f"{s}_hip_frontal") for s in SIDES]
         self._transverse = [names.index(f"{s}_hip_transverse") for s in SIDES]
@@ -200,6 +223,40 @@ class FootPlacementRegulator(LeafSystem):
         phase = Phase(self.phase_port.Eval(context))
         domain, tau, swing = phase.domain, phase.tau, phase.swing
         mem = discrete_state.get_mutable_vector(self._memory).get_mutable_value()
+        if not self._by_step:
+            self._sample_window(context, mem, tau, swing)
+        if domain != mem[_M["last_domain"]]:  # a new domain: the step's work, a new plan
+            held = discrete_state.get_mutable_vector(self._held).get_mutable_value()
+            memory = StepMemory(mem)
+            if memory.swing != 0.0:  # a single support ended: hold where the controller left it
+                held[:] = self._blend(context, phase.end_tau)
+                memory.last_swing = memory.swing
+                memory.swing = 0.0
+            if swing != 0.0 and memory.last_domain >= 0:  # lift-off: a new step
+                self._new_step(context, discrete_state, memory, held, swing)
+            memory.last_domain = domain
+            self._publish_plan(discrete_state, phase, memory)
+        if self._by_step and mem[_M["step_open"]]:
+            self._sample_step(context, StepMemory(mem))
+        return EventStatus.Succeeded()
+
+    def _sample_step(self, context, memory: StepMemory) -> None:
+        """One sample of the step in progress (from its lift-off on): the velocity in the
+        lift-off's heading frame, the turn since, and the command."""
+        v = self.velocity_port.Eval(context)
+        yaw = float(self.yaw_port.Eval(context)[0])
+        if memory.step_samples == 0.0:
+            memory.step_yaw0 = yaw
+        u = law.heading_velocity(v, memory.step_yaw0)
+        memory.sum_step_ux += u[0]
+        memory.sum_step_uy += u[1]
+        memory.sum_step_sin += np.sin(yaw - memory.step_yaw0)
+        memory.sum_step_cos += np.cos(yaw - memory.step_yaw0)
+        memory.sum_step_command += self.command_port.Eval(context)[0]
+        memory.step_samples += 1.0
+
+    def _sample_window(self, context, mem: np.ndarray, tau: float, swing: float) -> None:
+        """One sample of the mid-step window (and, with the gait-speed term, of the step)."""
         speed = self._gains.speed_gain != 0.0
         in_window = swing != 0.0 and self._window[0] <= tau <= self._window[1]
         if speed or in_window:
@@ -219,18 +276,6 @@ class FootPlacementRegulator(LeafSystem):
             mem[_M["sum_ref_x"]] += ref[0]
             mem[_M["sum_ref_y"]] += ref[1]
             mem[_M["samples"]] += 1.0
-        if domain != mem[_M["last_domain"]]:  # a new domain: the step's work, a new plan
-            held = discrete_state.get_mutable_vector(self._held).get_mutable_value()
-            memory = StepMemory(mem)
-            if memory.swing != 0.0:  # a single support ended: hold where the controller left it
-                held[:] = self._blend(context, phase.end_tau)
-                memory.last_swing = memory.swing
-                memory.swing = 0.0
-            if swing != 0.0 and memory.last_domain >= 0:  # lift-off: a new step
-                self._new_step(context, discrete_state, memory, held, swing)
-            memory.last_domain = domain
-            self._publish_plan(discrete_state, phase, memory)
-        return EventStatus.Succeeded()
 
     def _publish_plan(self, discrete_state, phase: Phase, memory: StepMemory) -> None:
         """The offsets at the start and at the end of the domain `phase` is in."""
@@ -257,7 +302,37 @@ class FootPlacementRegulator(LeafSystem):
             self.velocity_port.Eval(context), self.yaw_port.Eval(context)[0]
         )
 
-    def _new_step(self, context, discrete_state, memory, held, swing: float) -> None:
+    def _measure_step(self, context, discrete_state, memory: StepMemory) -> None:
+        """v[k] and v^d[k] of the step that just ended (lift-off to lift-off), by `velocity
+        measure "step"; then the sums restart for the step that begins."""
+        if memory.step_open and memory.step_samples > 0:
+            step = law.step_mean_velocity(
+                np.array([memory.sum_step_ux, memory.sum_step_uy]),
+                memory.sum_step_sin,
+                memory.sum_step_cos,
+                memory.step_samples,
+            )
+            command = memory.sum_step_command / memory.step_samples
+            memory.vx_prev, memory.vy_prev = memory.vx, memory.vy
+            memory.ref_x_prev, memory.ref_y_prev = memory.ref_x, memory.ref_y
+            memory.step += 1.0
+            memory.vx, memory.vy = law.measured_step(
+                step,
+                np.array([memory.last_step_vx, memory.last_step_vy]),
+                memory.step,
+                self._gains.average_steps,
+            )
+            memory.ref_x, memory.ref_y = command, 0.0  # the command, and a walk with no drift
+            memory.last_step_vx, memory.last_step_vy = step
+            self._update_speed(context, discrete_state, memory, command - step[0])
+        memory.sum_step_ux = memory.sum_step_uy = 0.0
+        memory.sum_step_sin = memory.sum_step_cos = 0.0
+        memory.sum_step_command = memory.step_samples = 0.0
+        memory.step_open = 1.0
+
+    def _measure_window(self, context, discrete_state, memory: StepMemory) -> None:
+        """v[k] and v^d[k] of the single support that just ended, by `velocity_measure`
+        "window"; the gait-speed term from its own sums over the whole step."""
         if memory.samples > 0:  # v[k] of the single support that just ended
             memory.vx_prev, memory.vy_prev = memory.vx, memory.vy
             memory.ref_x_prev, memory.ref_y_prev = memory.ref_x, memory.ref_y
@@ -272,7 +347,16 @@ class FootPlacementRegulator(LeafSystem):
             memory.step += 1.0
         memory.sum_vx = memory.sum_vy = memory.sum_ref_x = memory.sum_ref_y = 0.0
         memory.samples = 0.0
-        self._update_speed(context, discrete_state, memory)
+        if memory.step_samples > 0:
+            error = (memory.sum_step_command - memory.sum_step_vx) / memory.step_samples
+            self._update_speed(context, discrete_state, memory, error)
+        memory.sum_step_vx = memory.sum_step_command = memory.step_samples = 0.0
+
+    def _new_step(self, context, discrete_state, memory, held, swing: float) -> None:
+        if self._by_step:
+            self._measure_step(context, discrete_state, memory)
+        else:
+            self._measure_window(context, discrete_state, memory)
         error, derivative = law.error_terms(
             np.array([memory.vx, memory.vy]),
             np.array([memory.ref_x, memory.ref_y]),
@@ -307,19 +391,14 @@ class FootPlacementRegulator(LeafSystem):
         discrete_state.get_mutable_vector(self._blend_to).SetFromVector(new)
         memory.swing = swing
 
-    def _update_speed(self, context, discrete_state, memory: StepMemory) -> None:
-        """c[k] from the step that just ended, once the forward regulator is on."""
-        if memory.step_samples > 0 and context.get_time() >= self._on[0] and memory.step >= 2:
+    def _update_speed(self, context, discrete_state, memory: StepMemory, error: float) -> None:
+        """c[k] from the error v_cmd[k] − v̄[k] of the step that just ended, once the forward
+        regulator is on."""
+        if self._gains.speed_gain and context.get_time() >= self._on[0] and memory.step >= 2:
             offset = discrete_state.get_mutable_vector(self._speed).get_mutable_value()
             offset[0] = law.speed_offset(
-                offset[0],
-                memory.sum_step_command,
-                memory.sum_step_vx,
-                memory.step_samples,
-                self._gains.speed_gain,
-                self._gains.max_speed_offset,
+                offset[0], error, self._gains.speed_gain, self._gains.max_speed_offset
             )
-        memory.sum_step_vx = memory.sum_step_command = memory.step_samples = 0.0
 
     @staticmethod
     def _hips(tau: float, swing: float, held, start, goal) -> np.ndarray:
@@ -344,30 +423,57 @@ class FootPlacementRegulator(LeafSystem):
         return start + (goal - start) * smoothstep(tau)
 
     # -------------------------------------------------------------- a return map's section
+    @property
+    def section_names(self) -> tuple[str, ...]:
+        """The names of what `section_memory` returns, for this regulator's velocity measure."""
+        return SECTION_MEMORY[self._gains.velocity_measure]
+
     def section_memory(self, context) -> np.ndarray:
         """What the regulator carries through a double support (see SECTION_MEMORY)."""
         memory = StepMemory(self._vector(context, self._memory))
-        if memory.swing != 0.0 or memory.samples == 0:
+        samples = memory.step_samples if self._by_step else memory.samples
+        if memory.swing != 0.0 or samples == 0:
             raise ValueError("the regulator's section memory is defined in a double support")
+        held = self._vector(context, self._held)
+        if not self._by_step:
+            return np.concatenate(
+                [
+                    held,
+                    [memory.sum_vx / memory.samples, memory.sum_vy / memory.samples],
+                    [memory.vx, memory.vy],
+                ]
+            )
+        sums = [memory.sum_step_ux, memory.sum_step_uy, memory.sum_step_sin, memory.sum_step_cos]
+        turn = law.wrap_angle(float(self.yaw_port.Eval(context)[0]) - memory.step_yaw0)
         return np.concatenate(
             [
-                self._vector(context, self._held),
-                [memory.sum_vx / memory.samples, memory.sum_vy / memory.samples],
-                [memory.vx, memory.vy],
+                held,
+                np.array(sums) / memory.step_samples,
+                [turn, memory.vx, memory.vy, memory.last_step_vx, memory.last_step_vy],
             ]
         )
 
     def set_section_memory(self, context, values) -> np.ndarray:
         """Set the memory `section_memory` reads, and the double support's plan that holds
         the new offsets; returns those joint offsets (`joint_names` order), which the
-        controller must hold too (VirtualConstraintController.set_joint_offsets)."""
+        controller must hold too (VirtualConstraintController.set_joint_offsets). The pelvis
+        yaw input must already be the restored state's: the step's lift-off yaw is set from
+        it and the stored turn."""
         values = np.asarray(values, dtype=float)
         self.section_memory(context)  # the same checks
         mem = context.get_mutable_discrete_state(self._memory).get_mutable_value()
         memory = StepMemory(mem)
         held = values[:4]
-        memory.sum_vx, memory.sum_vy = values[4:6] * memory.samples
-        memory.vx, memory.vy = values[6:8]
+        if self._by_step:
+            n = memory.step_samples
+            memory.sum_step_ux, memory.sum_step_uy = values[4:6] * n
+            memory.sum_step_sin, memory.sum_step_cos = values[6:8] * n
+            memory.step_yaw0 = float(self.yaw_port.Eval(context)[0]) - values[8]
+            memory.vx, memory.vy = values[9:11]
+            memory.last_step_vx, memory.last_step_vy = values[11:13]
+        else:
+            memory.sum_vx, memory.sum_vy = values[4:6] * memory.samples
+            memory.vx, memory.vy = values[6:8]
         context.get_mutable_discrete_state(self._held).SetFromVector(held)
         offsets = np.zeros(self._n)
         self._fill_joint_offsets(offsets, held, self._vector(context, self._turn))
@@ -409,3 +515,4 @@ class FootPlacementRegulator(LeafSystem):
         info.step = memory.step
         info.w_x, info.w_y = self.weight_norms(context)
         info.speed_offset = self._vector(context, self._speed)[0]
+        info.e_x, info.e_y = memory.ref_x - memory.vx, memory.ref_y - memory.vy

@@ -20,6 +20,41 @@ def step_velocity(
     return measured, means
 
 
+def wrap_angle(angle: float) -> float:
+    """`angle` in [−π, π)."""
+    return float((angle + np.pi) % (2.0 * np.pi) - np.pi)
+
+
+def step_mean_velocity(
+    sum_u: np.ndarray, sum_sin: float, sum_cos: float, samples: float
+) -> np.ndarray:
+    """(forward, lateral) of one step: its mean pelvis velocity along and across the step's
+    mean heading, the quantity exotools.simulation.summary measures (the step's displacement
+    projected on its mean yaw, over its duration).
+
+    The sums are taken relative to the yaw ψ0 at the step's start, so they do not depend on
+    where the robot faces: `sum_u` of the velocity in ψ0's frame, R_z(ψ0)ᵀ v, and `sum_sin`,
+    `sum_cos` of ψ − ψ0. The mean heading relative to ψ0 is their circular mean ψ̄ − ψ0, and
+    the step's velocity in ψ̄'s frame is R_z(ψ̄ − ψ0)ᵀ (sum_u / samples)."""
+    turn = np.arctan2(sum_sin, sum_cos)
+    return heading_velocity(np.asarray(sum_u, dtype=float) / samples, float(turn))
+
+
+def measured_step(
+    step: np.ndarray, last_step: np.ndarray, steps: float, forward_steps: int
+) -> np.ndarray:
+    """v[k] = (v_x[k], v_y[k]) from the step velocities of the step just ended (`step`) and
+    of the one before (`last_step`), `steps` steps measured so far including this one.
+
+    Forward: that step's (`forward_steps` 1), or the mean of the last two (2). Lateral: the
+    mean of the last two, a stride: a single step's lateral mean alternates with the stance
+    side by construction (the pelvis sways toward each stance foot), a stride's is zero
+    exactly when the walk does not drift; 0 (no error) until two steps are measured."""
+    forward = step[0] if forward_steps == 1 or steps < 2 else 0.5 * (step[0] + last_step[0])
+    lateral = 0.5 * (step[1] + last_step[1]) if steps >= 2 else 0.0
+    return np.array([forward, lateral])
+
+
 def error_terms(
     v: np.ndarray, ref: np.ndarray, v_prev: np.ndarray, ref_prev: np.ndarray, step: float
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -47,18 +82,19 @@ def hip_offsets(
     return np.where(active, np.clip(delta, -limit, limit), 0)
 
 
-def speed_offset(
-    offset: float,
-    command_sum: float,
-    velocity_sum: float,
-    samples: float,
-    gain: float,
-    limit: float,
-) -> float:
-    """c[k] = c[k−1] + gain (v_cmd[k] − v̄[k]), within ±`limit`, from a whole step's sums of
-    the command and of the forward velocity over `samples` samples."""
-    error = (command_sum - velocity_sum) / samples
+def speed_offset(offset: float, error: float, gain: float, limit: float) -> float:
+    """c[k] = c[k−1] + gain (v_cmd[k] − v̄[k]), within ±`limit`, from the error of a whole
+    step, `error` = v_cmd[k] − v̄[k]."""
     return float(np.clip(offset + gain * error, -limit, limit))
+
+
+def delta_rule(
+    weights: np.ndarray, hidden: np.ndarray, error: float, rate: float, leakage: float
+) -> np.ndarray:
+    """Ŵ after one step of the paper's delta rule, ΔŴ = −γ (E h + σ Ŵ) (σ = `leakage`, 0 in
+    the paper): at E = 0 and σ = 0 it learns nothing."""
+    leak = rate * leakage * weights
+    return weights - rate * error * hidden - leak
 
 
 def heading_offset(yaw: float, swing: float, gain: float, limit: float) -> float:

@@ -386,10 +386,42 @@ def test_fixed_joint_offsets_reach_the_controller_and_need_no_regulator(library_
     expected = np.zeros(12)
     expected[library.joint_names.index("left_hip_sagittal")] = 0.05
     np.testing.assert_array_equal(offsets, expected)
-    with pytest.raises(ExotoolsError, match="regulator 'none'"):
+    with pytest.raises(ExotoolsError, match="regulator 'none' or 'lateral'"):
         user_run(library_file, **keys, joint_offsets={"left_knee": 0.1})
     with pytest.raises(ExotoolsError, match="unknown joint"):
         user_run(library_file, **keys, regulator="none", joint_offsets={"knee": 0.1})
+    with pytest.raises(ExotoolsError, match="end > start"):
+        user_run(library_file, **keys, regulator="none", joint_offsets_ramp_s=[5.0, 5.0])
+
+
+def test_ramped_joint_offsets_add_to_the_lateral_regulators_plan(library_file, library):
+    """Offsets ramped in over [2, 4] s, on top of the lateral regulator: nothing at 1 s, half
+    at 3 s, all from 4 s on, in the plan of the domain in progress."""
+    from controllers.virtual_constraint import plan_offsets
+
+    sim = build_simulation(
+        user_run(
+            library_file,
+            velocity=0.15,
+            start="orbit",
+            regulator="lateral",
+            joint_offsets={"right_hip_sagittal": -0.04},
+            joint_offsets_ramp_s=[2.0, 4.0],
+        ),
+        initial_state(library, 0.15),
+    )
+    context = sim.diagram.CreateDefaultContext()
+    controller_context = sim.controller.GetMyContextFromRoot(context)
+    regulator_plan = sim.regulator.plan_port.Eval(sim.regulator.GetMyContextFromRoot(context))
+    k = library.joint_names.index("right_hip_sagittal")
+    for t, share in ((1.0, 0.0), (3.0, 0.5), (4.0, 1.0), (30.0, 1.0)):
+        context.SetTime(t)
+        plan = sim.controller.offset_plan_port.Eval(controller_context)
+        np.testing.assert_array_equal(plan[:2], regulator_plan[:2])  # the regulator's domain
+        for tau in (0.0, 0.7):
+            expected = plan_offsets(regulator_plan, tau)
+            expected[k] += -0.04 * share
+            np.testing.assert_allclose(plan_offsets(plan, tau), expected, atol=1e-15)
 
 
 def test_contact_thresholds_come_from_the_nominal_weight_not_the_plants(library_file, library):

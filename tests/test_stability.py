@@ -96,7 +96,8 @@ def test_a_stride_from_the_stored_section_continues_the_simulation(walking_map, 
     np.testing.assert_allclose(z1, continued.reduced(), atol=1e-9)
     # the regulator's memory is part of the state: moving it moves the next stride
     names = walking_map.coordinate_names
-    assert names[-8:] == [f"regulator_{m}" for m in SECTION_MEMORY]
+    memory = SECTION_MEMORY["step"]  # the default velocity measure's
+    assert names[-len(memory) :] == [f"regulator_{m}" for m in memory]
     k = names.index("regulator_held_left_y")
     nudged = z0.copy()
     nudged[k] += 0.01

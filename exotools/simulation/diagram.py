@@ -16,7 +16,13 @@ from pydrake.multibody.plant import (
 )
 from pydrake.multibody.tree import PdControllerGains
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import Adder, ConstantVectorSource, RandomSource
+from pydrake.systems.primitives import (
+    Adder,
+    ConstantVectorSource,
+    RandomSource,
+    TrajectorySource,
+)
+from pydrake.trajectories import PiecewisePolynomial
 
 from controllers.config import ControllerGains, SensorSettings, ServoConfig
 from controllers.foot_placement import FootPlacementRegulator
@@ -104,12 +110,9 @@ def build_simulation(
     builder.Connect(torso_source, controller.pelvis_orientation_port)
 
     regulator = _add_regulator(builder, library.joint_names, gains, resolved)
+    fixed = _fixed_offsets(builder, library.joint_names, s, with_regulator=regulator is not None)
     if regulator is None:
-        fixed = builder.AddNamedSystem(
-            "no_regulator",
-            ConstantVectorSource(constant_plan(_fixed_offsets(library.joint_names, s))),
-        )
-        builder.Connect(fixed.get_output_port(), controller.offset_plan_port)
+        builder.Connect(fixed, controller.offset_plan_port)
         builder.Connect(command.get_output_port(), controller.command_port)
     else:
         # the controller walks the commanded speed plus the regulator's gait-speed offset
@@ -123,7 +126,13 @@ def build_simulation(
         builder.Connect(torso_source, regulator.torso_port)
         builder.Connect(controller.reference_velocity_port, regulator.reference_port)
         builder.Connect(yaw_source, regulator.yaw_port)
-        builder.Connect(regulator.plan_port, controller.offset_plan_port)
+        if fixed is None:
+            builder.Connect(regulator.plan_port, controller.offset_plan_port)
+        else:  # the fixed offsets on top of the regulator's plan (both ends of every domain)
+            plan = builder.AddNamedSystem("offset_plan", Adder(2, regulator.plan_port.size()))
+            builder.Connect(regulator.plan_port, plan.get_input_port(0))
+            builder.Connect(fixed, plan.get_input_port(1))
+            builder.Connect(plan.get_output_port(), controller.offset_plan_port)
 
     forces = [add_joint_friction(builder, plant, resolved.plant)]
     if resolved.pushes:
@@ -286,12 +295,30 @@ def _add_controller(
     return controller
 
 
-def _fixed_offsets(joint_names: list[str], s: Scenario) -> np.ndarray:
-    """The constant joint-target offsets of a run without a regulator (a sensitivity study)."""
+def _fixed_offsets(builder, joint_names: list[str], s: Scenario, with_regulator: bool):
+    """The output port of the scenario's fixed joint-target offsets (a sensitivity study), as
+    an offset plan: alone, every domain's plan (domain −1); added to a regulator's plan, an
+    increment of both ends of its domain's (domain and step fields 0). None with a regulator
+    and no offsets."""
+    if with_regulator and not s.joint_offsets:
+        return None
     offsets = np.zeros(len(joint_names))
     for name, value in s.joint_offsets.items():
         offsets[joint_names.index(name)] = value
-    return offsets
+    zero = np.zeros_like(offsets)
+    plans = [constant_plan(zero), constant_plan(offsets)]
+    if with_regulator:
+        plans = [np.concatenate([[0.0, 0.0], p[2:]]) for p in plans]
+    start, end = s.joint_offsets_ramp_s
+    if end == 0.0:
+        source = ConstantVectorSource(plans[1])
+    else:  # 0 until `start`, then linear to the offsets at `end`, held after (clamped)
+        times = [start, end] if start == 0.0 else [0.0, start, end]
+        values = plans if start == 0.0 else [plans[0], *plans]
+        source = TrajectorySource(
+            PiecewisePolynomial.FirstOrderHold(times, np.column_stack(values))
+        )
+    return builder.AddNamedSystem("fixed_offsets", source).get_output_port()
 
 
 def _add_regulator(builder, joint_names, gains: ControllerGains, resolved: ResolvedScenario):

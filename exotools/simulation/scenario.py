@@ -60,7 +60,9 @@ class Scenario:
     `estimator_file`, `imu_noise_scale`, `imu_bias_scale`. Start, command and schedule: `start`,
     `velocity` or `velocity_schedule` ("T:V,..."), `adaptive_weights` (an earlier run's
     adaptive_weights.npz). Disturbances and length: `pushes` ("T:DURATION:FX[,FY]"),
-    `joint_offsets` (constant joint-target offsets in rad with regulator "none"),
+    `joint_offsets` (constant joint-target offsets in rad, with regulator "none" or on top of
+    the "lateral" one's), ramped in linearly over `joint_offsets_ramp_s` = [start, end] s
+    ([0, 0]: held from the start),
     `duration_s`, `time_step_s`, `seed`. Output: `record_html`.
 
     Relative paths are taken from the working directory.
@@ -91,6 +93,7 @@ class Scenario:
     imu_noise_scale: float = 1.0
     imu_bias_scale: float = 1.0
     joint_offsets: dict[str, float] = field(default_factory=dict)
+    joint_offsets_ramp_s: tuple[float, float] = (0.0, 0.0)
     adaptive_weights: str | None = None
     record_html: bool = False
 
@@ -111,8 +114,17 @@ class Scenario:
         for joint, value in self.joint_offsets.items():
             number(value, f"{at}joint_offsets.{joint}", -1.0, 1.0)
         require(
-            not self.joint_offsets or self.regulator == "none",
-            f"{at}joint_offsets replace the regulator: use them with regulator 'none'",
+            not self.joint_offsets or self.regulator in ("none", "lateral"),
+            f"{at}joint_offsets take the forward regulator's place: use them with regulator "
+            "'none' or 'lateral'",
+        )
+        start, end = self.joint_offsets_ramp_s
+        number(start, f"{at}joint_offsets_ramp_s[0]", 0.0, self.duration_s)
+        number(end, f"{at}joint_offsets_ramp_s[1]", start, self.duration_s)
+        require(
+            (start, end) == (0.0, 0.0) or end > start,
+            f"{at}joint_offsets_ramp_s must be [0, 0] (held from the start) or a ramp with "
+            f"end > start, not {list(self.joint_offsets_ramp_s)}",
         )
         given = [k for k in MODEL_KEYS if getattr(self, k) is not None]
         require(

@@ -22,18 +22,23 @@ def heading_frame(velocity: np.ndarray, yaw: np.ndarray) -> np.ndarray:
 
 
 def step_displacements(
-    times: np.ndarray, pelvis: np.ndarray, phase: np.ndarray, frame: str = "heading"
+    times: np.ndarray,
+    pelvis: np.ndarray,
+    phase: np.ndarray,
+    frame: str = "heading",
+    across: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per step (lift-off to lift-off): the pelvis's forward displacement, the step's duration
     and its end time. `frame` "heading": forward along the step's mean pelvis yaw (the
-    pelvis's heading frame, what the regulators regulate); "world": along the world x axis."""
+    pelvis's heading frame, what the regulators regulate); "world": along the world x axis.
+    `across`: the displacement to the left of that direction instead."""
     liftoffs = _liftoffs(phase)
     if len(liftoffs) < 2:
         return np.zeros(0), np.zeros(0), np.zeros(0)
     t = times[liftoffs]
     dx, dy = np.diff(pelvis[liftoffs, 0]), np.diff(pelvis[liftoffs, 1])
     if frame == "world":
-        forward = dx
+        forward = dy if across else dx
     else:
         yaw = pelvis[:, 5]
         heading = np.array(
@@ -42,7 +47,10 @@ def step_displacements(
                 for a, b in itertools.pairwise(liftoffs)
             ]
         )
-        forward = np.cos(heading) * dx + np.sin(heading) * dy
+        if across:
+            forward = np.cos(heading) * dy - np.sin(heading) * dx
+        else:
+            forward = np.cos(heading) * dx + np.sin(heading) * dy
     return forward, np.diff(t), t[1:]
 
 
@@ -55,9 +63,9 @@ def step_velocities(
     return forward / duration if len(forward) else forward, end
 
 
-def _mean_last(times, pelvis, phase, frame: str, steps: int = 10) -> float:
+def _mean_last(times, pelvis, phase, frame: str, steps: int = 10, across=False) -> float:
     """Distance over time across the last (up to) `steps` steps."""
-    forward, duration, _ = step_displacements(times, pelvis, phase, frame)
+    forward, duration, _ = step_displacements(times, pelvis, phase, frame, across)
     if not len(forward):
         return float("nan")
     return float(np.sum(forward[-steps:]) / np.sum(duration[-steps:]))
@@ -89,6 +97,8 @@ def summarize(
         "steady_state_error": target - mean_last,
         "world_x_mean_velocity_last_10_steps": world_last,
         "world_x_steady_state_error": target - world_last,
+        # the same steps' sideways velocity (to the left of each step's mean heading): drift
+        "lateral_velocity_last_10_steps": _mean_last(times, pelvis, phase, "heading", across=True),
         "velocity_rms_error": float(np.sqrt(np.mean(errors**2))) if len(errors) else float("nan"),
         "steps": len(v_step),
         "wall_time_s": wall_time,

@@ -10,7 +10,7 @@ and the yaw of the pelvis. The controller is joint-space and the lateral regulat
 pelvis velocity in the heading frame, so shifting or turning the robot on the floor changes
 nothing that follows. What is left: the pelvis height, roll and pitch, the joint angles, the
 pelvis velocity in its own frame (Pinocchio's LOCAL convention), the joint rates, and with the
-lateral regulator its memory (controllers.foot_placement.SECTION_MEMORY).
+lateral regulator its memory (controllers.foot_placement.SECTION_MEMORY, per velocity measure).
 
 The loop is made smooth enough to difference: the sensors carry no noise and no quantization,
 the regulator samples every control tick, and the controller reads the ground truth. Their
@@ -215,12 +215,10 @@ class WalkingMap:
     @property
     def coordinate_names(self) -> list[str]:
         """Names of the reduced section coordinates, in order."""
-        from controllers.foot_placement import SECTION_MEMORY
-
         names = list(BASE_COORDINATES) + [f"q_{j}" for j in self.joint_names]
         names += list(BASE_RATES) + [f"v_{j}" for j in self.joint_names]
         if self.sim.regulator is not None:
-            names += [f"regulator_{m}" for m in SECTION_MEMORY]
+            names += [f"regulator_{m}" for m in self.sim.regulator.section_names]
         return names
 
     @property
