@@ -89,8 +89,9 @@ StepMemory = namedview(
         "sum_step_uy",
         "sum_step_sin",  # sin and cos of ψ − ψ0
         "sum_step_cos",
-        "last_step_vx",  # the previous step's velocity along and across its mean heading
+        "last_step_vx",  # the previous step's velocity along and across its mean heading,
         "last_step_vy",
+        "last_step_samples",  # and its samples
     ],
 )
 _M = {name: i for i, name in enumerate(StepMemory.get_fields())}  # its fields, by index
@@ -318,12 +319,15 @@ class FootPlacementRegulator(LeafSystem):
             memory.step += 1.0
             memory.vx, memory.vy = law.measured_step(
                 step,
+                memory.step_samples,
                 np.array([memory.last_step_vx, memory.last_step_vy]),
+                memory.last_step_samples,
                 memory.step,
                 self._gains.average_steps,
             )
             memory.ref_x, memory.ref_y = command, 0.0  # the command, and a walk with no drift
             memory.last_step_vx, memory.last_step_vy = step
+            memory.last_step_samples = memory.step_samples
             self._update_speed(context, discrete_state, memory, command - step[0])
         memory.sum_step_ux = memory.sum_step_uy = 0.0
         memory.sum_step_sin = memory.sum_step_cos = 0.0

@@ -41,18 +41,28 @@ def step_mean_velocity(
 
 
 def measured_step(
-    step: np.ndarray, last_step: np.ndarray, steps: float, forward_steps: int
+    step: np.ndarray,
+    samples: float,
+    last_step: np.ndarray,
+    last_samples: float,
+    steps: float,
+    forward_steps: int,
 ) -> np.ndarray:
-    """v[k] = (v_x[k], v_y[k]) from the step velocities of the step just ended (`step`) and
-    of the one before (`last_step`), `steps` steps measured so far including this one.
+    """v[k] = (v_x[k], v_y[k]) from the velocity of the step just ended (`step`, over
+    `samples` samples) and of the one before (`last_step`, `last_samples`), `steps` steps
+    measured so far including this one.
 
-    Forward: that step's (`forward_steps` 1), or the mean of the last two (2). Lateral: the
-    mean of the last two, a stride: a single step's lateral mean alternates with the stance
-    side by construction (the pelvis sways toward each stance foot), a stride's is zero
-    exactly when the walk does not drift; 0 (no error) until two steps are measured."""
-    forward = step[0] if forward_steps == 1 or steps < 2 else 0.5 * (step[0] + last_step[0])
-    lateral = 0.5 * (step[1] + last_step[1]) if steps >= 2 else 0.0
-    return np.array([forward, lateral])
+    Forward: that step's (`forward_steps` 1), or the last two steps' together (2). Lateral: the
+    last two steps' together, a stride: a single step's lateral mean alternates with the
+    stance side by construction (the pelvis sways toward each stance foot); a stride's is zero
+    exactly when the walk does not drift. Two steps together are their displacement over their
+    duration, each step weighted by its length in time: the left and right steps of a walk can
+    last 1.39 and 1.31 s, and the plain mean of their velocities then misses a 2.8 mm/s drift.
+    The lateral part is 0 (no error) until two steps are measured."""
+    if steps < 2:
+        return np.array([step[0], 0.0])
+    stride = (samples * step + last_samples * last_step) / (samples + last_samples)
+    return np.array([step[0] if forward_steps == 1 else stride[0], stride[1]])
 
 
 def error_terms(

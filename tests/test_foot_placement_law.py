@@ -85,11 +85,21 @@ def test_a_steps_velocity_is_its_displacement_on_its_mean_heading_as_the_summary
 
 def test_the_lateral_measure_is_a_strides_and_reads_no_drift_as_zero():
     left, right = np.array([0.15, 0.04]), np.array([0.14, -0.04])
-    np.testing.assert_allclose(law.measured_step(right, left, 3, 1), [0.14, 0.0])
-    np.testing.assert_allclose(law.measured_step(right, left, 3, 2), [0.145, 0.0])
-    np.testing.assert_allclose(law.measured_step(right, left, 1, 2), [0.14, 0.0])  # one step
+    np.testing.assert_allclose(law.measured_step(right, 100, left, 100, 3, 1), [0.14, 0.0])
+    np.testing.assert_allclose(law.measured_step(right, 100, left, 100, 3, 2), [0.145, 0.0])
+    np.testing.assert_allclose(law.measured_step(right, 100, left, 100, 1, 2), [0.14, 0.0])
     drifting = np.array([0.15, 0.05])
-    np.testing.assert_allclose(law.measured_step(drifting, right, 3, 1), [0.15, 0.005])
+    np.testing.assert_allclose(law.measured_step(drifting, 100, right, 100, 3, 1), [0.15, 0.005])
+    # a longer left step: the same sway displacements, ±0.12 m over 1.39 and 1.31 s, are no
+    # drift in the plain mean of the velocities but 2.8 mm/s in the stride's, as the summary
+    # measures it (displacement over duration)
+    left, right = np.array([0.15, 0.12 / 1.39]), np.array([0.15, -0.12 / 1.31])
+    assert law.measured_step(right, 131, left, 139, 3, 1)[1] == pytest.approx(0.0)
+    left = np.array([0.15, 0.1255 / 1.39])
+    right = np.array([0.15, -0.1181 / 1.31])
+    v = law.measured_step(right, 131, left, 139, 3, 1)[1]
+    assert v == pytest.approx((0.1255 - 0.1181) / 2.70)
+    assert abs(v - 0.5 * (left[1] + right[1])) > 2e-3
 
 
 def _regulate_toy_plant(kp: float, k: float, a: float, b: float, steps: int, target=0.15):
