@@ -253,7 +253,10 @@ def test_the_controller_needs_the_libraries_joint_names(library):
 def make_regulator(library, kind=FootPlacementRegulator, **foot):
     gains = load_gains()
     # the paper's regulator unless a test asks for an option (the tuned defaults may change)
+    # the window measure unless a test asks for the step's: most of these tests pin the
+    # window's arithmetic (kept as an option); the step measure has its own below
     paper = {"stance_offset": "hold", "heading_gain": 0.0, "speed_gain": 0.0}
+    paper["velocity_measure"] = "window"
     foot = {"forward_on_at_s": 0.0, "lateral_on_at_s": 0.0, **paper, **foot}
     gains = gains.replace("foot_placement", **foot)
     if kind is AdaptiveRegulator:
@@ -387,6 +390,7 @@ def test_adaptive_leakage_pulls_the_weights_back(library):
         stance_offset="hold",
         heading_gain=0.0,
         speed_gain=0.0,
+        velocity_measure="window",
     )
     network = dataclasses.replace(gains.adaptive, leakage=50.0)
     start = np.random.default_rng(0).normal(scale=1e-3, size=(2, network.neurons))
@@ -555,6 +559,123 @@ def test_heading_term_turns_the_landing_foot_back_and_returns_over_its_stance(li
     assert offsets[left] == pytest.approx(0.0, abs=1e-12)
     # the right hip turned too at its own lift-off, with its axis' sign (−z): +K·0.1
     assert offsets[right] == pytest.approx(0.5 * 0.1)
+
+
+def feed_steps(regulator, steps, forward, lateral, yaw, command=0.15, ss=100, ds=20):
+    """Start in a double support, then `steps` steps (a single support of `ss` samples, a
+    double support of `ds`), swing right first; at sample i of step k the pelvis moves at
+    forward(k, i), lateral(k, i) in its heading frame, turned by yaw(k, i) in the world."""
+    simulator = Simulator(regulator)
+    context = simulator.get_mutable_context()
+    regulator.torso_port.FixValue(context, [0.0, 0.0])
+    regulator.reference_port.FixValue(context, [0.13, 0.0, 0.0])  # not what "step" reads
+    regulator.command_port.FixValue(context, [command])
+    t = 0.0
+
+    def sample(phase, v, w, psi):
+        nonlocal t
+        regulator.phase_port.FixValue(context, phase)
+        c, s_ = np.cos(psi), np.sin(psi)
+        regulator.velocity_port.FixValue(context, [c * v - s_ * w, s_ * v + c * w, 0.0])
+        regulator.yaw_port.FixValue(context, [psi])
+        t += DT
+        simulator.AdvanceTo(t)
+
+    for _ in range(5):
+        sample([3.0, 0.5, 0, 0.0, 1.0], 0.0, 0.0, yaw(0, 0))
+    for k in range(steps):
+        swing = -1.0 if k % 2 == 0 else 1.0
+        domain = 0.0 if swing < 0 else 2.0
+        for i in range(ss + ds):
+            phase = [domain, i / ss, k, swing, 1.0] if i < ss else [domain + 1, 0.5, k + 1, 0, 1]
+            sample(phase, forward(k, i), lateral(k, i), yaw(k, i))
+    return simulator, context
+
+
+def lift_off(simulator, context, regulator, steps):
+    """The next lift-off (a left swing after an odd number of steps, else a right one)."""
+    swing = 1.0 if steps % 2 else -1.0
+    regulator.phase_port.FixValue(context, [2.0 if swing > 0 else 0.0, 0.0, steps, swing, 1.0])
+    simulator.AdvanceTo(context.get_time() + DT)
+    return RegulatorInfo(regulator.regulator_port.Eval(context))
+
+
+def test_a_robot_walking_the_command_reads_no_error_whatever_its_steps_shape(library):
+    """Step measure: a pelvis fast in mid-step and slow at the ends, swaying with the stance
+    side, on a yaw that wobbles about 0.4 rad, averaging the commanded 0.15 m/s along each
+    step's mean heading with no drift, reads zero error and gets no offset; the window
+    measure reads the hump as an error."""
+    n = 120
+
+    def forward(k, i):
+        return 0.15 + 0.05 * np.cos(2 * np.pi * (i + 0.5) / n - np.pi)
+
+    def lateral(k, i):
+        return (-1) ** k * 0.05 * np.sin(np.pi * (i + 0.5) / n)
+
+    def yaw(k, i):
+        return 0.4
+
+    for measure, error_expected in (("step", False), ("window", True)):
+        regulator, _ = make_regulator(library, velocity_measure=measure)
+        simulator, context = feed_steps(regulator, 5, forward, lateral, yaw)
+        # the fifth lift-off: steps 3 and 4 are whole steps of this walk (the first one
+        # counted one sample twice in this harness, where the simulator starts)
+        info = lift_off(simulator, context, regulator, 5)
+        assert info.step >= 4
+        if error_expected:
+            assert abs(info.e_x) > 0.01
+        else:
+            assert info.v_x == pytest.approx(0.15, abs=1e-12)
+            assert info.e_x == pytest.approx(0.0, abs=1e-12)
+            assert info.e_y == pytest.approx(0.0, abs=1e-12)
+            assert info.dq_x == pytest.approx(0.0, abs=1e-12)
+            assert info.dq_y == pytest.approx(0.0, abs=1e-12)
+
+
+def test_the_step_measure_regulates_drift_and_the_shortfall_against_the_command(library):
+    """Step measure: 0.14 m/s for a 0.15 command, drifting left at 0.02 m/s: the swing hip
+    gets Kp_x · 0.01 and Kp_y · (−0.02); the adaptive network learns from those errors."""
+    regulator, gains = make_regulator(library, velocity_measure="step", kd_x=0.0, kd_y=0.0)
+    simulator, context = feed_steps(
+        regulator, 4, lambda k, i: 0.14, lambda k, i: 0.02 + (-1) ** k * 0.03, lambda k, i: -0.2
+    )
+    info = lift_off(simulator, context, regulator, 4)
+    assert info.e_x == pytest.approx(0.01) and info.e_y == pytest.approx(-0.02)
+    assert info.dq_x == pytest.approx(gains.foot_placement.kp_x * 0.01)
+    assert info.dq_y == pytest.approx(gains.foot_placement.kp_y * -0.02)
+
+    adaptive, gains = make_regulator(library, AdaptiveRegulator, velocity_measure="step")
+    simulator, context = feed_steps(
+        adaptive, 2, lambda k, i: 0.14, lambda k, i: 0.0, lambda k, i: 0
+    )
+    before = adaptive.weights(context)
+    info = lift_off(simulator, context, adaptive, 2)
+    h = adaptive.hidden(0, 0.14, 0.0, 0.01)
+    np.testing.assert_allclose(
+        adaptive.weights(context)[0] - before[0], -gains.adaptive.learning_rate * 0.01 * h
+    )
+    assert info.psi_x == pytest.approx(gains.adaptive.k_x * adaptive.weights(context)[0] @ h)
+
+
+def test_the_lateral_network_can_wait_for_the_end_of_the_start_up(library):
+    """`lateral_learning_on_at_s` (not the paper's): no lateral learning before it."""
+    gains = load_gains().replace(
+        "foot_placement", forward_on_at_s=0.0, velocity_measure="step", speed_gain=0.0
+    )
+    network = dataclasses.replace(gains.adaptive, lateral_learning_on_at_s=100.0)
+    regulator = AdaptiveRegulator(
+        joint_names=library.joint_names,
+        gains=gains.foot_placement,
+        network=network,
+        sample_period=DT,
+    )
+    simulator, context = feed_steps(
+        regulator, 4, lambda k, i: 0.14, lambda k, i: 0.02, lambda k, i: 0.0
+    )
+    lift_off(simulator, context, regulator, 4)
+    weights = regulator.weights(context)
+    assert np.all(weights[1] == 0.0) and np.any(weights[0] != 0.0)
 
 
 def test_gait_speed_offset_integrates_the_step_averaged_error(library):

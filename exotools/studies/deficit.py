@@ -14,7 +14,6 @@ window and seed / the deficit. The criteria are read from a file written before 
 from __future__ import annotations
 
 import argparse
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -136,6 +135,7 @@ def _last_error(run: dict) -> float:
 def nominal_check(records: list[dict], criteria: DeficitCriteria) -> list[dict]:
     """Per forward regulator of the nominal speeds study at 0.15 m/s: the largest, over the
     seeds, of |its error| − |the baseline's| (last 10 steps), and the criterion's verdict."""
+
     def of(regulator):
         return {
             r["case"]["seed"]: r
@@ -175,9 +175,7 @@ def verdict(row: dict, criteria: DeficitCriteria) -> str:
     if any(row["fell"]):
         return f"fails: {sum(row['fell'])} fall(s)"
     if any(s is None or s < criteria.extended.removes_at_least for s in shares):
-        return "fails: removes less than {:.0%} on some seed".format(
-            criteria.extended.removes_at_least
-        )
+        return f"fails: removes less than {criteria.extended.removes_at_least:.0%} on some seed"
     return "holds"
 
 
@@ -247,15 +245,24 @@ def figure(table: list[dict], path: Path) -> None:
         for j, regulator in enumerate(FORWARD_REGULATORS):
             for i, h in enumerate(heights):
                 row = next(
-                    (r for r in rows_ if r["patient_height_m"] == h and r["regulator"] == regulator),
+                    (
+                        r
+                        for r in rows_
+                        if r["patient_height_m"] == h and r["regulator"] == regulator
+                    ),
                     None,
                 )
                 if row is None:
                     continue
                 shares = [s for s in row["share_removed"] if s is not None]
                 x = i + (j - 0.5) * 0.35
-                ax.bar(x, np.mean(shares) if shares else 0.0, 0.35, color=f"C{j}",
-                       label=regulator if i == 0 else None)
+                ax.bar(
+                    x,
+                    np.mean(shares) if shares else 0.0,
+                    0.35,
+                    color=f"C{j}",
+                    label=regulator if i == 0 else None,
+                )
                 ax.plot([x] * len(shares), shares, "k.", ms=4)
                 if sum(row["fell"]):
                     ax.annotate(f"{sum(row['fell'])} fell", (x, 0), ha="center", va="bottom")
