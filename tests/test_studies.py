@@ -6,6 +6,7 @@ import dataclasses
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -376,7 +377,7 @@ def test_every_committed_study_file_loads():
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1] / "studies"
-    files = [f for f in sorted(root.rglob("*.toml")) if f.name != "claims.toml"]
+    files = [f for f in sorted(root.rglob("*.toml")) if not f.name.endswith("claims.toml")]
     assert len(files) >= 10
     for f in files:
         assert load_study(f).cases, f
@@ -505,3 +506,52 @@ def test_a_damaged_log_is_run_again_not_counted_as_done(library_file, tmp_path, 
         arrays = {k: v[:0] for k, v in arrays.items()}
     np.savez(log, **arrays)
     assert finished_case(case, tmp_path / "out") is None
+
+
+def _deficit_run(regulator, seed, speeds, fell=False, height=1.55, profile="paper"):
+    """A results record of the deficit test bed: step velocities ending at 31, 32, ... s."""
+    t = 31.0 + np.arange(len(speeds))
+    return {
+        "case": {
+            "name": f"{regulator} {seed}",
+            "regulator": regulator,
+            "seed": seed,
+            "velocity": 0.15,
+            "patient_height_m": height,
+            "profile": profile,
+        },
+        "summary": {"fell": fell, "steady_state_error": 0.15 - float(np.mean(speeds))},
+        "t_step": t.tolist(),
+        "v_step": list(speeds),
+    }
+
+
+def test_the_deficit_table_takes_each_share_against_the_same_seeds_baseline(tmp_path):
+    from exotools.studies.deficit import load_criteria, rows, verdict
+
+    criteria_file = Path(__file__).resolve().parents[1] / "studies" / "deficit_claims.toml"
+    criteria = load_criteria(criteria_file)
+    records = [
+        _deficit_run("lateral", 0, [0.14] * 10),  # a deficit of 0.01 over (35, 40] s
+        _deficit_run("lateral", 1, [0.13] * 10),
+        _deficit_run("foot-placement", 0, [0.148] * 10),
+        _deficit_run("foot-placement", 1, [0.14] * 10),
+        _deficit_run("adaptive", 0, [0.15] * 10, fell=True),
+        _deficit_run("adaptive", 1, [0.149] * 10),
+    ]
+    table = {r["regulator"]: r for r in rows(records, criteria.window)}
+    heuristic = table["foot-placement"]
+    assert heuristic["deficit"] == pytest.approx([0.01, 0.02])
+    assert heuristic["share_removed"] == pytest.approx([0.8, 0.5])
+    assert verdict(heuristic, criteria) == "holds"  # the paper profile: no new fall
+    assert table["adaptive"]["share_removed"][0] is None
+    assert verdict(table["adaptive"], criteria).startswith("fails: 1 new fall")
+    extended = [dict(r, case=dict(r["case"], profile="extended")) for r in records]
+    heuristic = next(r for r in rows(extended, criteria.window) if r["regulator"] != "adaptive")
+    assert verdict(heuristic, criteria).startswith("fails: removes less than 80%")
+    with pytest.raises(ExotoolsError, match="no 'lateral' run on the same seed"):
+        rows(records[2:], criteria.window)
+    bad = tmp_path / "claims.toml"
+    bad.write_text("[window]\nend_s = 40.0\n")
+    with pytest.raises(ExotoolsError, match="deficit criteria"):
+        load_criteria(bad)

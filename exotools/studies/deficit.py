@@ -5,9 +5,9 @@ slower than the target: the 1.75 m patient's gaits walked by a shorter patient's
 seed, the deficit is that run's error over a window that ends 20 s after the forward
 regulator's switch-on; a forward regulator's share removed is 1 − its own error over the same
 window and seed / the deficit. The criteria are read from a file written before the runs
-(studies/deficit_criteria.toml).
+(studies/deficit_claims.toml).
 
-    python -m exotools.studies.deficit --criteria studies/deficit_criteria.toml \
+    python -m exotools.studies.deficit --criteria studies/deficit_claims.toml \
         --nominal results/speeds --out results/deficit results/deficit_paper results/deficit_extended
 """
 
@@ -198,7 +198,7 @@ def markdown(table: list[dict], nominal: list[dict], criteria: DeficitCriteria) 
         f"({w.end_s - w.length_s:g}, {w.end_s:g}] s of the run with no forward regulator "
         f"(`{BASELINE}`), per seed. Share removed: 1 − the regulator's error over the same window "
         "and seed / the deficit. Means over the seeds, with their range. Criteria "
-        "(`studies/deficit_criteria.toml`, written before the runs): paper profile, no forward "
+        "(`studies/deficit_claims.toml`, written before the runs): paper profile, no forward "
         "regulator falls where the baseline walks; extended profile, each removes at least "
         f"{criteria.extended.removes_at_least:.0%} and does not fall.",
         "",
