@@ -23,7 +23,7 @@ ifeq ($(filter gait_opt/library_build.py,$(GAIT_SOURCES)),)
 $(error exotools/build_sources.py listed no gait build sources (is $(PYTHON) Python 3?))
 endif
 
-.PHONY: demo talos reproduce beside stability falls jiminy crosscheck library lock browser test lint format install clean
+.PHONY: demo talos reproduce deficit beside stability falls jiminy crosscheck library lock browser test lint format install clean
 
 $(BIN)/.installed: pyproject.toml $(LOCK)
 	$(PYTHON) -c 'import sys; sys.exit("exotools needs Python 3.11 or newer" if sys.version_info < (3, 11) else 0)'
@@ -95,6 +95,18 @@ reproduce: install $(LIBRARY)
 	$(BIN)/exotools study publish $(addprefix $(OUT)/reproduce/,$(PAPER_STUDIES)) --results results
 	$(BIN)/exotools study page studies/claims.toml --results results --page docs/reproduction.md
 	date -u +"reproduce finished %FT%TZ" >> $(OUT)/reproduce.log
+
+# the regulators where there is a speed to correct, on both profiles (docs/adaptive.md, "A test
+# bed with a deficit"): its two studies, then their table judged by studies/deficit_claims.toml
+DEFICIT_STUDIES := deficit_paper deficit_extended
+deficit: install $(LIBRARY)
+	for s in $(DEFICIT_STUDIES); do \
+		$(BIN)/exotools study run studies/$$s.toml --library $(LIBRARY) --jobs 2 \
+			--out $(OUT)/reproduce/$$s || exit 1; \
+	done
+	$(BIN)/exotools study publish $(addprefix $(OUT)/reproduce/,$(DEFICIT_STUDIES)) --results results
+	$(BIN)/python -m exotools.studies.deficit $(addprefix results/,$(DEFICIT_STUDIES)) \
+		--criteria studies/deficit_claims.toml --nominal results/speeds --out results/deficit
 
 # the paper's scenarios beside the paper's rows: the extended profile, and the rigid plant
 BESIDE_STUDIES := extended_profile rigid_plant

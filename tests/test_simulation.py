@@ -54,6 +54,19 @@ def test_a_start_from_rest_reaches_the_commanded_speed(library_file):
     standing = times < resolved.gains.start.stand_s
     assert np.ptp(pelvis[standing, 0]) < 0.01  # it stood still first
     assert s["start"] == "rest" and s["velocity_schedule"].startswith("0:0,")
+    # the regulator's v_x[k] is the summary's step velocity, step for step (ground truth here;
+    # what is left is its 10 ms sampling of the step)
+    from controllers.foot_placement import RegulatorInfo
+    from exotools.simulation.summary import step_velocities
+
+    _, info = result.logs["regulator"]
+    fields = RegulatorInfo.get_fields()
+    count = info[:, fields.index("step")]
+    measured = info[np.nonzero(np.diff(count) != 0)[0] + 1, fields.index("v_x")]
+    walked, _ = step_velocities(times, pelvis, result.logs["phase"][1])
+    n = min(len(measured), len(walked))
+    assert n >= 10
+    np.testing.assert_allclose(measured[:n], walked[:n], atol=3e-4)
 
 
 def test_same_seed_gives_identical_logs(library_file):

@@ -192,17 +192,19 @@ def markdown(table: list[dict], nominal: list[dict], criteria: DeficitCriteria) 
     """The test bed's page."""
     w = criteria.window
     lines = [
-        "# Deficit test bed: what each forward regulator removes of a real speed deficit",
+        "# Deficit test bed: what each forward regulator removes of a real speed error",
         "",
-        f"Deficit: the target minus the mean step velocity over the steps ending in "
+        "Baseline error: the target minus the mean step velocity over the steps ending in "
         f"({w.end_s - w.length_s:g}, {w.end_s:g}] s of the run with no forward regulator "
-        f"(`{BASELINE}`), per seed. Share removed: 1 − the regulator's error over the same window "
-        "and seed / the deficit. Means over the seeds, with their range. Criteria "
-        "(`studies/deficit_claims.toml`, written before the runs): paper profile, no forward "
-        "regulator falls where the baseline walks; extended profile, each removes at least "
-        f"{criteria.extended.removes_at_least:.0%} and does not fall.",
+        f"(`{BASELINE}`), per seed: positive a deficit (too slow), negative an excess (too "
+        "fast). Share removed: 1 − the regulator's error over the same window and seed / the "
+        "baseline error, of either sign. Means over the seeds that walked, with their range; "
+        "falls count every seed. Criteria (`studies/deficit_claims.toml`, written before the "
+        "runs): paper profile, no forward regulator falls where the baseline walks; extended "
+        f"profile, each removes at least {criteria.extended.removes_at_least:.0%} and does not "
+        "fall.",
         "",
-        "| profile | patient height [m] | regulator | seeds | falls (baseline) | deficit [m/s] "
+        "| profile | patient height [m] | regulator | seeds | falls (baseline) | baseline error [m/s] "
         "| error [m/s] | share removed | error, last 10 steps at 50 s [m/s] | criterion |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]

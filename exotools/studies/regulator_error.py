@@ -4,7 +4,7 @@ A study's results hold the walked speed (the summary's); the regulator's own vie
 run's log (`regulator`: `controllers.foot_placement.RegulatorInfo`). This table puts both
 side by side, so that an error that does not reach zero where the walk does shows:
 
-    python -m exotools.studies.regulator_error out/error_measure --out results/error_measure
+    python -m exotools.studies.regulator_error out/error_measure --out results/regulator_error
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ import numpy as np
 
 from exotools.atomic import atomic_write_text
 from exotools.errors import ExotoolsError
+from exotools.provenance import relative_path
 from exotools.safe_read import read_regular
 from exotools.studies.running import load_results
 from exotools.studies.study_file import case_folder
@@ -72,30 +73,37 @@ def rows(folder: Path) -> list[dict]:
     return out
 
 
-def markdown(table: list[dict], title: str) -> str:
-    """The table, a row per case over its seeds (means, and the range)."""
+def markdown(tables: dict[str, list[dict]], title: str) -> str:
+    """The tables, one per study folder, a row per case over its seeds (means, and the
+    range)."""
     lines = [
         f"# {title}",
         "",
         f"Own error: the regulator's v^d_x[k] − v_x[k] over its last {LAST_STEPS} steps (what it "
         "acts on and learns from). Walked error: the target minus the mean velocity over the "
         "last 10 steps (the summary's, what the claims judge). Ψ_x: the network's hip offset at "
-        "the run's end (rad; 0 for the heuristic).",
-        "",
-        "| case | seeds | falls | own error [m/s] | walked error [m/s] | Ψ_x at the end [rad] |",
-        "|---|---|---|---|---|---|",
+        "the run's end (rad; 0 for the heuristic). Means over the seeds that walked, with their "
+        "range.",
     ]
-    cases: dict[str, list[dict]] = {}
-    for row in table:
-        cases.setdefault(row["case"], []).append(row)
-    for case, runs in cases.items():
-        walked = [r for r in runs if r["fell_at_s"] is None]
-        falls = len(runs) - len(walked)
-        lines.append(
-            f"| {case} | {len(runs)} | {falls} | {_spread([r['own_error_last_steps'] for r in walked], '+.4f')} "
-            f"| {_spread([r['walked_error'] for r in walked], '+.4f')} "
-            f"| {_spread([r['psi_x_end'] for r in walked], '+.4f')} |"
-        )
+    for folder, table in tables.items():
+        lines += [
+            "",
+            f"## `{folder}`",
+            "",
+            "| case | seeds | falls | own error [m/s] | walked error [m/s] | Ψ_x at the end [rad] |",
+            "|---|---|---|---|---|---|",
+        ]
+        cases: dict[str, list[dict]] = {}
+        for row in table:
+            cases.setdefault(row["case"], []).append(row)
+        for case, runs in cases.items():
+            walked = [r for r in runs if r["fell_at_s"] is None]
+            own = _spread([r["own_error_last_steps"] for r in walked], "+.4f")
+            lines.append(
+                f"| {case} | {len(runs)} | {len(runs) - len(walked)} | {own} "
+                f"| {_spread([r['walked_error'] for r in walked], '+.4f')} "
+                f"| {_spread([r['psi_x_end'] for r in walked], '+.4f')} |"
+            )
     return "\n".join(lines) + "\n"
 
 
@@ -110,18 +118,18 @@ def _spread(values: list, fmt: str) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Write regulator_error.md from a study's run folder (its logs are not published)."""
+    """Write regulator_error.md from study run folders (their logs are not published)."""
     parser = argparse.ArgumentParser(prog="python -m exotools.studies.regulator_error")
-    parser.add_argument("folder", type=Path, help="a study's run folder, with its logs")
+    parser.add_argument("folders", nargs="+", type=Path, help="study run folders, with logs")
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--title", default="The regulators' own error beside the walked one")
     args = parser.parse_args(argv)
     try:
-        table = rows(args.folder)
+        tables = {relative_path(f): rows(f) for f in args.folders}
     except ExotoolsError as e:
         parser.exit(2, f"error: {e}\n")
     args.out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(args.out / "regulator_error.md", markdown(table, args.title))
+    atomic_write_text(args.out / "regulator_error.md", markdown(tables, args.title))
     print(f"wrote {args.out / 'regulator_error.md'}")
     return 0
 
