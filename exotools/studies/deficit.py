@@ -233,13 +233,14 @@ def markdown(table: list[dict], nominal: list[dict], criteria: DeficitCriteria) 
 
 
 def figure(table: list[dict], path: Path) -> None:
-    """Share removed per scenario, one panel per profile, a bar per regulator and seed mean."""
+    """Share removed per scenario, one panel per profile (the paper's first), a bar per
+    regulator (the mean over the seeds that walk, each seed a dot), the falls written in."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    profiles = sorted({r["profile"] for r in table})
+    profiles = sorted({r["profile"] for r in table}, key=lambda p: (p != "paper", p))
     fig, axes = plt.subplots(1, len(profiles), figsize=(5 * len(profiles), 3.6), squeeze=False)
     for ax, profile in zip(axes[0], profiles, strict=True):
         rows_ = [r for r in table if r["profile"] == profile]
@@ -267,11 +268,18 @@ def figure(table: list[dict], path: Path) -> None:
                 )
                 ax.plot([x] * len(shares), shares, "k.", ms=4)
                 if sum(row["fell"]):
-                    ax.annotate(f"{sum(row['fell'])} fell", (x, 0), ha="center", va="bottom")
+                    ax.annotate(
+                        f"{sum(row['fell'])}/{len(row['fell'])}\nfell",
+                        (x, 0.02),
+                        xycoords=("data", "axes fraction"),
+                        ha="center",
+                        va="bottom",
+                        fontsize=7,
+                    )
         ax.axhline(0.0, color="k", lw=0.8)
         ax.set_xticks(range(len(heights)), [f"{h:g} m" for h in heights])
         ax.set_xlabel("simulated patient's height (gaits of the 1.75 m patient)")
-        ax.set_ylabel("share of the deficit removed")
+        ax.set_ylabel("share of the baseline's error removed (35-40 s)")
         ax.set_title(f"{profile} profile")
         ax.legend(fontsize=8)
     fig.tight_layout()
