@@ -22,7 +22,8 @@ class AdaptiveRegulator(FootPlacementRegulator):
     x̄_x = [v_x, pitch, e_x, 1] and x̄_y = [v_y, roll, e_y, 1], each normalised by fixed scales.
     V̂ is drawn once from a seeded normal distribution and never learned; Ŵ (one vector per
     direction) starts at zero, or at saved weights, and learns once per step by the delta rule
-    ΔŴ_i = −γ (E_i h_i + σ Ŵ_i) with E_i the mid-step velocity error and σ the leakage (0 in the
+    ΔŴ_i = −γ (E_i h_i + σ Ŵ_i) with E_i the step's velocity error (`velocity_measure`) and σ the
+    leakage (0 in the
     paper; σ > 0 is the σ-modification, which bounds Ŵ). Ŵ is its own discrete-state group,
     so a run is reproducible and can be restarted from a context. The forward network learns
     only once the forward regulator is on, the lateral one from `lateral_learning_on_at_s`

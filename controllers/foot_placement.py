@@ -1,16 +1,20 @@
 """The heuristic foot-placement regulator (paper, eq. for δq_x, δq_y; docs/simulation.md).
 
-Per step k, at the lift-off that starts a single support, with v[k] the pelvis velocity
-averaged over the middle `mid_step_window` of the single support that just ended, and v^d[k]
-the gait's own pelvis velocity averaged over the same window (the controller's
-`reference_velocity`; a robot exactly on its gait reads zero error, although the pelvis is
-slower at mid-step than on average):
+Per step k, at the lift-off that starts a single support, with v[k] and v^d[k] as
+`velocity_measure` defines them (docs/adaptive.md, "The error"): by default ("step") v_x[k] is
+the pelvis velocity averaged over the step that just ended (lift-off to lift-off) along its
+mean heading, the summary's quantity, against the command averaged over the step; v_y[k] is the
+last two steps' lateral velocity against 0, a walk with no drift. With "window" (kept for
+comparison) v[k] is the mean over the middle `mid_step_window` of the single support that just
+ended, against the gait's own velocity over the same window (the controller's
+`reference_velocity`):
 
     δq_x[k] = Kpx (v_x^d[k] − v_x[k]) + Kdx Δ_x[k]     (swing hip sagittal)
     δq_y[k] = Kpy (v_y^d[k] − v_y[k]) + Kdy Δ_y[k]     (swing hip frontal)
 
 with Δ[k] = (v[k] − v^d[k]) − (v[k−1] − v^d[k−1]), the paper's v[k] − v[k−1] for a constant
-reference (the gait's lateral mid-step velocity alternates with the stance side).
+reference (with "window", the gait's lateral mid-step velocity alternates with the stance
+side).
 
 During each single support the swing hip's offsets move from the values they held to the new
 ones along a smooth step, and in double support they are held, so the desired trajectories
@@ -18,7 +22,7 @@ never jump. The regulator does not compute that blend at every tick: it publishe
 an offset plan (the offsets at the domain's start and at its end, see
 `controllers.virtual_constraint.offset_plan`), and the controller blends it with its own
 phase. So the regulator's Python runs only at its sampling period (`sample_period_s`, coarser
-than the control tick): it samples the mid-step velocity and, when it sees a new domain, does
+than the control tick): it samples the velocity and, when it sees a new domain, does
 the step's work and publishes the new plan. The stance hip either keeps its offset
 (`stance_offset = "hold"`) or returns to its nominal trajectory over that single support
 (`"release"`); with `"both"` the new sagittal offset goes on both hips, so that left and right
@@ -304,8 +308,8 @@ class FootPlacementRegulator(LeafSystem):
         )
 
     def _measure_step(self, context, discrete_state, memory: StepMemory) -> None:
-        """v[k] and v^d[k] of the step that just ended (lift-off to lift-off), by `velocity
-        measure "step"; then the sums restart for the step that begins."""
+        """v[k] and v^d[k] of the step that just ended (lift-off to lift-off), by
+        `velocity_measure` "step"; then the sums restart for the step that begins."""
         if memory.step_open and memory.step_samples > 0:
             step = law.step_mean_velocity(
                 np.array([memory.sum_step_ux, memory.sum_step_uy]),

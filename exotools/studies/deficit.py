@@ -179,7 +179,9 @@ def verdict(row: dict, criteria: DeficitCriteria) -> str:
     return "holds"
 
 
-def _spread(values: list, fmt: str) -> str:
+def mean_and_range(values: list, fmt: str) -> str:
+    """The known values as their mean and range, "mean (min to max)", each formatted with
+    `fmt`; a dash with none."""
     known = [v for v in values if v is not None]
     if not known:
         return "–"
@@ -212,8 +214,8 @@ def markdown(table: list[dict], nominal: list[dict], criteria: DeficitCriteria) 
         lines.append(
             f"| {row['profile']} | {row['patient_height_m']:g} | {row['regulator']} | "
             f"{len(row['seeds'])} | {sum(row['fell'])} ({sum(row['baseline_fell'])}) | "
-            f"{_spread(row['deficit'], '+.4f')} | {_spread(row['error'], '+.4f')} | "
-            f"{_spread(row['share_removed'], '.0%')} | {_spread(row['last_10_error'], '+.4f')} "
+            f"{mean_and_range(row['deficit'], '+.4f')} | {mean_and_range(row['error'], '+.4f')} | "
+            f"{mean_and_range(row['share_removed'], '.0%')} | {mean_and_range(row['last_10_error'], '+.4f')} "
             f"| {verdict(row, criteria)} |"
         )
     if nominal:

@@ -18,6 +18,7 @@ from exotools.atomic import atomic_write_text
 from exotools.errors import ExotoolsError
 from exotools.provenance import relative_path
 from exotools.safe_read import read_regular
+from exotools.studies.deficit import mean_and_range
 from exotools.studies.running import load_results
 from exotools.studies.study_file import case_folder
 
@@ -98,23 +99,13 @@ def markdown(tables: dict[str, list[dict]], title: str) -> str:
             cases.setdefault(row["case"], []).append(row)
         for case, runs in cases.items():
             walked = [r for r in runs if r["fell_at_s"] is None]
-            own = _spread([r["own_error_last_steps"] for r in walked], "+.4f")
+            own = mean_and_range([r["own_error_last_steps"] for r in walked], "+.4f")
             lines.append(
                 f"| {case} | {len(runs)} | {len(runs) - len(walked)} | {own} "
-                f"| {_spread([r['walked_error'] for r in walked], '+.4f')} "
-                f"| {_spread([r['psi_x_end'] for r in walked], '+.4f')} |"
+                f"| {mean_and_range([r['walked_error'] for r in walked], '+.4f')} "
+                f"| {mean_and_range([r['psi_x_end'] for r in walked], '+.4f')} |"
             )
     return "\n".join(lines) + "\n"
-
-
-def _spread(values: list, fmt: str) -> str:
-    known = [v for v in values if v is not None]
-    if not known:
-        return "–"
-    mean = format(float(np.mean(known)), fmt)
-    if len(known) == 1:
-        return mean
-    return f"{mean} ({format(min(known), fmt)} to {format(max(known), fmt)})"
 
 
 def main(argv: list[str] | None = None) -> int:
