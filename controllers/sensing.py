@@ -138,50 +138,24 @@ class PelvisTruth(LeafSystem):
         output.SetFromVector(self._conv.base_world_velocity(self.plant_state_port.Eval(context)))
 
 
-class SoleContactSensor(LeafSystem):
-    """The soles' force sensors and the contact flags read off them.
+class SoleNormalForces(LeafSystem):
+    """Each foot's true vertical ground force (N; left, right) from the plant's contact
+    results: input `contact_results`, output `normal_force`."""
 
-    Each sole's reading is its true normal force (from the plant's contact results) plus white
-    noise of `force_std` N, sampled once per tick; the flag is on above `on_force`, off below
-    `off_force` (hysteresis). The thresholds are set from the nominal model's weight by the
-    caller, since the device does not know the true load. Readings and flags are discrete
-    state behind state output ports.
-    """
-
-    def __init__(
-        self,
-        plant: MultibodyPlant,
-        foot_bodies: dict[str, str],
-        on_force: float,
-        off_force: float,
-        period: float,
-        force_std: float = 0.0,
-    ):
-        """Inputs `contact_results` and `white` (2 unit Gaussian samples per tick); outputs
-        `normal_force` (the readings, left and right) and `contact`."""
+    def __init__(self, plant: MultibodyPlant, foot_bodies: dict[str, str]):
         super().__init__()
-        if not (np.isfinite(force_std) and force_std >= 0.0):
-            raise ValueError(f"sole force noise must be finite and >= 0, got {force_std!r}")
         self._bodies = [plant.GetBodyByName(foot_bodies[s]).index() for s in SIDES]
-        self._on, self._off = on_force, off_force
-        self._force_std = force_std
         self.contact_results_port = self.DeclareAbstractInputPort(
             "contact_results", AbstractValue.Make(ContactResults())
         )
-        self.white_port = self.DeclareVectorInputPort("white", 2)
-        self._flags = self.DeclareDiscreteState(2)
-        self._readings = self.DeclareDiscreteState(2)
-        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
-        self.normal_force_port = self.DeclareStateOutputPort("normal_force", self._readings)
-        self.contact_port = self.DeclareStateOutputPort("contact", self._flags)
+        self.normal_force_port = self.DeclareVectorOutputPort(
+            "normal_force",
+            2,
+            self._calc,
+            prerequisites_of_calc={self.contact_results_port.ticket()},
+        )
 
-    @property
-    def thresholds(self) -> tuple[float, float]:
-        """(on, off) normal-force thresholds of the contact flags (N)."""
-        return self._on, self._off
-
-    def normal_forces(self, context) -> np.ndarray:
-        """True vertical ground force on each foot (N)."""
+    def _calc(self, context, output) -> None:
         results = self.contact_results_port.Eval(context)
         force = np.zeros(2)
         left, right = self._bodies
@@ -194,10 +168,49 @@ class SoleContactSensor(LeafSystem):
                     force[k] += fz
                 elif a == body:
                     force[k] -= fz
-        return force
+        output.SetFromVector(force)
+
+
+class SoleContactSensor(LeafSystem):
+    """The soles' force sensors and the contact flags read off them.
+
+    Each sole's reading is its true normal force (input `true_normal_force`: from the plant's
+    contact results, `SoleNormalForces`, or from the ground that computes it) plus white noise
+    of `force_std` N, sampled once per tick; the flag is on above `on_force`, off below
+    `off_force` (hysteresis). The thresholds are set from the nominal model's weight by the
+    caller, since the device does not know the true load. Readings and flags are discrete
+    state behind state output ports.
+    """
+
+    def __init__(
+        self,
+        on_force: float,
+        off_force: float,
+        period: float,
+        force_std: float = 0.0,
+    ):
+        """Inputs `true_normal_force` (left, right) and `white` (2 unit Gaussian samples per
+        tick); outputs `normal_force` (the readings, left and right) and `contact`."""
+        super().__init__()
+        if not (np.isfinite(force_std) and force_std >= 0.0):
+            raise ValueError(f"sole force noise must be finite and >= 0, got {force_std!r}")
+        self._on, self._off = on_force, off_force
+        self._force_std = force_std
+        self.true_normal_force_port = self.DeclareVectorInputPort("true_normal_force", 2)
+        self.white_port = self.DeclareVectorInputPort("white", 2)
+        self._flags = self.DeclareDiscreteState(2)
+        self._readings = self.DeclareDiscreteState(2)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        self.normal_force_port = self.DeclareStateOutputPort("normal_force", self._readings)
+        self.contact_port = self.DeclareStateOutputPort("contact", self._flags)
+
+    @property
+    def thresholds(self) -> tuple[float, float]:
+        """(on, off) normal-force thresholds of the contact flags (N)."""
+        return self._on, self._off
 
     def _update(self, context, discrete_state) -> EventStatus:
-        reading = self.normal_forces(context)
+        reading = self.true_normal_force_port.Eval(context).copy()
         if self._force_std > 0.0:
             reading += self._force_std * self.white_port.Eval(context)
         flags = context.get_discrete_state(self._flags).get_value().copy()

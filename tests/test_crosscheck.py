@@ -13,7 +13,8 @@ import pytest
 from exotools.constants import GRAVITY
 from exotools.crosscheck import metrics
 from exotools.crosscheck.jiminy_worker import run as run_worker
-from exotools.crosscheck.request import SAME_FRICTION, build_request, contact_points
+from exotools.crosscheck.request import SAME_FRICTION, build_request
+from exotools.model.urdf import sole_contact_points
 from exotools.crosscheck.terms import load_terms
 from exotools.errors import ExotoolsError
 from exotools.simulation.plant_config import load_plant
@@ -83,7 +84,7 @@ def test_the_request_carries_the_device_contact_points_and_drive_losses(library)
 
 def test_a_model_without_sole_corner_spheres_is_refused():
     with pytest.raises(ExotoolsError, match="sole corner spheres"):
-        contact_points('<robot name="r"><link name="pelvis"/></robot>')
+        sole_contact_points('<robot name="r"><link name="pelvis"/></robot>')
 
 
 def test_the_worker_refuses_a_request_of_another_version(tmp_path):

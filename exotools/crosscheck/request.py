@@ -12,37 +12,11 @@ from exotools.constants import GRAVITY, SIDES
 from exotools.crosscheck.jiminy_worker import REQUEST_FORMAT, REQUEST_VERSION
 from exotools.crosscheck.terms import CrossCheckTerms
 from exotools.errors import ExotoolsError
+from exotools.model.urdf import sole_contact_points
 from exotools.typed_config import as_table
 
 #: the device's plant with one friction coefficient at every point, on both sides
 SAME_FRICTION = {"contact": {"friction_spread": 0.0}}
-
-
-def contact_points(urdf: str) -> dict[str, list[dict]]:
-    """Each sole's contact points: the lowest point of each of its corner spheres (the device's
-    contact geometry), as (link, xyz in the link)."""
-    root = ET.fromstring(urdf)
-    out: dict[str, list[dict]] = {s: [] for s in SIDES}
-    for link in root.iter("link"):
-        for collision in link.iter("collision"):
-            side = next(
-                (s for s in SIDES if collision.get("name", "").startswith(f"{s}_sole_corner_")),
-                None,
-            )
-            sphere = collision.find("geometry/sphere")
-            if side is None or sphere is None:
-                continue
-            origin = collision.find("origin")
-            xyz = [float(v) for v in (origin.get("xyz") if origin is not None else "0 0 0").split()]
-            radius = float(sphere.get("radius"))
-            out[side].append({"link": link.get("name"), "xyz": [xyz[0], xyz[1], xyz[2] - radius]})
-    for side, points in out.items():
-        if len(points) < 3:
-            raise ExotoolsError(
-                f"the library's model has {len(points)} {side} sole corner spheres: the "
-                "crosscheck needs the device's sole contact points (at least 3 per sole)"
-            )
-    return out
 
 
 def without_visuals(urdf: str) -> str:
@@ -143,7 +117,7 @@ def build_request(library, velocities: list[float], terms: CrossCheckTerms, plan
             "urdf": without_visuals(urdf),
             "joint_names": names,
             "sole_frames": dict(library.contact["frames"]),
-            "contact_points": contact_points(urdf),
+            "contact_points": sole_contact_points(urdf),
             "drive": {
                 "viscous_damping": plant.joints.viscous_damping.for_joints(names).tolist(),
                 "coulomb_friction": plant.joints.coulomb_friction.for_joints(names).tolist(),

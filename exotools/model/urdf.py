@@ -12,6 +12,7 @@ import numpy as np
 
 from exotools import __version__
 from exotools.constants import JOINT_ROLES, SIDES
+from exotools.errors import ExotoolsError
 from exotools.model.lumping import (
     LinkInertia,
     check_physical,
@@ -198,3 +199,31 @@ def build_urdf(spec: ModelSpec, mannequin: bool = True) -> str:
     add_transmissions(robot, [f"{side}_{role}" for side in SIDES for role in JOINT_ROLES])
     ET.indent(robot, space="  ")
     return '<?xml version="1.0"?>\n' + ET.tostring(robot, encoding="unicode") + "\n"
+
+
+def sole_contact_points(urdf: str) -> dict[str, list[dict]]:
+    """Each sole's contact points: the lowest point of each of its corner spheres (the device's
+    contact geometry, `sole_corner_collisions`), as {"link", "xyz" in the link} per side."""
+    root = ET.fromstring(urdf)
+    out: dict[str, list[dict]] = {s: [] for s in SIDES}
+    for link in root.iter("link"):
+        for collision in link.iter("collision"):
+            side = next(
+                (s for s in SIDES if collision.get("name", "").startswith(f"{s}_sole_corner_")),
+                None,
+            )
+            sphere = collision.find("geometry/sphere")
+            if side is None or sphere is None:
+                continue
+            origin = collision.find("origin")
+            xyz = [float(v) for v in (origin.get("xyz") if origin is not None else "0 0 0").split()]
+            radius = float(sphere.get("radius"))
+            out[side].append({"link": link.get("name"), "xyz": [xyz[0], xyz[1], xyz[2] - radius]})
+    for side, points in out.items():
+        if len(points) < 3 or len({p["link"] for p in points}) != 1:
+            raise ExotoolsError(
+                f"the model has {len(points)} {side} sole corner spheres on "
+                f"{len({p['link'] for p in points})} links: the paper's ground and the "
+                "crosscheck need at least 3 per sole, on one link"
+            )
+    return out

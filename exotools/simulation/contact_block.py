@@ -1,28 +1,25 @@
-"""A free block on the device's ground: one sphere per corner, as the soles touch it. The
-ground alone, without a robot: the landing probe drops the robot's weight on it, and the
-crosscheck slides and lands it beside Jiminy."""
+"""A free block on the device's ground (one sphere per corner, as the soles touch it) or on the
+paper's (one contact point per corner). The ground alone, without a robot: the landing probe
+drops the robot's weight on it, and the crosscheck slides and lands it beside Jiminy."""
 
 from __future__ import annotations
 
 import math
 
 import numpy as np
-from pydrake.common.value import AbstractValue
 from pydrake.geometry import HalfSpace, ProximityProperties, Sphere
 from pydrake.math import RigidTransform, RollPitchYaw
-from pydrake.multibody.math import SpatialForce, SpatialVelocity
-from pydrake.multibody.plant import (
-    AddMultibodyPlant,
-    ExternallyAppliedSpatialForce,
-    MultibodyPlantConfig,
-)
+from pydrake.multibody.math import SpatialVelocity
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
 from pydrake.multibody.tree import SpatialInertia, UnitInertia
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import LogVectorOutput
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
 
 from exotools.model.urdf import SOLE_SPHERE_RADIUS
 from exotools.simulation.device import ground_properties
+from exotools.simulation.paper_ground import PaperGround
 from exotools.simulation.plant_config import PlantConfig
 
 
@@ -41,10 +38,12 @@ def block_run(
     time_step: float = 1e-3,
     clearance: float = 1e-6,
 ) -> dict:
-    """A free block of `mass` and `size` on one device-ground sphere per corner (its lowest
-    point at the corner, block frame), tilted `tilt_deg` about x with its lowest corner at the
-    ground (`clearance` above it), moving down at `speed`, pushed along y by `push` N from `push_from_s`. Returns the
-    logged base pose (x y z, quaternion x y z w), velocity and normal load."""
+    """A free block of `mass` and `size` with one contact at each of `corners` (block frame):
+    a device-ground sphere of Coulomb coefficient `friction` whose lowest point is the corner,
+    or on the paper's ground a point of its law (which carries its own coefficient). Tilted
+    `tilt_deg` about x with its lowest corner at the ground (`clearance` above it), moving
+    down at `speed`, pushed along y by `push` N from `push_from_s`. Returns the logged base
+    pose (x y z, quaternion x y z w), velocity and normal load."""
     builder = DiagramBuilder()
     plant, _ = AddMultibodyPlant(
         MultibodyPlantConfig(
@@ -55,30 +54,42 @@ def block_run(
     body = plant.AddRigidBody(
         "block", SpatialInertia(mass, np.zeros(3), UnitInertia.SolidBox(*size))
     )
-    props = ground_properties(config, friction)
-    plant.RegisterCollisionGeometry(
-        plant.world_body(), RigidTransform(), HalfSpace(), "ground", props
-    )
-    for i, corner in enumerate(corners):
-        centre = np.asarray(corner, float) + np.array([0.0, 0.0, SOLE_SPHERE_RADIUS])
+    paper_ground = config.contact.model == "jiminy_spring_damper"
+    if not paper_ground:
+        props = ground_properties(config, friction)
         plant.RegisterCollisionGeometry(
-            body,
-            RigidTransform(centre),
-            Sphere(SOLE_SPHERE_RADIUS),
-            f"corner_{i}",
-            ProximityProperties(props),
+            plant.world_body(), RigidTransform(), HalfSpace(), "ground", props
         )
+        for i, corner in enumerate(corners):
+            centre = np.asarray(corner, float) + np.array([0.0, 0.0, SOLE_SPHERE_RADIUS])
+            plant.RegisterCollisionGeometry(
+                body,
+                RigidTransform(centre),
+                Sphere(SOLE_SPHERE_RADIUS),
+                f"corner_{i}",
+                ProximityProperties(props),
+            )
     plant.Finalize()
     if push:
-        force = ExternallyAppliedSpatialForce()
-        force.body_index = body.index()
-        force.F_Bq_W = SpatialForce(np.zeros(3), [0.0, push, 0.0])
-        pusher = builder.AddSystem(_PushFrom(force, push_from_s))
-        builder.Connect(pusher.get_output_port(), plant.get_applied_spatial_force_input_port())
+        # the free body's generalized force is [torque, force] in the world frame
+        push_force = np.array([0.0, 0.0, 0.0, 0.0, push, 0.0])
+        hold = PiecewisePolynomial.ZeroOrderHold(
+            [0.0, push_from_s, push_from_s + duration],
+            np.column_stack([np.zeros(6), push_force, push_force]),
+        )
+        pusher = builder.AddSystem(TrajectorySource(hold))
+        builder.Connect(pusher.get_output_port(), plant.get_applied_generalized_force_input_port())
+    if paper_ground:
+        ground = builder.AddSystem(
+            PaperGround(plant, {"block": np.asarray(corners, float)}, config.contact.law())
+        )
+        builder.Connect(plant.get_state_output_port(), ground.plant_state_port)
+        builder.Connect(ground.spatial_forces_port, plant.get_applied_spatial_force_input_port())
+        load_port = ground.normal_force_port
+    else:
+        load_port = plant.get_generalized_contact_forces_output_port(body.model_instance())
     state_log = LogVectorOutput(plant.get_state_output_port(), builder, time_step)
-    force_log = LogVectorOutput(
-        plant.get_generalized_contact_forces_output_port(body.model_instance()), builder, time_step
-    )
+    force_log = LogVectorOutput(load_port, builder, time_step)
     diagram = builder.Build()
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
@@ -100,21 +111,7 @@ def block_run(
         "t": np.asarray(states.sample_times()),
         "base": base,
         "base_velocity": np.column_stack([x[:, 10:13], x[:, 7:10]]),
-        # the generalized contact force on the free body: [torque(3), force(3)], world frame
-        "load": np.asarray(forces.data())[5],
+        # the ground's normal force on the block: the paper ground's own, or the z row of the
+        # generalized contact force on the free body ([torque(3), force(3)], world frame)
+        "load": np.asarray(forces.data())[0 if paper_ground else 5],
     }
-
-
-class _PushFrom(LeafSystem):
-    """The applied forces: none before `at_s`, `force` (an ExternallyAppliedSpatialForce) from
-    then on."""
-
-    def __init__(self, force: ExternallyAppliedSpatialForce, at_s: float):
-        super().__init__()
-        self._force, self._at = force, at_s
-        self.DeclareAbstractOutputPort(
-            "forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]), self._calc
-        )
-
-    def _calc(self, context, output) -> None:
-        output.set_value([self._force] if context.get_time() >= self._at - 1e-12 else [])

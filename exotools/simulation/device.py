@@ -86,6 +86,14 @@ def set_sole_contact(
     return drawn
 
 
+def remove_proximity(plant: MultibodyPlant, scene_graph) -> None:
+    """After Finalize: every geometry of the plant loses its proximity role, so that Drake
+    computes no contact (the paper's ground computes its own)."""
+    inspector = scene_graph.model_inspector()
+    for gid in inspector.GetAllGeometryIds(Role.kProximity):
+        scene_graph.RemoveRole(plant.get_source_id(), gid, Role.kProximity)
+
+
 def _set(props: ProximityProperties, name: str, value) -> None:
     if props.HasProperty("material", name):
         props.UpdateProperty("material", name, value)

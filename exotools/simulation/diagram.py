@@ -27,25 +27,30 @@ from pydrake.trajectories import PiecewisePolynomial
 from controllers.config import ControllerGains, SensorSettings, ServoConfig
 from controllers.foot_placement import FootPlacementRegulator
 from controllers.push import pelvis_push_source
-from controllers.sensing import JointEncoders, PelvisTruth, SoleContactSensor
+from controllers.sensing import JointEncoders, PelvisTruth, SoleContactSensor, SoleNormalForces
 from controllers.velocity_command import VelocitySchedule
 from controllers.virtual_constraint import VirtualConstraintController, constant_plan
-from exotools.constants import GRAVITY
+from exotools.constants import GRAVITY, SIDES
 from exotools.conventions import StateConverter
 from exotools.gait.library import GaitLibrary
 from exotools.model.loaders import add_to_plant, load_pinocchio
+from exotools.model.urdf import sole_contact_points
 from exotools.simulation.device import (
     add_joint_friction,
     configure_plant,
     ground_properties,
+    remove_proximity,
     set_sole_contact,
 )
+from exotools.simulation.paper_ground import PaperGround
 from exotools.simulation.plant_config import PlantConfig
 from exotools.simulation.scenario import ResolvedScenario, Scenario
 from exotools.simulation.signal_log import SignalLog
 
 #: the logs' sampling period (s)
 LOG_PERIOD_S = 0.01
+#: the feet's bodies, by side
+FEET = {"left": "left_foot", "right": "right_foot"}
 
 
 @dataclass
@@ -86,7 +91,14 @@ def build_simulation(
     nominal = model if urdf == library.model["urdf"] else load_pinocchio(library.model["urdf"])
     settings = resolved.estimator_settings
     sensors = _add_sensors(
-        builder, plant, converter, pin.computeTotalMass(nominal), gains, settings, s.time_step_s
+        builder,
+        plant,
+        converter,
+        sole_normal_forces(builder, plant, urdf, resolved.plant),
+        pin.computeTotalMass(nominal),
+        gains,
+        settings,
+        s.time_step_s,
     )
     command = builder.AddNamedSystem("velocity_command", schedule.source())
     controller = _add_controller(
@@ -182,8 +194,10 @@ def add_plant(
 ):
     """The discrete SAP plant with the model, its servo, the simulated device's drives and
     contact (exotools.simulation.device; each sole point's friction drawn from `seed`), and the
-    ground."""
+    ground. On the paper's ground the ground has no proximity geometry and the robot's lose
+    their role: `sole_normal_forces` adds the ground that pushes."""
     mu = float(library.contact["friction"])
+    drake_contact = device.contact.model != "jiminy_spring_damper"
     plant, scene_graph = AddMultibodyPlant(
         MultibodyPlantConfig(
             time_step=time_step, discrete_contact_approximation="sap", contact_model="point"
@@ -194,13 +208,14 @@ def add_plant(
     if gains.pd.servo == "plant":
         _set_servo_gains(plant, gains.pd)
     configure_plant(plant, device)
-    plant.RegisterCollisionGeometry(
-        plant.world_body(),
-        RigidTransform(),
-        HalfSpace(),
-        "ground",
-        ground_properties(device, mu),
-    )
+    if drake_contact:
+        plant.RegisterCollisionGeometry(
+            plant.world_body(),
+            RigidTransform(),
+            HalfSpace(),
+            "ground",
+            ground_properties(device, mu),
+        )
     plant.RegisterVisualGeometry(
         plant.world_body(),
         RigidTransform([0, 0, -0.005]),
@@ -209,8 +224,33 @@ def add_plant(
         np.array([0.78, 0.78, 0.75, 1.0]),
     )
     plant.Finalize()
-    set_sole_contact(plant, scene_graph, device, mu, seed)
+    if drake_contact:
+        set_sole_contact(plant, scene_graph, device, mu, seed)
+    else:
+        remove_proximity(plant, scene_graph)
     return plant, scene_graph, instance
+
+
+def sole_normal_forces(builder, plant: MultibodyPlant, urdf: str, device: PlantConfig):
+    """The port of each foot's true normal force (left, right): read off the plant's contact
+    results on a Drake ground, or computed by the paper's ground, which this adds (its forces
+    into the plant's applied spatial forces)."""
+    if device.contact.model != "jiminy_spring_damper":
+        forces = builder.AddNamedSystem("sole_normal_forces", SoleNormalForces(plant, FEET))
+        builder.Connect(plant.get_contact_results_output_port(), forces.contact_results_port)
+        return forces.normal_force_port
+    points = sole_contact_points(urdf)
+    ground = builder.AddNamedSystem(
+        "paper_ground",
+        PaperGround(
+            plant,
+            {points[s][0]["link"]: np.array([p["xyz"] for p in points[s]]) for s in SIDES},
+            device.contact.law(),
+        ),
+    )
+    builder.Connect(plant.get_state_output_port(), ground.plant_state_port)
+    builder.Connect(ground.spatial_forces_port, plant.get_applied_spatial_force_input_port())
+    return ground.normal_force_port
 
 
 def _set_servo_gains(plant: MultibodyPlant, servo: ServoConfig) -> None:
@@ -231,7 +271,14 @@ class _Sensors:
 
 
 def _add_sensors(
-    builder, plant, converter, nominal_mass: float, gains, settings: SensorSettings, dt: float
+    builder,
+    plant,
+    converter,
+    true_normal_force,
+    nominal_mass: float,
+    gains,
+    settings: SensorSettings,
+    dt: float,
 ) -> _Sensors:
     """Encoders, the ground-truth pelvis, and the soles' force sensors with contact thresholds
     from the nominal model's weight (the library's model: the device does not know the true
@@ -246,8 +293,6 @@ def _add_sensors(
     contact = builder.AddNamedSystem(
         "contact_sensor",
         SoleContactSensor(
-            plant,
-            {"left": "left_foot", "right": "right_foot"},
             gains.contact.on_fraction * nominal_weight,
             gains.contact.off_fraction * nominal_weight,
             dt,
@@ -256,7 +301,7 @@ def _add_sensors(
     )
     builder.Connect(plant.get_state_output_port(), encoders.plant_state_port)
     builder.Connect(plant.get_state_output_port(), truth.plant_state_port)
-    builder.Connect(plant.get_contact_results_output_port(), contact.contact_results_port)
+    builder.Connect(true_normal_force, contact.true_normal_force_port)
     for name, port in (
         ("encoder_noise", encoders.white_port),
         ("sole_force_noise", contact.white_port),
