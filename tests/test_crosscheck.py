@@ -14,9 +14,9 @@ from exotools.constants import GRAVITY
 from exotools.crosscheck import metrics
 from exotools.crosscheck.jiminy_worker import run as run_worker
 from exotools.crosscheck.request import SAME_FRICTION, build_request
-from exotools.model.urdf import sole_contact_points
 from exotools.crosscheck.terms import load_terms
 from exotools.errors import ExotoolsError
+from exotools.model.urdf import sole_contact_points
 from exotools.simulation.plant_config import load_plant
 from tests.conftest import run_exotools
 

@@ -8,10 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from exotools.constants import GRAVITY, SIDES
+from exotools.constants import GRAVITY
 from exotools.crosscheck.jiminy_worker import REQUEST_FORMAT, REQUEST_VERSION
 from exotools.crosscheck.terms import CrossCheckTerms
-from exotools.errors import ExotoolsError
 from exotools.model.urdf import sole_contact_points
 from exotools.typed_config import as_table
 

@@ -28,9 +28,7 @@ class PaperGround(LeafSystem):
     `points` maps each contact body's name to its contact points (an (n, 3) array, body frame).
     """
 
-    def __init__(
-        self, plant: MultibodyPlant, points: dict[str, np.ndarray], law: SpringDamperLaw
-    ):
+    def __init__(self, plant: MultibodyPlant, points: dict[str, np.ndarray], law: SpringDamperLaw):
         super().__init__()
         self._plant = plant
         self._context = plant.CreateDefaultContext()

@@ -56,9 +56,7 @@ class SpringDamperLaw:
             )
 
 
-def point_forces(
-    law: SpringDamperLaw, positions: np.ndarray, velocities: np.ndarray
-) -> np.ndarray:
+def point_forces(law: SpringDamperLaw, positions: np.ndarray, velocities: np.ndarray) -> np.ndarray:
     """The ground's force on each point (world frame, N), from the points' world positions and
     velocities (each an (n, 3) array), on the ground z = 0."""
     depth = positions[:, 2]

@@ -107,7 +107,9 @@ class GroundContact:
             '"jiminy_spring_damper", and only with it',
         )
         if skating:
-            require(self.friction_spread == 0.0, f"{where}.friction_spread must be 0 on Jiminy's law")
+            require(
+                self.friction_spread == 0.0, f"{where}.friction_spread must be 0 on Jiminy's law"
+            )
             self.law().check(f"{where}.jiminy")
 
     def law(self) -> SpringDamperLaw:
