@@ -24,7 +24,7 @@ from exotools.atomic import atomic_write_bytes, atomic_write_text
 from exotools.gait.bezier import BezierEvaluator
 
 REQUEST_FORMAT = "exotools.crosscheck.request"
-REQUEST_VERSION = 1
+REQUEST_VERSION = 2
 
 
 def _engine(robot, contact: dict, model: str, max_step: float):
@@ -40,6 +40,7 @@ def _engine(robot, contact: dict, model: str, max_step: float):
         damping=contact["damping_n_s_m"],
         friction=contact["friction"],
         transitionVelocity=contact["transition_velocity_m_s"],
+        transitionEps=contact["transition_eps_m"],
     )
     options["stepper"].update(dtMax=max_step)
     engine.set_options(options)

@@ -13,13 +13,25 @@ SIMULATORS = {
     "jiminy_constraint": "Jiminy constraint (Coulomb)",
     "drake_sap": "Drake SAP (the device)",
     "drake_sap_own_servo": "Drake SAP, the device's own servo",
+    "drake_paper_ground": "Drake, the paper's ground (Jiminy's law)",
 }
 COLOURS = {
     "jiminy_spring_damper": "tab:orange",
     "jiminy_constraint": "tab:green",
     "drake_sap": "tab:blue",
     "drake_sap_own_servo": "tab:purple",
+    "drake_paper_ground": "tab:red",
 }
+#: what the paper's ground is held to against Jiminy's spring_damper: (run kind, measure,
+#: the largest relative difference)
+AGREEMENT = (
+    ("slide", "slip_m_s", 0.05),
+    ("land", "peak_over_weight", 0.10),
+    ("land", "rebounds", 0.10),
+    ("land", "settle_s", 0.10),
+    ("walk", "speed_m_s", 0.02),
+    ("walk", "slip_per_stance_mm", 0.20),
+)
 
 
 def _cell(x, fmt: str = "{:.3f}") -> str:
@@ -34,6 +46,43 @@ def _runs(record: dict, kind: str) -> dict[str, list[dict]]:
         if r["kind"] == kind:
             out.setdefault(r["simulator"], []).append(r)
     return {s: sorted(rs, key=lambda r: r["value"]) for s, rs in out.items()}
+
+
+def paper_ground_agreement(record: dict) -> list[dict]:
+    """Each measure of the paper's ground beside Jiminy's spring_damper on the same run (kind
+    and value): both figures, their relative difference and whether it is within `AGREEMENT`'s
+    bound. A fall on either side is a miss."""
+    runs = {
+        (r["simulator"], r["kind"], r["value"]): r
+        for r in record["runs"]
+        if r["simulator"] in ("jiminy_spring_damper", "drake_paper_ground")
+    }
+    rows = []
+    for kind, measure, bound in AGREEMENT:
+        for (sim, k, value), jiminy in sorted(runs.items(), key=lambda kv: kv[0][2]):
+            drake = runs.get(("drake_paper_ground", k, value))
+            if sim != "jiminy_spring_damper" or k != kind or drake is None:
+                continue
+            a, b = jiminy.get(measure), drake.get(measure)
+            fell = kind == "walk" and (
+                jiminy["fell_at_s"] is not None or drake["fell_at_s"] is not None
+            )
+            difference = (
+                math.nan if fell or a is None or b is None else abs(b - a) / max(abs(a), 1e-12)
+            )
+            rows.append(
+                {
+                    "kind": kind,
+                    "value": value,
+                    "measure": measure,
+                    "jiminy": a,
+                    "drake": b,
+                    "difference": difference,
+                    "bound": bound,
+                    "within": bool(difference <= bound),
+                }
+            )
+    return rows
 
 
 def page(record: dict) -> str:
@@ -139,6 +188,28 @@ def page(record: dict) -> str:
             + "."
         )
     lines += ["", "![each sole's load through a stride, every simulator](stride.png)", ""]
+    rows = paper_ground_agreement(record)
+    if rows:
+        lines += [
+            "## The paper's ground against Jiminy",
+            "",
+            "Drake on the paper's ground (exotools/simulation/paper_ground.py) beside Jiminy's "
+            "spring_damper on each run above, and the largest relative difference it is held to.",
+            "",
+            "| run | measure | Jiminy | Drake, the paper's ground | difference | bound | within |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for r in rows:
+            lines.append(
+                f"| {r['kind']} {r['value']:g} | {r['measure']} | {_cell(r['jiminy'], '{:.4g}')} "
+                f"| {_cell(r['drake'], '{:.4g}')} | {_cell(r['difference'], '{:.1%}')} | "
+                f"{r['bound']:.0%} | {'yes' if r['within'] else '**no**'} |"
+            )
+        lines += [
+            "",
+            f"{sum(r['within'] for r in rows)} of {len(rows)} within their bound.",
+            "",
+        ]
     return "\n".join(lines) + "\n"
 
 

@@ -18,6 +18,20 @@ from exotools.typed_config import as_table
 SAME_FRICTION = {"contact": {"friction_spread": 0.0}}
 
 
+def paper_ground_terms(terms: CrossCheckTerms, friction: float) -> dict:
+    """The overrides of the paper's ground ("paper-ground") that give it the Jiminy side's
+    terms: the library's friction coefficient, the terms' v_ε and ε."""
+    return {
+        "contact": {
+            "jiminy": {
+                "friction": friction,
+                "transition_velocity_m_s": terms.contact.transition_velocity_m_s,
+                "transition_eps_m": terms.contact.transition_eps_m,
+            }
+        }
+    }
+
+
 def without_visuals(urdf: str) -> str:
     """The URDF with its visual elements removed: the Jiminy side draws nothing, and the
     mannequin's meshes live in the main environment's packages."""
@@ -34,11 +48,14 @@ def walk_scenario(
     terms: CrossCheckTerms,
     duration_s: float,
     own_servo: bool = False,
+    paper_ground: float | None = None,
 ):
     """The Drake side's replay of one gait: from its orbit, the clock alone switching domains,
-    no regulator, ground truth, on the device with one friction coefficient; the terms' PD
-    computed explicitly on the virtual constraints' own rates, no feedforward, or with
-    `own_servo` the device's own servo (controllers/gains.toml: implicit, in the plant)."""
+    no regulator, ground truth, on the device with one friction coefficient, or with
+    `paper_ground` (a friction coefficient) on the paper's ground with the terms' v_ε and ε at
+    the terms' step; the terms' PD computed explicitly on the virtual constraints' own rates,
+    no feedforward, or with `own_servo` the device's own servo (controllers/gains.toml:
+    implicit, in the plant)."""
     from exotools.simulation.scenario import Scenario
 
     clock = {"scheduling": {"early_touchdown_after_tau": 1.0}}
@@ -56,9 +73,13 @@ def walk_scenario(
         regulator="none",
         estimator="ground-truth",
         duration_s=duration_s,
-        time_step_s=terms.stepper.log_period_s,
-        plant="device",
-        plant_overrides=SAME_FRICTION,
+        time_step_s=terms.stepper.log_period_s
+        if paper_ground is None
+        else terms.drake.paper_ground_time_step_s,
+        plant="device" if paper_ground is None else "paper-ground",
+        plant_overrides=SAME_FRICTION
+        if paper_ground is None
+        else paper_ground_terms(terms, paper_ground),
         gains=clock if own_servo else {"pd": pd, **clock},
     )
 
@@ -99,6 +120,7 @@ def build_request(library, velocities: list[float], terms: CrossCheckTerms, plan
             "damping_n_s_m": plant.contact.damping_n_s_m,
             "friction": float(library.contact["friction"]),
             "transition_velocity_m_s": terms.contact.transition_velocity_m_s,
+            "transition_eps_m": terms.contact.transition_eps_m,
         },
         "control_period_s": terms.stepper.log_period_s,
         "log_period_s": terms.stepper.log_period_s,

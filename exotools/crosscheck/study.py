@@ -27,6 +27,8 @@ VERSION = 1
 DRAKE = "drake_sap"
 #: the Drake rows with the device's own servo
 DRAKE_OWN = "drake_sap_own_servo"
+#: the Drake rows on the paper's ground (Jiminy's spring_damper law as a Drake system)
+DRAKE_PAPER = "drake_paper_ground"
 REPO = Path(__file__).resolve().parents[2]
 
 
@@ -60,9 +62,16 @@ def run_jiminy(jiminy_python: str, request_path: Path, raw: Path) -> dict:
 def _drake_walk(task: tuple) -> tuple[float, dict]:
     from exotools.crosscheck.drake_side import walk
 
-    library_path, velocity, terms, duration, own_servo = task
-    scenario = walk_scenario(library_path, velocity, terms, duration, own_servo)
-    return velocity, own_servo, walk(scenario, terms.stepper.log_period_s)
+    library_path, velocity, terms, duration, simulator, friction = task
+    scenario = walk_scenario(
+        library_path,
+        velocity,
+        terms,
+        duration,
+        own_servo=simulator == DRAKE_OWN,
+        paper_ground=friction if simulator == DRAKE_PAPER else None,
+    )
+    return velocity, simulator, walk(scenario, terms.stepper.log_period_s)
 
 
 def run_crosscheck(
@@ -83,6 +92,7 @@ def run_crosscheck(
     from exotools.constants import GRAVITY
     from exotools.crosscheck import drake_side
     from exotools.crosscheck.jiminy_worker import save_arrays
+    from exotools.crosscheck.request import paper_ground_terms
     from exotools.gait.library import GaitLibrary
     from exotools.provenance import commit_id, relative_path, strict_json, versions
     from exotools.simulation.plant_config import load_plant
@@ -101,20 +111,24 @@ def run_crosscheck(
     # the Drake side: the same block, the same sole, the same gaits
     runs = [dict(r, simulator=f"jiminy_{r['model']}") for r in index["runs"]]
     friction = float(library.contact["friction"])
-    for ratio in terms.block.push_ratios:
-        name = f"{DRAKE}_slide_{ratio:g}.npz"
-        save_arrays(raw / name, drake_side.slide(plant, terms.block, friction, ratio, GRAVITY))
-        runs.append({"simulator": DRAKE, "kind": "slide", "value": ratio, "file": name})
-    for tilt in terms.landing.tilts_deg:
-        name = f"{DRAKE}_land_{tilt:g}.npz"
-        arrays = drake_side.land(
-            plant, request["landing"], friction, tilt, terms.landing.duration_s
-        )
-        save_arrays(raw / name, arrays)
-        runs.append({"simulator": DRAKE, "kind": "land", "value": tilt, "file": name})
+    paper = load_plant("paper-ground", paper_ground_terms(terms, friction))
+    for simulator, ground in ((DRAKE, plant), (DRAKE_PAPER, paper)):
+        for ratio in terms.block.push_ratios:
+            name = f"{simulator}_slide_{ratio:g}.npz"
+            arrays = drake_side.slide(ground, terms.block, friction, ratio, GRAVITY)
+            save_arrays(raw / name, arrays)
+            runs.append({"simulator": simulator, "kind": "slide", "value": ratio, "file": name})
+        for tilt in terms.landing.tilts_deg:
+            name = f"{simulator}_land_{tilt:g}.npz"
+            arrays = drake_side.land(
+                ground, request["landing"], friction, tilt, terms.landing.duration_s
+            )
+            save_arrays(raw / name, arrays)
+            runs.append({"simulator": simulator, "kind": "land", "value": tilt, "file": name})
+    simulators = [DRAKE, DRAKE_PAPER] + ([DRAKE_OWN] if terms.drake.also_own_servo else [])
     tasks = [
-        (library_path, v, terms, terms.walk.cycles * library.gait(v).period + 1.0, own)
-        for own in ((False, True) if terms.drake.also_own_servo else (False,))
+        (library_path, v, terms, terms.walk.cycles * library.gait(v).period + 1.0, sim, friction)
+        for sim in simulators
         for v in velocities
     ]
     if jobs == 1:
@@ -122,8 +136,7 @@ def run_crosscheck(
     else:
         pool = get_context("spawn").Pool(jobs, initializer=die_with_parent)
         done = pool.imap(_drake_walk, tasks)
-    for v, own, arrays in tqdm(done, total=len(tasks), desc="drake walks", unit="walk"):
-        simulator = DRAKE_OWN if own else DRAKE
+    for v, simulator, arrays in tqdm(done, total=len(tasks), desc="drake walks", unit="walk"):
         name = f"{simulator}_walk_{v:g}.npz"
         save_arrays(raw / name, arrays)
         runs.append({"simulator": simulator, "kind": "walk", "value": v, "file": name})
@@ -158,6 +171,7 @@ def run_crosscheck(
         "library_content_sha256": library.content_sha256(),
         "terms": as_table(terms),
         "plant_overrides": SAME_FRICTION,
+        "paper_ground_overrides": paper_ground_terms(terms, friction),
         "weight_n": weight,
         "friction": friction,
         "contact": {k: request["contact"][k] for k in ("stiffness_n_m", "damping_n_s_m")},

@@ -18,16 +18,20 @@ def _positive(where: str, name: str, value: float, high: float) -> None:
 
 @dataclass(frozen=True)
 class ContactTerms:
-    """Jiminy's contact laws to run, and spring_damper's friction regularization."""
+    """Jiminy's contact laws to run, and spring_damper's friction regularization and blending
+    depth."""
 
     models: tuple[Literal["spring_damper", "constraint"], ...]
     transition_velocity_m_s: float
+    transition_eps_m: float
 
     def check(self, where: str) -> None:
-        """At least one law, each once; a regularization speed in (0, 1] m/s."""
+        """At least one law, each once; a regularization speed in (0, 1] m/s; a blending depth
+        in (0, 0.1] m."""
         require(self.models, f"{where}.models must name at least one of {JIMINY_MODELS}")
         require(len(set(self.models)) == len(self.models), f"{where}.models repeats a law")
         _positive(where, "transition_velocity_m_s", self.transition_velocity_m_s, 1.0)
+        _positive(where, "transition_eps_m", self.transition_eps_m, 0.1)
 
 
 @dataclass(frozen=True)
@@ -45,9 +49,18 @@ class ServoTerms:
 
 @dataclass(frozen=True)
 class DrakeTerms:
-    """Whether Drake also replays each gait with the device's own servo."""
+    """Whether Drake also replays each gait with the device's own servo, and the plant step of
+    its replays on the paper's ground (its law is explicit over a step)."""
 
     also_own_servo: bool
+    paper_ground_time_step_s: float
+
+    def check(self, where: str) -> None:
+        """A step of 0.1-1 ms."""
+        require(
+            1e-4 <= self.paper_ground_time_step_s <= 1e-3,
+            f"{where}.paper_ground_time_step_s must be in [1e-4, 1e-3]",
+        )
 
 
 @dataclass(frozen=True)

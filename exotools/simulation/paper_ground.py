@@ -35,6 +35,7 @@ class PaperGround(LeafSystem):
         self._law = law
         self._bodies = [plant.GetBodyByName(name) for name in points]
         self._points = [np.asarray(p, dtype=float).reshape(-1, 3) for p in points.values()]
+        self._starts = np.cumsum([0] + [len(p) for p in self._points[:-1]])
         self._nx = plant.num_positions() + plant.num_velocities()
         self.plant_state_port = self.DeclareVectorInputPort("plant_state", self._nx)
         # both outputs are functions of the plant's state alone, computed once per state
@@ -62,18 +63,23 @@ class PaperGround(LeafSystem):
         rows [τ (3), f (3)]; f_z is the body's normal force, blending included, as Jiminy's."""
         plant, context = self._plant, self._context
         plant.SetPositionsAndVelocities(context, state)
-        out = np.zeros((len(self._bodies), 6))
-        for k, (body, points) in enumerate(zip(self._bodies, self._points, strict=True)):
+        offsets, positions, velocities = [], [], []
+        for body, points in zip(self._bodies, self._points, strict=True):
             pose = plant.EvalBodyPoseInWorld(context, body)
             velocity = plant.EvalBodySpatialVelocityInWorld(context, body)
-            offsets = points @ pose.rotation().matrix().T
-            positions = pose.translation() + offsets
-            if np.all(positions[:, 2] >= 0.0):
-                continue
-            velocities = velocity.translational() + np.cross(velocity.rotational(), offsets)
-            forces = point_forces(self._law, positions, velocities)
-            out[k, :3] = np.cross(offsets, forces).sum(axis=0)
-            out[k, 3:] = forces.sum(axis=0)
+            r = points @ pose.rotation().matrix().T
+            offsets.append(r)
+            positions.append(pose.translation() + r)
+            velocities.append(velocity.translational() + _cross(velocity.rotational(), r))
+        positions = np.concatenate(positions)
+        out = np.zeros((len(self._bodies), 6))
+        if np.all(positions[:, 2] >= 0.0):
+            return out
+        offsets = np.concatenate(offsets)
+        forces = point_forces(self._law, positions, np.concatenate(velocities))
+        torques = _cross(offsets, forces)
+        out[:, :3] = np.add.reduceat(torques, self._starts)
+        out[:, 3:] = np.add.reduceat(forces, self._starts)
         return out
 
     def _calc_wrenches(self, context, value) -> None:
@@ -92,3 +98,12 @@ class PaperGround(LeafSystem):
 
     def _calc_normal_force(self, context, output) -> None:
         output.SetFromVector(self._wrenches.Eval(context)[:, 5])
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b row by row, for (n, 3) arrays or a 3-vector and an (n, 3) array (numpy's `cross`
+    costs several times this on arrays this small)."""
+    return a[..., _NEXT] * b[:, _LAST] - a[..., _LAST] * b[:, _NEXT]
+
+
+_NEXT, _LAST = [1, 2, 0], [2, 0, 1]
