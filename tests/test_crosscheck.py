@@ -90,7 +90,7 @@ def test_a_model_without_sole_corner_spheres_is_refused():
 def test_the_worker_refuses_a_request_of_another_version(tmp_path):
     path = tmp_path / "request.json"
     path.write_text(json.dumps({"format": "exotools.crosscheck.request", "version": 99}))
-    with pytest.raises(ValueError, match="not a version-1"):
+    with pytest.raises(ValueError, match="not a version-2"):
         run_worker(str(path), str(tmp_path / "out"))
 
 
@@ -154,14 +154,15 @@ def test_jiminy_spring_damper_lets_a_block_skate_where_its_constraint_model_hold
 
     request = {
         "format": "exotools.crosscheck.request",
-        "version": 1,
+        "version": 2,
         "gravity": GRAVITY,
         "contact": {
             "models": ["spring_damper", "constraint"],
             "stiffness_n_m": 1e6,
             "damping_n_s_m": 2e3,
             "friction": MU,
-            "transition_velocity_m_s": 1e-3,
+            "transition_velocity_m_s": 1e-2,
+            "transition_eps_m": 1e-3,
         },
         "control_period_s": 1e-3,
         "log_period_s": 1e-3,
@@ -188,3 +189,9 @@ def test_jiminy_spring_damper_lets_a_block_skate_where_its_constraint_model_hold
     slips = {r["model"]: metrics.slip_speed(_load_npz(tmp_path / r["file"])) for r in index["runs"]}
     assert slips["spring_damper"] == pytest.approx(0.1 / MU, rel=0.01)
     assert abs(slips["constraint"]) < 1e-4
+    # Drake on the paper's ground, on the same terms, within 1 % of Jiminy's law
+    paper = load_plant("paper-ground", {"contact": {"jiminy": {"friction": MU}}})
+    from exotools.crosscheck.drake_side import slide
+
+    drake = metrics.slip_speed(slide(paper, load_terms().block, MU, 0.1, GRAVITY))
+    assert drake == pytest.approx(slips["spring_damper"], rel=0.01)
