@@ -91,8 +91,11 @@ reproduce: install $(LIBRARY)
 	for s in $(PAPER_STUDIES); do \
 		$(BIN)/exotools study run studies/$$s.toml --library $(LIBRARY) --jobs 2 \
 			--out $(OUT)/reproduce/$$s || exit 1; \
+		$(BIN)/exotools study run studies/$$s.toml --library $(LIBRARY) --jobs 2 \
+			--plant paper-ground --out $(OUT)/reproduce/$${s}_paper_ground || exit 1; \
 	done
-	$(BIN)/exotools study publish $(addprefix $(OUT)/reproduce/,$(PAPER_STUDIES)) --results results
+	$(BIN)/exotools study publish $(addprefix $(OUT)/reproduce/,$(PAPER_STUDIES)) \
+		$(addsuffix _paper_ground,$(addprefix $(OUT)/reproduce/,$(PAPER_STUDIES))) --results results
 	$(BIN)/exotools study page studies/claims.toml --results results --page docs/reproduction.md
 	date -u +"reproduce finished %FT%TZ" >> $(OUT)/reproduce.log
 

@@ -212,14 +212,16 @@ def landing_table(record: dict) -> str:
         f"the touch (peak {cell(g['peak_over_weight'], '{:.2f}')} W).",
         "",
         "| v (m/s) | seed | fell at (s) | double support (s) | first-touch τ | settle median / p95 (s) "
-        "| half weight (s) | never half | DS unloaded | SS on edge | CoP shift p95 x / y (m) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| half weight (s) | never half | DS unloaded | SS on edge | CoP shift p95 x / y (m) "
+        "| swing sole at the touch: target / joints / world (mm) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for w in record["walks"]:
         if "error" in w:
-            lines.append(f"| {w['velocity']:g} | {w['seed']} | {w['error']} |||||||||")
+            lines.append(f"| {w['velocity']:g} | {w['seed']} | {w['error']} ||||||||||")
             continue
         cop = w["cop_shift_p95"]
+        touch = w.get("first_touch_clearance_mm", {})
         lines.append(
             f"| {w['velocity']:g} | {w['seed']} | {cell(w['fell_at_s'], '{:.2f}')} "
             f"| {cell(w['planned_double_support_s'])} | {cell(w['first_touch_tau'], '{:.2f}')} "
@@ -227,9 +229,16 @@ def landing_table(record: dict) -> str:
             f"| {cell(w['half_weight_s_median'])} | {w['never_half_loaded']}/{w['landings']} "
             f"| {cell(w['double_support_unloaded_share'], '{:.0%}')} "
             f"| {cell(w['single_support_edge_share'], '{:.0%}')} "
-            f"| {cell(cop['sagittal_m'])} / {cell(cop['frontal_m'])} |"
+            f"| {cell(cop['sagittal_m'])} / {cell(cop['frontal_m'])} "
+            f"| {' / '.join(cell(touch.get(k), '{:.1f}') for k in ('target', 'joints', 'world'))} |"
         )
     lines += [
+        "",
+        "The swing sole at its first touch: its lowest contact point over the stance sole's "
+        "contact plane under the controller's joint targets (the plan and its offsets) and "
+        "under the joints as they are, and over the ground (medians over the landings). "
+        "Target minus joints is the servo's lag; joints minus world is what the stance "
+        "sole's sinking and tilt take off.",
         "",
         f"What fells a run, measured from the first measured landing to {BEFORE_FALL_S:g} s "
         "before its fall (or its end): the share of single support with the stance sole on "

@@ -24,6 +24,12 @@ def register(subparsers) -> None:
         metavar="TOML",
         help="the robot description the cases' library was built from (any biped)",
     )
+    run.add_argument(
+        "--plant",
+        metavar="PLANT",
+        help="run every case on this plant (\"paper-ground\": the paper's simulator's ground); "
+        "the study's name gains its suffix (speeds_paper_ground)",
+    )
     run.add_argument("--out", required=True, metavar="DIR")
     run.set_defaults(run=run_study_cmd)
     compare = sub.add_parser(
@@ -74,10 +80,12 @@ def run_study_cmd(args: argparse.Namespace) -> int:
     from exotools.provenance import relative_path
     from exotools.simulation.scenario import resolve
     from exotools.studies.running import run_study
-    from exotools.studies.study_file import case_scenario, load_study
+    from exotools.studies.study_file import case_scenario, load_study, on_plant
 
     choice = executor_choice_from(args)
     study = load_study(args.study)
+    if args.plant:
+        study = on_plant(study, args.plant)
     check_writable_folder(args.out)
     # recorded relative to the working directory when inside it, so results name no machine
     overrides = {

@@ -169,3 +169,20 @@ def settle_time(
         return np.nan, float(np.max(force) / target)
     last = outside[-1] + 1 if len(outside) else touching[0]
     return float(times[last] - times[touching[0]]), float(np.max(force) / target)
+
+
+def clearance_over_stance(
+    model, data, q: np.ndarray, stance: tuple[int, np.ndarray], swing: tuple[int, np.ndarray]
+) -> float:
+    """The swing sole's lowest contact point's height over the stance sole's contact plane (m)
+    in the Pinocchio configuration `q`: what the joints alone put between the soles, whatever
+    the stance sole's own pose. `stance` and `swing` are (frame id, contact points (n, 3) in
+    that frame)."""
+    import pinocchio as pin
+
+    pin.framesForwardKinematics(model, data, q)
+    stance_pose = data.oMf[stance[0]]
+    swing_pose = data.oMf[swing[0]]
+    relative = stance_pose.actInv(swing_pose)
+    points = swing[1] @ relative.rotation.T + relative.translation
+    return float(points[:, 2].min() - stance[1][:, 2].mean())

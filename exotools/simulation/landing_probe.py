@@ -21,6 +21,7 @@ from exotools.constants import GRAVITY, SIDES
 from exotools.gait.retiming import Retimer
 from exotools.simulation.contact_block import block_run
 from exotools.simulation.landing import (
+    clearance_over_stance,
     edge_share,
     landings,
     settle_time,
@@ -121,6 +122,8 @@ def probe_walk(scenario, warmup_steps: int = 2) -> dict:
     )
     roll = np.rad2deg(np.abs(pelvis[late, 3])) if np.any(late) else np.array([np.nan])
 
+    touch = _first_touch_clearance(resolved, logs, steps)
+
     def stat(values: list[float], q: float) -> float:
         finite = [v for v in values if np.isfinite(v)]
         return float(np.percentile(finite, q)) if finite else float("nan")
@@ -147,6 +150,7 @@ def probe_walk(scenario, warmup_steps: int = 2) -> dict:
         "first_touch_lead_s": stat(
             [(1.0 - s.first_touch_tau) * gait.domains[0].duration for s in steps], 50
         ),
+        "first_touch_clearance_mm": {k: stat(v, 50) for k, v in touch.items()},
         "settle_s_median": stat([s.settle_s for s in steps], 50),
         "settle_s_p95": stat([s.settle_s for s in steps], 95),
         "half_weight_s_median": stat([s.half_weight_s for s in steps], 50),
@@ -164,6 +168,50 @@ def probe_walk(scenario, warmup_steps: int = 2) -> dict:
         "planned_peak_share": {a.joint().name(): float(peak[k]) for k, a in enumerate(actuators)},
         "trace": trace,
     }
+
+
+def _first_touch_clearance(resolved, logs: dict, steps: list) -> dict[str, list[float]]:
+    """At each first touch, the swing sole's lowest contact point over the stance sole's
+    contact plane (mm): under the controller's joint targets ("target": the plan with its
+    offsets), under the joints as they are ("joints"), and over the ground ("world": what the
+    stance sole's sinking and tilt add). target − joints is the servo's lag; joints − world is
+    the stance sole's pose."""
+    from exotools.conventions import StateConverter
+    from exotools.model.loaders import load_pinocchio, make_plant
+    from exotools.model.urdf import sole_contact_points
+
+    model = load_pinocchio(resolved.urdf)
+    data = model.createData()
+    converter = StateConverter(make_plant(resolved.urdf), model)
+    order = converter.actuation_order
+    points = sole_contact_points(resolved.urdf)
+    feet = {
+        s: (model.getFrameId(points[s][0]["link"]), np.array([p["xyz"] for p in points[s]]))
+        for s in SIDES
+    }
+    state_times, states = logs["plant_state"]
+    desired_times, desired = logs["desired_state"]
+    _, phase = logs["phase"]
+    n = len(order)
+    out: dict[str, list[float]] = {"target": [], "joints": [], "world": []}
+    for step in steps:
+        i = min(int(np.searchsorted(state_times, step.first_touch_time)), len(states) - 1)
+        j = min(int(np.searchsorted(desired_times, step.first_touch_time)), len(desired) - 1)
+        landing = 0 if phase[max(i - 1, 0), 3] > 0 else 1
+        stance, swing = feet[SIDES[1 - landing]], feet[SIDES[landing]]
+        q, _ = converter.x_from_drake(states[i])
+        target = q.copy()
+        joints = np.empty(n)
+        joints[order] = desired[j, :n]
+        target[7 : 7 + n] = joints
+        out["target"].append(1e3 * clearance_over_stance(model, data, target, stance, swing))
+        out["joints"].append(1e3 * clearance_over_stance(model, data, q, stance, swing))
+        pin.framesForwardKinematics(model, data, q)
+        pose = data.oMf[swing[0]]
+        out["world"].append(
+            1e3 * float((swing[1] @ pose.rotation.T + pose.translation)[:, 2].min())
+        )
+    return out
 
 
 def ground_landing(

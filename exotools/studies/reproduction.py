@@ -25,6 +25,7 @@ A claim is *reproduced* when every run does what the paper says, *partly (n of m
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 import shutil
@@ -73,6 +74,7 @@ class Claim:
     expect: Expectation
     paper: str = ""
     reason: str = ""
+    reason_paper_ground: str = ""
     baseline_cases: tuple[str, ...] = ()
 
     def check(self, where: str) -> None:
@@ -257,9 +259,24 @@ def judge(claim: Claim, records: list[dict], criteria: Criteria | None = None) -
     return "; ".join(parts), verdict
 
 
-def verdict_table(claims: list[Claim], results_dir: Path, criteria: Criteria | None = None) -> str:
+#: the grounds the claims are judged on: the suffix of their studies' names
+#: (exotools.studies.study_file.PLANT_SUFFIX), the page's block, the claim's reason there
+GROUNDS = (
+    ("", "verdicts", "reason"),
+    ("_paper_ground", "verdicts_paper_ground", "reason_paper_ground"),
+)
+
+
+def verdict_table(
+    claims: list[Claim],
+    results_dir: Path,
+    criteria: Criteria | None = None,
+    suffix: str = "",
+    reason_field: str = "reason",
+) -> str:
     """The Markdown verdict table: the claim and the paper's words, the criterion, our figures
-    over seeds, the verdict with its count, the measured reason."""
+    over seeds, the verdict with its count, the measured reason; on the ground of the studies
+    named with `suffix`, with the claims' `reason_field`."""
     criteria = criteria or Criteria()
     cache: dict[str, list[dict]] = {}
     lines = [
@@ -269,16 +286,17 @@ def verdict_table(claims: list[Claim], results_dir: Path, criteria: Criteria | N
     for claim in claims:
         words = f"“{claim.paper}”" if claim.paper else ""
         criterion = criterion_text(claim, criteria)
-        if not (results_dir / claim.study / "results.json").exists():
+        study = claim.study + suffix
+        if not (results_dir / study / "results.json").exists():
             lines.append(
                 f"| {claim.text} | {words} | {criterion} | – | **not run yet** | "
-                f"`results/{claim.study}/` is missing |"
+                f"`results/{study}/` is missing |"
             )
             continue
-        if claim.study not in cache:
-            cache[claim.study] = load_results(results_dir / claim.study)
-        figures, verdict = judge(claim, cache[claim.study], criteria)
-        reason = "" if verdict.startswith("reproduced") else claim.reason
+        if study not in cache:
+            cache[study] = load_results(results_dir / study)
+        figures, verdict = judge(dataclasses.replace(claim, study=study), cache[study], criteria)
+        reason = "" if verdict.startswith("reproduced") else getattr(claim, reason_field)
         lines.append(
             f"| {claim.text} | {words} | {criterion} | {figures} | **{verdict}** | {reason} |"
         )
@@ -336,7 +354,8 @@ def studies_section(studies: list[str], results_dir: Path, page: Path) -> str:
         folder = results_dir / name
         if not (folder / "results.md").exists():
             blocks.append(
-                f"### `studies/{name}.toml`\n\nNot run yet (`results/{name}/` is missing)."
+                f"### `{name}`\n\nNot run yet (`results/{name}/` is missing: `make reproduce` "
+                "runs it)."
             )
             continue
         try:
@@ -484,13 +503,19 @@ def write_page(
 ) -> None:
     """Regenerate the page's `verdicts`, `studies` and `beside` blocks from results/."""
     page = page.resolve()
-    for name in studies + [name for name, _ in BESIDE]:
+    grounds_by_study = [name + suffix for name in studies for suffix, _, _ in GROUNDS]
+    for name in grounds_by_study + [name for name, _ in BESIDE]:
         check_published(results_dir / name)
     try:
         text = page.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as e:
         raise ExotoolsError(f"cannot read {page}: {e}") from None
-    text = replace_block(text, "verdicts", verdict_table(claims, results_dir, criteria))
-    text = replace_block(text, "studies", studies_section(studies, results_dir.resolve(), page))
+    for suffix, block, reason_field in GROUNDS:
+        table = verdict_table(claims, results_dir, criteria, suffix, reason_field)
+        text = replace_block(text, block, table)
+    # each study on the device, then on the paper's ground
+    text = replace_block(
+        text, "studies", studies_section(grounds_by_study, results_dir.resolve(), page)
+    )
     text = replace_block(text, "beside", beside_table(studies, results_dir))
     atomic_write_text(page, text)

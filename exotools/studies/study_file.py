@@ -15,6 +15,7 @@ run from the checkout's root (`exotools study run --library` replaces it).
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import itertools
 import math
@@ -213,6 +214,30 @@ def load_study(path: str | Path) -> Study:
         cases=tuple(out),
         source=path,
         envelope="random" in raw,
+    )
+
+
+#: the plants a whole study can be moved to (`study run --plant`), and the suffix of its name
+#: there: its results are another study's, beside the device's
+PLANT_SUFFIX = {"paper-ground": "_paper_ground"}
+
+
+def on_plant(study: Study, plant: str) -> Study:
+    """`study` with every case on `plant` (a key of `PLANT_SUFFIX`), its name and title
+    saying so."""
+    if plant not in PLANT_SUFFIX:
+        raise ExotoolsError(f"--plant must be one of {sorted(PLANT_SUFFIX)}, not {plant!r}")
+    moved = [c for c in study.cases if c.get("plant", "device") != "device"]
+    if moved:
+        raise ExotoolsError(
+            f"{study.source.name}: case {moved[0]['name']!r} already runs on plant "
+            f"{moved[0]['plant']!r}; --plant moves a study of the device's cases"
+        )
+    return dataclasses.replace(
+        study,
+        name=study.name + PLANT_SUFFIX[plant],
+        title=f"{study.title} (on the {plant.replace('-', ' ')})",
+        cases=tuple({**c, "plant": plant} for c in study.cases),
     )
 
 
