@@ -125,3 +125,24 @@ def test_a_bad_paper_ground_value_is_one_error_naming_the_key(overrides, message
 def test_the_device_has_no_jiminy_terms_to_override():
     with pytest.raises(ExotoolsError, match=r"unknown key 'contact\.jiminy'"):
         load_plant("device", {"contact": {"jiminy": {"friction": 1.0}}})
+
+
+def test_a_foot_light_body_rests_on_the_paper_ground_at_the_default_step():
+    """The law acts explicitly over a plant step: a 3 kg block on four points (a foot) dropped
+    from 1 mm settles on its weight at 1 ms (benchmarks/paper_ground.py measures the steps it
+    holds: up to 2 ms)."""
+    from exotools.simulation.contact_block import block_run
+
+    corners = [(sx * 0.1375, sy * 0.0595, 0.0) for sx in (1, -1) for sy in (1, -1)]
+    run = block_run(
+        _paper(),
+        mass=3.0,
+        size=(0.275, 0.119, 0.05),
+        corners=corners,
+        friction=MU,
+        duration=1.0,
+        time_step=1e-3,
+        clearance=1e-3,
+    )
+    late = run["t"] > 0.8
+    np.testing.assert_allclose(run["load"][late], 3.0 * GRAVITY, rtol=0.02)
