@@ -83,10 +83,11 @@ def register(subparsers) -> None:
     )
     p.add_argument(
         "--plant",
-        metavar="device|rigid|TOML",
+        metavar="device|rigid|paper-ground|TOML",
         help="the simulated device: device (default, models/plant.toml: drive friction and "
-        "damping, compliant ground, varied friction), rigid (the gait optimizer's own model) or "
-        "a file in plant.toml's layout",
+        "damping, compliant ground, varied friction), rigid (the gait optimizer's own model), "
+        "paper-ground (the device on the paper's simulator's ground, models/paper_ground.toml) "
+        "or a file in plant.toml's layout",
     )
     p.add_argument("--seed", type=int)
     p.add_argument("--gains", metavar="TOML", help="controller gains (see controllers/gains.toml)")
