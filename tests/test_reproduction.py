@@ -255,6 +255,9 @@ def test_a_claim_whose_study_is_not_published_says_so(tmp_path):
 
     table = verdict_table([claim("misses", paper="the words")], tmp_path)
     assert "**not run yet**" in table and "results/s/" in table and "“the words”" in table
+    # on the paper's ground: the same claim, its study's twin
+    table = verdict_table([claim("misses")], tmp_path, suffix="_paper_ground")
+    assert "results/s_paper_ground/" in table
 
 
 def test_an_empty_block_is_filled():

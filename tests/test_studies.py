@@ -555,3 +555,54 @@ def test_the_deficit_table_takes_each_share_against_the_same_seeds_baseline(tmp_
     bad.write_text("[window]\nend_s = 40.0\n")
     with pytest.raises(ExotoolsError, match="deficit criteria"):
         load_criteria(bad)
+
+
+def test_a_study_moved_to_the_paper_ground_runs_every_case_there_under_its_own_name(tmp_path):
+    from exotools.studies.study_file import on_plant
+
+    path = tmp_path / "s.toml"
+    path.write_text(
+        "[study]\nname='speeds'\ntitle='Speeds'\nseeds=[0, 1]\n[grid]\nvelocity=[0.1]\n"
+        "regulator=['lateral', 'adaptive']\n"
+    )
+    moved = on_plant(load_study(path), "paper-ground")
+    assert moved.name == "speeds_paper_ground" and "paper ground" in moved.title
+    assert {c["plant"] for c in moved.cases} == {"paper-ground"}
+    assert [c["name"] for c in moved.cases] == [c["name"] for c in load_study(path).cases]
+    with pytest.raises(ExotoolsError, match="--plant must be one of"):
+        on_plant(load_study(path), "rigid")
+    path.write_text(
+        "[study]\nname='r'\nplant='rigid'\n[[case]]\nvelocity=0.1\nregulator='lateral'\n"
+    )
+    with pytest.raises(ExotoolsError, match="already runs on plant 'rigid'"):
+        on_plant(load_study(path), "paper-ground")
+
+
+def test_the_premise_table_reads_each_setup_and_speed_from_the_case_names():
+    from exotools.studies.premise import markdown, rows
+
+    def run(name, seed, error, fell=False):
+        summary = {
+            "fell": fell,
+            "steady_state_error": error,
+            "mean_velocity_last_10_steps": None if error is None else 0.1 - error,
+        }
+        return {"ok": True, "case": {"group": name, "seed": seed}, "summary": summary}
+
+    records = [
+        run("0.1 m/s, device, clock", 0, -0.002),
+        run("0.1 m/s, device, clock", 1, -0.004),
+        run("0.1 m/s, paper ground mu 5, touchdown", 0, 0.01),
+        run("0.1 m/s, paper ground mu 5, touchdown", 1, None, fell=True),
+    ]
+    table = rows(records)
+    assert [(r["setup"], r["velocity"]) for r in table] == [
+        ("device, clock", 0.1),
+        ("paper ground mu 5, touchdown", 0.1),
+    ]
+    assert table[0]["deficit"] == [-0.002, -0.004] and table[1]["fell"] == [False, True]
+    page = markdown(table, "results/x")
+    assert "| device, clock | 0/2 fall; -0.0030 (-0.0040 to -0.0020), 1.030 of it |" in page
+    assert "1/2 fall; +0.0100, 0.900 of it" in page
+    with pytest.raises(ExotoolsError, match="is not named"):
+        rows([run("no speed here", 0, 0.0)])
