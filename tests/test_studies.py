@@ -594,15 +594,17 @@ def test_the_premise_table_reads_each_setup_and_speed_from_the_case_names():
         run("0.1 m/s, device, clock", 1, -0.004),
         run("0.1 m/s, paper ground mu 5, touchdown", 0, 0.01),
         run("0.1 m/s, paper ground mu 5, touchdown", 1, None, fell=True),
+        {"ok": False, "case": {"group": "0.1 m/s, paper ground mu 5, touchdown", "seed": 2}},
     ]
     table = rows(records)
     assert [(r["setup"], r["velocity"]) for r in table] == [
         ("device, clock", 0.1),
         ("paper ground mu 5, touchdown", 0.1),
     ]
-    assert table[0]["deficit"] == [-0.002, -0.004] and table[1]["fell"] == [False, True]
+    assert table[0]["deficit"] == [-0.002, -0.004] and table[1]["fell"] == [False, True, False]
+    assert table[1]["failed"] == [False, False, True]
     page = markdown(table, "results/x")
     assert "| device, clock | 0/2 fall; -0.0030 (-0.0040 to -0.0020), 1.030 of it |" in page
-    assert "1/2 fall; +0.0100, 0.900 of it" in page
+    assert "1/3 fall, 1 failed; +0.0100, 0.900 of it" in page
     with pytest.raises(ExotoolsError, match="is not named"):
         rows([run("no speed here", 0, 0.0)])

@@ -43,16 +43,20 @@ def rows(records: list[dict]) -> list[dict]:
                 "velocity": key[1],
                 "seeds": [],
                 "fell": [],
+                "failed": [],
                 "deficit": [],
                 "walked": [],
             },
         )
         summary = run["summary"] if run.get("ok") else None
-        fell = summary is None or bool(summary["fell"])
+        # a run that raised (a simulator's error) is neither a fall nor a walk
+        fell = summary is not None and bool(summary["fell"])
         row["seeds"].append(run["case"].get("seed"))
         row["fell"].append(fell)
-        row["deficit"].append(None if fell else summary["steady_state_error"])
-        row["walked"].append(None if fell else summary["mean_velocity_last_10_steps"])
+        row["failed"].append(summary is None)
+        walked = summary is not None and not fell
+        row["deficit"].append(summary["steady_state_error"] if walked else None)
+        row["walked"].append(summary["mean_velocity_last_10_steps"] if walked else None)
     return list(out.values())
 
 
@@ -68,8 +72,9 @@ def markdown(table: list[dict], source: str) -> str:
         f"From `{source}`: the lateral regulator alone, from rest, invariant EKF, the paper "
         "profile, 50 s. Deficit: the target minus the mean step velocity over the last 10 "
         "steps (m/s; positive: slower than the gait, the paper's premise). Per cell: falls of "
-        "the seeds, the deficit's mean (and range) over the seeds that walked, and the walked "
-        "speed's share of the gait's.",
+        "the seeds (and runs the simulator failed: neither a fall nor a walk), the deficit's "
+        "mean (and range) over the seeds that walked, and the walked speed's share of the "
+        "gait's.",
         "",
         "| ground, switching | " + " | ".join(f"{v:g} m/s" for v in speeds) + " |",
         "|---|" + "---|" * len(speeds),
@@ -83,8 +88,9 @@ def markdown(table: list[dict], source: str) -> str:
                 continue
             walked = [w for w in row["walked"] if w is not None]
             share = f", {np.mean(walked) / v:.3f} of it" if walked else ""
+            failed = f", {sum(row['failed'])} failed" if any(row["failed"]) else ""
             cells.append(
-                f"{sum(row['fell'])}/{len(row['seeds'])} fall; "
+                f"{sum(row['fell'])}/{len(row['seeds'])} fall{failed}; "
                 f"{mean_and_range(row['deficit'], '+.4f')}{share}"
             )
         lines.append(f"| {setup} | " + " | ".join(cells) + " |")
