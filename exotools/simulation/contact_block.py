@@ -54,7 +54,7 @@ def block_run(
     body = plant.AddRigidBody(
         "block", SpatialInertia(mass, np.zeros(3), UnitInertia.SolidBox(*size))
     )
-    paper_ground = config.contact.model == "jiminy_spring_damper"
+    paper_ground = not config.contact.in_drake
     if not paper_ground:
         props = ground_properties(config, friction)
         plant.RegisterCollisionGeometry(

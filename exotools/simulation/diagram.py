@@ -197,7 +197,6 @@ def add_plant(
     ground. On the paper's ground the ground has no proximity geometry and the robot's lose
     their role: `sole_normal_forces` adds the ground that pushes."""
     mu = float(library.contact["friction"])
-    drake_contact = device.contact.model != "jiminy_spring_damper"
     plant, scene_graph = AddMultibodyPlant(
         MultibodyPlantConfig(
             time_step=time_step, discrete_contact_approximation="sap", contact_model="point"
@@ -208,7 +207,7 @@ def add_plant(
     if gains.pd.servo == "plant":
         _set_servo_gains(plant, gains.pd)
     configure_plant(plant, device)
-    if drake_contact:
+    if device.contact.in_drake:
         plant.RegisterCollisionGeometry(
             plant.world_body(),
             RigidTransform(),
@@ -224,7 +223,7 @@ def add_plant(
         np.array([0.78, 0.78, 0.75, 1.0]),
     )
     plant.Finalize()
-    if drake_contact:
+    if device.contact.in_drake:
         set_sole_contact(plant, scene_graph, device, mu, seed)
     else:
         remove_proximity(plant, scene_graph)
@@ -235,7 +234,7 @@ def sole_normal_forces(builder, plant: MultibodyPlant, urdf: str, device: PlantC
     """The port of each foot's true normal force (left, right): read off the plant's contact
     results on a Drake ground, or computed by the paper's ground, which this adds (its forces
     into the plant's applied spatial forces)."""
-    if device.contact.model != "jiminy_spring_damper":
+    if device.contact.in_drake:
         forces = builder.AddNamedSystem("sole_normal_forces", SoleNormalForces(plant, FEET))
         builder.Connect(plant.get_contact_results_output_port(), forces.contact_results_port)
         return forces.normal_force_port

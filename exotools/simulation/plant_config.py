@@ -100,7 +100,7 @@ class GroundContact:
         require(1e3 <= self.stiffness_n_m <= 1e9, f"{where}.stiffness_n_m must be in [1e3, 1e9]")
         require(0.0 <= self.damping_n_s_m <= 1e7, f"{where}.damping_n_s_m must be in [0, 1e7]")
         require(0.0 <= self.friction_spread <= 0.9, f"{where}.friction_spread must be in [0, 0.9]")
-        skating = self.model == "jiminy_spring_damper"
+        skating = not self.in_drake
         require(
             (self.jiminy is not None) == skating,
             f"{where}.jiminy (the law's friction terms) goes with model = "
@@ -111,6 +111,11 @@ class GroundContact:
                 self.friction_spread == 0.0, f"{where}.friction_spread must be 0 on Jiminy's law"
             )
             self.law().check(f"{where}.jiminy")
+
+    @property
+    def in_drake(self) -> bool:
+        """Whether Drake's own contact computes this ground (else the paper's ground system)."""
+        return self.model != "jiminy_spring_damper"
 
     def law(self) -> SpringDamperLaw:
         """Jiminy's law with this contact's spring, damper and friction terms."""
