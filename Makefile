@@ -88,11 +88,13 @@ endif
 reproduce: install $(LIBRARY)
 	mkdir -p $(OUT)
 	date -u +"reproduce started %FT%TZ at commit $$(git rev-parse --short HEAD)" > $(OUT)/reproduce.log
+	# a study whose cases the simulator failed exits 1 and is published with them (its table
+	# counts them); bad input exits 2 and stops here
 	for s in $(PAPER_STUDIES); do \
 		$(BIN)/exotools study run studies/$$s.toml --library $(LIBRARY) --jobs 2 \
-			--out $(OUT)/reproduce/$$s || exit 1; \
+			--out $(OUT)/reproduce/$$s; [ $$? -le 1 ] || exit 2; \
 		$(BIN)/exotools study run studies/$$s.toml --library $(LIBRARY) --jobs 2 \
-			--plant paper-ground --out $(OUT)/reproduce/$${s}_paper_ground || exit 1; \
+			--plant paper-ground --out $(OUT)/reproduce/$${s}_paper_ground; [ $$? -le 1 ] || exit 2; \
 	done
 	$(BIN)/exotools study publish $(addprefix $(OUT)/reproduce/,$(PAPER_STUDIES)) \
 		$(addsuffix _paper_ground,$(addprefix $(OUT)/reproduce/,$(PAPER_STUDIES))) --results results
