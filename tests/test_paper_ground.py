@@ -13,7 +13,7 @@ from exotools.crosscheck.drake_side import land, slide
 from exotools.crosscheck.terms import load_terms
 from exotools.errors import ExotoolsError
 from exotools.model.loaders import load_pinocchio
-from exotools.simulation.closed_loop import run_simulation
+from exotools.simulation.closed_loop import SimulationDivergedError, run_simulation
 from exotools.simulation.paper_ground_law import SpringDamperLaw, point_forces
 from exotools.simulation.plant_config import load_plant
 from tests.conftest import user_run
@@ -106,6 +106,40 @@ def test_the_closed_loop_walks_on_the_paper_ground(library, library_file):
     assert np.median(total) == pytest.approx(weight, rel=0.15)
     _, x = result.logs["plant_state"]
     assert np.all(np.isfinite(x))
+
+
+def _coarse_walk(library_file, time_step_s: float, plant: str = "paper-ground"):
+    return user_run(
+        library_file,
+        velocity=0.15,
+        plant=plant,
+        start="orbit",
+        regulator="lateral",
+        estimator="ground-truth",
+        duration_s=0.5,
+        time_step_s=time_step_s,
+    )
+
+
+def test_a_diverging_explicit_ground_runs_again_at_a_finer_plant_step(library_file):
+    """At a 4 ms control period the explicit law diverges within 0.1 s (its friction slope
+    mu F_n dt beyond the foot's mass): the run restarts at 2 ms, diverges again, and walks at
+    1 ms; the summary says which steps diverged, and when."""
+    result = run_simulation(_coarse_walk(library_file, 4e-3))
+    s = result.summary
+    assert s["fell_at_s"] is None
+    assert s["plant_time_step_s"] == pytest.approx(1e-3)
+    steps = [r["plant_time_step_s"] for r in s["diverged_plant_steps"]]
+    assert steps == pytest.approx([4e-3, 2e-3])
+    assert all(0.0 < r["diverged_at_s"] < 0.5 for r in s["diverged_plant_steps"])
+    assert np.all(np.isfinite(result.logs["plant_state"][1]))
+
+
+def test_a_divergence_at_the_finest_step_is_an_error_not_a_fall(library_file):
+    """At a 10 ms control period even the finest plant step (2.5 ms) diverges: the run raises
+    SimulationDivergedError, dated, instead of reporting a fall of a state gone to infinity."""
+    with pytest.raises(SimulationDivergedError, match=r"diverged at .* plant step of 2\.5 ms"):
+        run_simulation(_coarse_walk(library_file, 1e-2))
 
 
 @pytest.mark.parametrize(

@@ -578,6 +578,28 @@ def test_a_study_moved_to_the_paper_ground_runs_every_case_there_under_its_own_n
         on_plant(load_study(path), "paper-ground")
 
 
+def test_a_study_under_the_clock_keeps_each_case_and_its_other_gains(tmp_path):
+    from exotools.studies.study_file import case_scenario, on_plant, on_switching
+
+    path = tmp_path / "s.toml"
+    path.write_text(
+        "[study]\nname='speeds'\ntitle='Speeds'\nseeds=[0]\n[[case]]\nvelocity=0.1\n"
+        "regulator='adaptive'\ngains={adaptive={learning_rate=0.5}}\n"
+    )
+    clocked = on_switching(on_plant(load_study(path), "paper-ground"), "clock")
+    assert clocked.name == "speeds_paper_ground_clock" and "clock" in clocked.title
+    (case,) = clocked.cases
+    assert case["gains"] == {
+        "adaptive": {"learning_rate": 0.5},
+        "scheduling": {"early_touchdown_after_tau": 1.0},
+    }
+    assert case_scenario(case).plant == "paper-ground"
+    with pytest.raises(ExotoolsError, match="--switching must be one of"):
+        on_switching(load_study(path), "touchdown")
+    with pytest.raises(ExotoolsError, match="already sets its scheduling"):
+        on_switching(clocked, "clock")
+
+
 def test_the_premise_table_reads_each_setup_and_speed_from_the_case_names():
     from exotools.studies.premise import markdown, rows
 

@@ -30,6 +30,12 @@ def register(subparsers) -> None:
         help="run every case on this plant (\"paper-ground\": the paper's simulator's ground); "
         "the study's name gains its suffix (speeds_paper_ground)",
     )
+    run.add_argument(
+        "--switching",
+        choices=["clock"],
+        help="run every case under this switching rule (clock: each single support ends at "
+        "tau = 1, whatever the contact); the study's name gains its suffix (speeds_clock)",
+    )
     run.add_argument("--out", required=True, metavar="DIR")
     run.set_defaults(run=run_study_cmd)
     compare = sub.add_parser(
@@ -80,12 +86,14 @@ def run_study_cmd(args: argparse.Namespace) -> int:
     from exotools.provenance import relative_path
     from exotools.simulation.scenario import resolve
     from exotools.studies.running import run_study
-    from exotools.studies.study_file import case_scenario, load_study, on_plant
+    from exotools.studies.study_file import case_scenario, load_study, on_plant, on_switching
 
     choice = executor_choice_from(args)
     study = load_study(args.study)
     if args.plant:
         study = on_plant(study, args.plant)
+    if args.switching:
+        study = on_switching(study, args.switching)
     check_writable_folder(args.out)
     # recorded relative to the working directory when inside it, so results name no machine
     overrides = {

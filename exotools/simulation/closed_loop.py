@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import EventStatus
 
 from exotools.conventions import StateConverter
 from exotools.drake_logging import quiet_drake
@@ -66,15 +67,68 @@ def initial_state(
     return q, v
 
 
+class SimulationDivergedError(RuntimeError):
+    """The simulated state became non-finite or faster than any walk or fall
+    (DIVERGED_SPEED): a numerical failure of the simulator, not a fall."""
+
+    def __init__(self, time_s: float, plant_time_step_s: float, detail: str):
+        super().__init__(
+            f"the simulation diverged at {time_s:.3f} s at a plant step of "
+            f"{plant_time_step_s * 1e3:g} ms ({detail}): a numerical failure, not a fall"
+        )
+        self.time_s = time_s
+
+
+#: a generalized velocity above this (m/s or rad/s) is a diverging simulator: a free fall from
+#: the pelvis's height reaches 4.4 m/s and the walks stay below 1.5. An assumption, far from
+#: both; a diverging state grows ten-fold a millisecond, so the bound dates a divergence to
+#: about a step whatever its value
+DIVERGED_SPEED = 50.0
+
+#: the plant steps, as divisions of the control period, at which a run on an explicit ground
+#: (the paper's, whose force the plant step holds) is tried in turn when it diverges: the
+#: largest step at which the state stays finite, as an error-controlled integrator such as the
+#: paper's simulator's would choose. A numerical rule: it never looks at a run's outcome
+EXPLICIT_GROUND_STEP_DIVISORS = (1, 2, 4)
+
+
 def run_simulation(
     resolved: ResolvedScenario,
     on_progress: Callable[[float], None] | None = None,
     log_period_s: float = LOG_PERIOD_S,
 ) -> RunResult:
-    """Simulate the scenario's `duration_s` (or until a fall) and summarize."""
+    """Simulate the scenario's `duration_s` (or until a fall) and summarize.
+
+    On the paper's ground a run that diverges runs again from the start at the next finer
+    plant step of EXPLICIT_GROUND_STEP_DIVISORS (the control period kept); the summary lists
+    the steps that diverged. On a Drake ground, or at the finest step, a divergence raises
+    SimulationDivergedError.
+    """
+    divisors = (1,) if resolved.plant.contact.in_drake else EXPLICIT_GROUND_STEP_DIVISORS
+    refinements = []
+    for divisor in divisors:
+        try:
+            return _simulate(resolved, divisor, refinements, on_progress, log_period_s)
+        except SimulationDivergedError as e:
+            if divisor == divisors[-1]:
+                raise
+            step = resolved.scenario.time_step_s / divisor
+            refinements.append({"plant_time_step_s": step, "diverged_at_s": e.time_s})
+    raise AssertionError("unreachable")
+
+
+def _simulate(
+    resolved: ResolvedScenario,
+    divisor: int,
+    refinements: list[dict],
+    on_progress: Callable[[float], None] | None,
+    log_period_s: float,
+) -> RunResult:
+    """One attempt of `run_simulation` at the plant step time_step_s / `divisor`."""
     scenario = resolved.scenario
+    plant_step = scenario.time_step_s / divisor
     q0, v0 = initial_state(resolved.library, resolved.schedule.final, scenario.start)
-    sim = build_simulation(resolved, (q0, v0), log_period_s)
+    sim = build_simulation(resolved, (q0, v0), log_period_s, plant_step_divisor=divisor)
     with quiet_drake():  # the ground's warning about deformable bodies, of which there are none
         simulator = Simulator(sim.diagram)
     context = simulator.get_mutable_context()
@@ -83,10 +137,21 @@ def run_simulation(
     sim.plant.SetPositionsAndVelocities(plant_context, sim.converter.x_to_drake(q0, v0))
     z0 = q0[2]
     fell_at: list[float] = []
+    diverged: list[str] = []
 
     def fallen() -> bool:
         return has_fallen(sim.converter.q_from_drake(sim.plant.GetPositions(plant_context)), z0)
 
+    def watch(root) -> EventStatus:
+        """After every step: stop on a diverging state (a cheap check, unlike the fall rule)."""
+        x = sim.plant.GetPositionsAndVelocities(plant_context)
+        speed = np.max(np.abs(x[sim.plant.num_positions() :]))
+        if np.all(np.isfinite(x)) and speed <= DIVERGED_SPEED:
+            return EventStatus.Succeeded()
+        diverged.append("a non-finite state" if not np.isfinite(speed) else f"|v| {speed:.3g}")
+        return EventStatus.ReachedTermination(sim.diagram, diverged[-1])
+
+    simulator.set_monitor(watch)
     if sim.visualizer is not None:
         sim.visualizer.StartRecording(set_transforms_while_recording=False)
     simulator.Initialize()
@@ -96,7 +161,14 @@ def run_simulation(
     reported = 0.0
     for k in range(1, ticks + 1):
         t = min(k * FALL_CHECK_PERIOD_S, scenario.duration_s)
-        simulator.AdvanceTo(t)
+        try:
+            simulator.AdvanceTo(t)
+        except RuntimeError as e:  # SAP's solver fails on a state gone non-finite
+            if "NaN" not in str(e):
+                raise
+            diverged.append("SAP: NaN")
+        if diverged:
+            raise SimulationDivergedError(context.get_time(), plant_step, diverged[-1])
         if fallen():
             fell_at.append(t)
             break
@@ -141,6 +213,9 @@ def run_simulation(
             )
         )
     summary.update(start=scenario.start, velocity_schedule=str(sim.schedule))
+    if refinements:  # present only when a coarser plant step diverged
+        summary["plant_time_step_s"] = plant_step
+        summary["diverged_plant_steps"] = refinements
     weights = None
     if sim.regulator is not None and hasattr(sim.regulator, "weights"):
         weights = sim.regulator.weights(sim.regulator.GetMyContextFromRoot(context))

@@ -74,17 +74,19 @@ def build_simulation(
     resolved: ResolvedScenario,
     initial_state: tuple[np.ndarray, np.ndarray],
     log_period_s: float = LOG_PERIOD_S,
+    plant_step_divisor: int = 1,
 ) -> Simulation:
     """The closed loop of a resolved scenario, started at `initial_state` (Pinocchio q, v:
-    where the estimator starts), logging every `log_period_s`. Every rule was checked when the
-    scenario was resolved."""
+    where the estimator starts), logging every `log_period_s`, its plant stepping
+    `plant_step_divisor` times per control period. Every rule was checked when the scenario
+    was resolved."""
     s = resolved.scenario
     library, urdf, gains, schedule = (
         resolved.library, resolved.urdf, resolved.gains, resolved.schedule
     )  # fmt: skip
     builder = DiagramBuilder()
     plant, scene_graph, instance = add_plant(
-        builder, urdf, library, gains, resolved.plant, s.time_step_s, s.seed
+        builder, urdf, library, gains, resolved.plant, s.time_step_s / plant_step_divisor, s.seed
     )
     model = load_pinocchio(urdf)
     converter = StateConverter(plant, model)

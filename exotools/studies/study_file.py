@@ -241,6 +241,32 @@ def on_plant(study: Study, plant: str) -> Study:
     )
 
 
+#: the switching rules a whole study can be run under (`study run --switching`): the gains
+#: laid over each case, and the suffix of the study's name. "clock" ends each single support
+#: at tau = 1 whatever the contact, against the default touchdown rule
+SWITCHING = {"clock": ({"scheduling": {"early_touchdown_after_tau": 1.0}}, "_clock")}
+
+
+def on_switching(study: Study, switching: str) -> Study:
+    """`study` with every case under the switching rule `switching` (a key of `SWITCHING`),
+    its name and title saying so."""
+    if switching not in SWITCHING:
+        raise ExotoolsError(f"--switching must be one of {sorted(SWITCHING)}, not {switching!r}")
+    gains, suffix = SWITCHING[switching]
+    set_already = [c for c in study.cases if "scheduling" in c.get("gains", {})]
+    if set_already:
+        raise ExotoolsError(
+            f"{study.source.name}: case {set_already[0]['name']!r} already sets its scheduling "
+            "gains; --switching moves a study of the default switching rule's cases"
+        )
+    return dataclasses.replace(
+        study,
+        name=study.name + suffix,
+        title=f"{study.title} (switched by the {switching})",
+        cases=tuple({**c, "gains": _overlay(c.get("gains", {}), gains)} for c in study.cases),
+    )
+
+
 def _first_repeat(values: list[str]) -> str:
     """A value that occurs more than once."""
     return next(v for v, n in Counter(values).items() if n > 1)
