@@ -95,9 +95,14 @@ reproduce: install $(LIBRARY)
 			--out $(OUT)/reproduce/$$s; [ $$? -le 1 ] || exit 2; \
 		$(BIN)/exotools study run studies/$$s.toml --library $(LIBRARY) --jobs 2 \
 			--plant paper-ground --out $(OUT)/reproduce/$${s}_paper_ground; [ $$? -le 1 ] || exit 2; \
+		$(BIN)/exotools study run studies/$$s.toml --library $(LIBRARY) --jobs 2 \
+			--plant paper-ground --switching clock \
+			--out $(OUT)/reproduce/$${s}_paper_ground_clock; [ $$? -le 1 ] || exit 2; \
 	done
 	$(BIN)/exotools study publish $(addprefix $(OUT)/reproduce/,$(PAPER_STUDIES)) \
-		$(addsuffix _paper_ground,$(addprefix $(OUT)/reproduce/,$(PAPER_STUDIES))) --results results
+		$(addsuffix _paper_ground,$(addprefix $(OUT)/reproduce/,$(PAPER_STUDIES))) \
+		$(addsuffix _paper_ground_clock,$(addprefix $(OUT)/reproduce/,$(PAPER_STUDIES))) \
+		--results results
 	$(BIN)/exotools study page studies/claims.toml --results results --page docs/reproduction.md
 	date -u +"reproduce finished %FT%TZ" >> $(OUT)/reproduce.log
 

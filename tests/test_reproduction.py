@@ -317,3 +317,49 @@ def test_committed_results_name_only_relative_paths_and_committed_study_files():
         assert not re.search(r"(?<![\w.])/(work|tmp|home|root|Users)/", text), path
         for name in re.findall(r"Study file: `([^`]*)`", text):
             assert (ROOT / name).is_file(), f"{path.relative_to(ROOT)} names {name}"
+
+
+def _regulated(group, regulator, final, seeds=3):
+    records = [run(s, final, group=group) for s in range(seeds)]
+    for r in records:
+        r["case"]["regulator"] = regulator
+    return records
+
+
+def test_a_claim_figure_has_a_panel_per_condition_and_a_curve_per_regulator(tmp_path):
+    """The paper's layout: the claim's cases and baselines share a condition when only their
+    regulator differs; every regulator the study ran under that condition is drawn, the
+    study's other conditions are not; the files are the same bytes when drawn again."""
+    from exotools.studies.claim_figures import claim_figure, condition, write_claim_figures
+
+    assert condition("0.15 m/s, adaptive, pelvis COM +0.1 m", "adaptive") == (
+        "0.15 m/s, pelvis COM +0.1 m"
+    )
+    records = (
+        _regulated("0.15 m/s, lateral, push A", "lateral", 0.16)
+        + _regulated("0.15 m/s, foot-placement, push A", "foot-placement", 0.155)
+        + _regulated("0.15 m/s, adaptive, push A", "adaptive", 0.151)
+        + _regulated("0.15 m/s, lateral, push B", "lateral", 0.14)
+        + _regulated("0.15 m/s, adaptive, push B", "adaptive", 0.149)
+        + _regulated("0.15 m/s, adaptive, other", "adaptive", 0.15)
+    )
+    fig = claim_figure("t", ["0.15 m/s, adaptive, push A", "0.15 m/s, adaptive, push B"], records)
+    a, b = fig.axes
+    assert (a.get_title(), b.get_title()) == ("0.15 m/s, push A", "0.15 m/s, push B")
+    assert [line.get_label() for line in a.get_lines() if not line.get_label().startswith("_")][
+        :3
+    ] == [
+        "lateral only (no forward regulator) (3 seeds)",
+        "heuristic (3 seeds)",
+        "adaptive (3 seeds)",
+    ]
+    published = tmp_path / "results" / "s"
+    published.mkdir(parents=True)
+    (published / "results.json").write_text(json.dumps(records))
+    c = Claim(text="A claim (IV-A)", study="s", cases=("0.15 m/s, adaptive, push A",),
+              expect="misses")  # fmt: skip
+    first = write_claim_figures([c], tmp_path / "results", "")
+    svg = first[c.text].with_suffix(".svg").read_bytes()
+    write_claim_figures([c], tmp_path / "results", "")
+    assert first[c.text].with_suffix(".svg").read_bytes() == svg
+    assert first[c.text].parent.name == "device"

@@ -18,14 +18,19 @@ def _running_rms(target: float, v: np.ndarray) -> np.ndarray:
 
 
 def _save(fig, out_dir: Path, stem: str) -> None:
-    """The figure as `stem`.png and .svg in `out_dir`, each written whole or not at all."""
+    """The figure as `stem`.png and .svg in `out_dir`, each written whole or not at all, and
+    the same bytes from the same figure: no date in the SVG, its element ids from a fixed
+    salt."""
     import io
+
+    import matplotlib
 
     from exotools.atomic import atomic_write_bytes
 
     for ext in ("png", "svg"):
         buffer = io.BytesIO()
-        fig.savefig(buffer, format=ext, dpi=120)
+        with matplotlib.rc_context({"svg.hashsalt": "exotools"}):
+            fig.savefig(buffer, format=ext, dpi=120, metadata={"Date": None})
         atomic_write_bytes(out_dir / f"{stem}.{ext}", buffer.getvalue())
 
 
@@ -46,49 +51,7 @@ def write_figures(study: Study, results: list[dict], out_dir: Path) -> None:
             plt.close(fig)
             continue
         fig, ax = plt.subplots(figsize=(10, 5.5), constrained_layout=True)
-        marked_on, marked_push = set(), set()
-        for group, runs in groups([r for r in results if r["ok"]]).items():
-            target = runs[0]["case"]["velocity"]
-            series = []
-            for r in runs:
-                t, v = np.asarray(r["t_step"]), np.asarray(r["v_step"])
-                series.append((t, _running_rms(target, v) if kind == "rms" else v))
-            falls = [r["summary"]["fell_at_s"] for r in runs if r["summary"]["fell"]]
-            label = group + (f" ({len(runs)} seeds)" if len(runs) > 1 else "")
-            if falls:
-                label += f", fell {len(falls)}×"
-            end = max((t[-1] for t, _ in series if len(t)), default=0.0)
-            grid = np.arange(0.0, end, 0.25)
-            stacked = np.array(
-                [np.interp(grid, t, y, left=np.nan, right=np.nan) for t, y in series if len(t)]
-            )
-            if stacked.size:
-                with warnings.catch_warnings():  # columns where every seed had fallen
-                    warnings.simplefilter("ignore", RuntimeWarning)
-                    mean = np.nanmean(stacked, axis=0)
-                    low, high = np.nanmin(stacked, axis=0), np.nanmax(stacked, axis=0)
-                (line,) = ax.plot(grid, mean, "-", lw=1.5, label=label)
-                if len(series) > 1:
-                    ax.fill_between(grid, low, high, color=line.get_color(), alpha=0.2, lw=0)
-                if kind != "rms":
-                    ax.axhline(target, color=line.get_color(), ls="--", lw=0.8)
-                for at in falls:
-                    y = np.interp(at, grid, mean) if np.isfinite(mean).any() else target
-                    ax.plot([at], [y], "x", color=line.get_color(), ms=9, mew=2)
-            for r in runs:
-                on = r["summary"].get("regulator_on_at_s")
-                if on is not None and on not in marked_on:
-                    ax.axvline(on, color="tab:green", lw=1)
-                    marked_on.add(on)
-                for push in r["summary"].get("pushes", []):
-                    span = (push["start_s"], push["start_s"] + push["duration_s"])
-                    if span not in marked_push:
-                        ax.axvspan(*span, color="tab:red", alpha=0.15)
-                        marked_push.add(span)
-        if marked_on:
-            ax.plot([], [], color="tab:green", lw=1, label="forward regulator on")
-        if any(r["ok"] and r["summary"]["fell"] for r in results):
-            ax.plot([], [], "kx", ms=9, mew=2, label="a fall")
+        draw_velocity_groups(ax, groups([r for r in results if r["ok"]]), kind)
         ylabel = (
             "running RMS forward-velocity error [m/s]"
             if kind == "rms"
@@ -100,6 +63,55 @@ def write_figures(study: Study, results: list[dict], out_dir: Path) -> None:
         stem = study.name if kind == study.figures[0] else f"{study.name}_{kind}"
         _save(fig, out_dir, stem)
         plt.close(fig)
+
+
+def draw_velocity_groups(ax, grouped: dict[str, list[dict]], kind: str = "velocity") -> None:
+    """On `ax`, per group of runs, the step velocity (or, `kind` "rms", its running RMS error)
+    over time: the seeds' mean as a line, their range as a band, the target dashed and each
+    fall a cross; the forward regulator's switch-on and the pushes marked once."""
+    marked_on, marked_push = set(), set()
+    for group, runs in grouped.items():
+        target = runs[0]["case"]["velocity"]
+        series = []
+        for r in runs:
+            t, v = np.asarray(r["t_step"]), np.asarray(r["v_step"])
+            series.append((t, _running_rms(target, v) if kind == "rms" else v))
+        falls = [r["summary"]["fell_at_s"] for r in runs if r["summary"]["fell"]]
+        label = group + (f" ({len(runs)} seeds)" if len(runs) > 1 else "")
+        if falls:
+            label += f", fell {len(falls)}×"
+        end = max((t[-1] for t, _ in series if len(t)), default=0.0)
+        grid = np.arange(0.0, end, 0.25)
+        stacked = np.array(
+            [np.interp(grid, t, y, left=np.nan, right=np.nan) for t, y in series if len(t)]
+        )
+        if stacked.size:
+            with warnings.catch_warnings():  # columns where every seed had fallen
+                warnings.simplefilter("ignore", RuntimeWarning)
+                mean = np.nanmean(stacked, axis=0)
+                low, high = np.nanmin(stacked, axis=0), np.nanmax(stacked, axis=0)
+            (line,) = ax.plot(grid, mean, "-", lw=1.5, label=label)
+            if len(series) > 1:
+                ax.fill_between(grid, low, high, color=line.get_color(), alpha=0.2, lw=0)
+            if kind != "rms":
+                ax.axhline(target, color=line.get_color(), ls="--", lw=0.8)
+            for at in falls:
+                y = np.interp(at, grid, mean) if np.isfinite(mean).any() else target
+                ax.plot([at], [y], "x", color=line.get_color(), ms=9, mew=2)
+        for r in runs:
+            on = r["summary"].get("regulator_on_at_s")
+            if on is not None and on not in marked_on:
+                ax.axvline(on, color="tab:green", lw=1)
+                marked_on.add(on)
+            for push in r["summary"].get("pushes", []):
+                span = (push["start_s"], push["start_s"] + push["duration_s"])
+                if span not in marked_push:
+                    ax.axvspan(*span, color="tab:red", alpha=0.15)
+                    marked_push.add(span)
+    if marked_on:
+        ax.plot([], [], color="tab:green", lw=1, label="forward regulator on")
+    if any(r["summary"]["fell"] for runs in grouped.values() for r in runs):
+        ax.plot([], [], "kx", ms=9, mew=2, label="a fall")
 
 
 def _estimator_figure(study: Study, results: list[dict], plt):

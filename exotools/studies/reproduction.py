@@ -39,6 +39,7 @@ import numpy as np
 from exotools.atomic import atomic_write_text
 from exotools.errors import ExotoolsError
 from exotools.provenance import strict_json
+from exotools.studies.claim_figures import write_claim_figures
 from exotools.studies.running import MANIFEST, load_results
 from exotools.studies.tables import groups, settle_time, stride_averages, stride_rms
 from exotools.typed_config import Range, load, require
@@ -75,6 +76,7 @@ class Claim:
     paper: str = ""
     reason: str = ""
     reason_paper_ground: str = ""
+    reason_paper_ground_clock: str = ""
     baseline_cases: tuple[str, ...] = ()
 
     def check(self, where: str) -> None:
@@ -259,11 +261,14 @@ def judge(claim: Claim, records: list[dict], criteria: Criteria | None = None) -
     return "; ".join(parts), verdict
 
 
-#: the grounds the claims are judged on: the suffix of their studies' names
-#: (exotools.studies.study_file.PLANT_SUFFIX), the page's block, the claim's reason there
+#: the setups the claims are judged on: the suffix of their studies' names
+#: (exotools.studies.study_file.PLANT_SUFFIX, then SWITCHING), the page's block, the claim's
+#: reason there. The last is a labelled variant, not the paper's rows: the paper's ground
+#: switched by the clock, where its premise appears
 GROUNDS = (
     ("", "verdicts", "reason"),
     ("_paper_ground", "verdicts_paper_ground", "reason_paper_ground"),
+    ("_paper_ground_clock", "verdicts_paper_ground_clock", "reason_paper_ground_clock"),
 )
 
 
@@ -494,6 +499,19 @@ def check_published(folder: Path) -> None:
         )
 
 
+def figure_gallery(figures: dict[str, Path], page: Path) -> str:
+    """A folded list of the claims' figures (exotools.studies.claim_figures), linked from
+    `page`."""
+    if not figures:
+        return ""
+    lines = ["<details><summary>A figure per claim: the forward speed against time, one curve "
+             "per regulator</summary>", ""]  # fmt: skip
+    for text, png in figures.items():
+        rel = Path("..") / png.resolve().relative_to(page.parent.parent.resolve())
+        lines += [f"**{text}**", "", f"![{text}]({rel.as_posix()})", ""]
+    return "\n".join([*lines, "</details>"])
+
+
 def write_page(
     claims: list[Claim],
     studies: list[str],
@@ -512,7 +530,8 @@ def write_page(
         raise ExotoolsError(f"cannot read {page}: {e}") from None
     for suffix, block, reason_field in GROUNDS:
         table = verdict_table(claims, results_dir, criteria, suffix, reason_field)
-        text = replace_block(text, block, table)
+        figures = write_claim_figures(claims, results_dir, suffix)
+        text = replace_block(text, block, table + "\n\n" + figure_gallery(figures, page))
     # each study on the device, then on the paper's ground
     text = replace_block(
         text, "studies", studies_section(grounds_by_study, results_dir.resolve(), page)
