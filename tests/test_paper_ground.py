@@ -108,15 +108,15 @@ def test_the_closed_loop_walks_on_the_paper_ground(library, library_file):
     assert np.all(np.isfinite(x))
 
 
-def _coarse_walk(library_file, time_step_s: float, plant: str = "paper-ground"):
+def _coarse_walk(library_file, time_step_s: float, duration_s: float = 0.5):
     return user_run(
         library_file,
         velocity=0.15,
-        plant=plant,
+        plant="paper-ground",
         start="orbit",
         regulator="lateral",
         estimator="ground-truth",
-        duration_s=0.5,
+        duration_s=duration_s,
         time_step_s=time_step_s,
     )
 
@@ -180,3 +180,15 @@ def test_a_foot_light_body_rests_on_the_paper_ground_at_the_default_step():
     )
     late = run["t"] > 0.8
     np.testing.assert_allclose(run["load"][late], 3.0 * GRAVITY, rtol=0.02)
+
+
+def test_the_plant_can_step_finer_than_the_control_and_a_bad_count_is_refused(library_file):
+    """Four plant steps per 1 ms control period on the paper's ground: the summary gives the
+    plant's 0.25 ms; a count that is not a positive integer is one error, before any run."""
+    run = _coarse_walk(library_file, 1e-3, duration_s=0.2)
+    result = run_simulation(run, plant_steps_per_control=4)
+    assert result.summary["plant_time_step_s"] == pytest.approx(2.5e-4)
+    assert result.summary["diverged_plant_steps"] == []
+    for bad in (0, 2.5, "4"):
+        with pytest.raises(ExotoolsError, match="plant_steps_per_control"):
+            run_simulation(run, plant_steps_per_control=bad)

@@ -44,10 +44,10 @@ def land(
     )
 
 
-def walk(scenario, log_period: float) -> dict:
+def walk(scenario, log_period: float, plant_steps_per_control: int = 1) -> dict:
     """One gait's replay: `scenario` (a Scenario, the clock PD of the terms, as long as the
-    cycles asked for and a second more) run through the project's closed loop, logged every
-    `log_period`."""
+    cycles asked for and a second more) run through the project's closed loop, its plant
+    stepping `plant_steps_per_control` times per control period, logged every `log_period`."""
     import pinocchio as pin
 
     from exotools.conventions import StateConverter
@@ -59,7 +59,9 @@ def walk(scenario, log_period: float) -> dict:
     resolved = resolve(scenario)
     period = Retimer(resolved.library).gait_at(scenario.velocity).period
     # the scenario's length (the cycles and a second more, as the Jiminy side) logged finely
-    result = run_simulation(resolved, log_period_s=log_period)
+    result = run_simulation(
+        resolved, log_period_s=log_period, plant_steps_per_control=plant_steps_per_control
+    )
     times, x = result.logs["plant_state"]
     model = load_pinocchio(resolved.urdf)
     converter = StateConverter(make_plant(resolved.urdf), model)

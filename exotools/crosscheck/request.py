@@ -52,8 +52,9 @@ def walk_scenario(
 ):
     """The Drake side's replay of one gait: from its orbit, the clock alone switching domains,
     no regulator, ground truth, on the device with one friction coefficient, or with
-    `paper_ground` (a friction coefficient) on the paper's ground with the terms' v_ε and ε at
-    the terms' step; the terms' PD computed explicitly on the virtual constraints' own rates,
+    `paper_ground` (a friction coefficient) on the paper's ground with the terms' v_ε and ε
+    (its plant step the terms', `drake_side.walk`'s to apply); the terms' PD, commanded every
+    control period as Jiminy's, computed explicitly on the virtual constraints' own rates,
     no feedforward, or with `own_servo` the device's own servo (controllers/gains.toml:
     implicit, in the plant)."""
     from exotools.simulation.scenario import Scenario
@@ -73,9 +74,7 @@ def walk_scenario(
         regulator="none",
         estimator="ground-truth",
         duration_s=duration_s,
-        time_step_s=terms.stepper.log_period_s
-        if paper_ground is None
-        else terms.drake.paper_ground_time_step_s,
+        time_step_s=terms.stepper.log_period_s,
         plant="device" if paper_ground is None else "paper-ground",
         plant_overrides=SAME_FRICTION
         if paper_ground is None

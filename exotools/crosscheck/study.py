@@ -71,7 +71,8 @@ def _drake_walk(task: tuple) -> tuple[float, dict]:
         own_servo=simulator == DRAKE_OWN,
         paper_ground=friction if simulator == DRAKE_PAPER else None,
     )
-    return velocity, simulator, walk(scenario, terms.stepper.log_period_s)
+    steps = terms.paper_ground_plant_steps if simulator == DRAKE_PAPER else 1
+    return velocity, simulator, walk(scenario, terms.stepper.log_period_s, steps)
 
 
 def run_crosscheck(

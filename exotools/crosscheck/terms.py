@@ -143,6 +143,21 @@ class CrossCheckTerms:
     landing: LandingTerms
     stepper: StepperTerms
 
+    def check(self, where: str) -> None:
+        """The paper ground's plant step divides the control period: the PD is commanded
+        every `stepper.log_period_s` on both sides."""
+        require(
+            abs(self.paper_ground_plant_steps * self.drake.paper_ground_time_step_s
+                - self.stepper.log_period_s) < 1e-12,
+            f"{where}: drake.paper_ground_time_step_s must divide stepper.log_period_s "
+            f"({self.stepper.log_period_s:g} s)",
+        )  # fmt: skip
+
+    @property
+    def paper_ground_plant_steps(self) -> int:
+        """Plant steps per control period on Drake's paper ground."""
+        return max(1, round(self.stepper.log_period_s / self.drake.paper_ground_time_step_s))
+
 
 def load_terms(path: str | Path = TERMS_FILE) -> CrossCheckTerms:
     """The typed terms of `path`; a bad key or value is an ExotoolsError naming it."""

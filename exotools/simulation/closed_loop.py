@@ -20,6 +20,7 @@ from exotools.gait.retiming import Retimer
 from exotools.simulation.diagram import LOG_PERIOD_S, build_simulation
 from exotools.simulation.scenario import ResolvedScenario
 from exotools.simulation.summary import estimator_summary, servo_summary, summarize
+from exotools.typed_config import require
 
 FALL_HEIGHT_FRACTION = 0.6  # of the starting pelvis height
 FALL_TILT_RAD = 0.8
@@ -96,15 +97,22 @@ def run_simulation(
     resolved: ResolvedScenario,
     on_progress: Callable[[float], None] | None = None,
     log_period_s: float = LOG_PERIOD_S,
+    plant_steps_per_control: int = 1,
 ) -> RunResult:
-    """Simulate the scenario's `duration_s` (or until a fall) and summarize.
+    """Simulate the scenario's `duration_s` (or until a fall) and summarize; the plant steps
+    `plant_steps_per_control` times per control period (the scenario's `time_step_s`).
 
     On the paper's ground a run that diverges runs again from the start at the next finer
     plant step of EXPLICIT_GROUND_STEP_DIVISORS (the control period kept); the summary lists
     the steps that diverged. On a Drake ground, or at the finest step, a divergence raises
     SimulationDivergedError.
     """
+    require(
+        isinstance(plant_steps_per_control, int) and 1 <= plant_steps_per_control <= 100,
+        f"plant_steps_per_control must be an integer in [1, 100], not {plant_steps_per_control!r}",
+    )
     divisors = (1,) if resolved.plant.contact.in_drake else EXPLICIT_GROUND_STEP_DIVISORS
+    divisors = tuple(plant_steps_per_control * d for d in divisors)
     refinements = []
     for divisor in divisors:
         try:
@@ -213,7 +221,7 @@ def _simulate(
             )
         )
     summary.update(start=scenario.start, velocity_schedule=str(sim.schedule))
-    if refinements:  # present only when a coarser plant step diverged
+    if refinements or divisor > 1:  # present only when the plant steps finer than the control
         summary["plant_time_step_s"] = plant_step
         summary["diverged_plant_steps"] = refinements
     weights = None
