@@ -618,6 +618,7 @@ def test_the_premise_table_reads_each_setup_and_speed_from_the_case_names():
         run("0.1 m/s, paper ground mu 5, touchdown", 1, None, fell=True),
         {"ok": False, "case": {"group": "0.1 m/s, paper ground mu 5, touchdown", "seed": 2}},
     ]
+    records[2]["summary"]["diverged_plant_steps"] = [{"plant_time_step_s": 1e-3}]
     table = rows(records)
     assert [(r["setup"], r["velocity"]) for r in table] == [
         ("device, clock", 0.1),
@@ -627,6 +628,6 @@ def test_the_premise_table_reads_each_setup_and_speed_from_the_case_names():
     assert table[1]["failed"] == [False, False, True]
     page = markdown(table, "results/x")
     assert "| device, clock | 0/2 fall; -0.0030 (-0.0040 to -0.0020), 1.030 of it |" in page
-    assert "1/3 fall, 1 failed; +0.0100, 0.900 of it" in page
+    assert "1/3 fall, 1 failed, 1 at a finer plant step; +0.0100, 0.900 of it" in page
     with pytest.raises(ExotoolsError, match="is not named"):
         rows([run("no speed here", 0, 0.0)])

@@ -44,6 +44,7 @@ def rows(records: list[dict]) -> list[dict]:
                 "seeds": [],
                 "fell": [],
                 "failed": [],
+                "finer_step": [],
                 "deficit": [],
                 "walked": [],
             },
@@ -54,6 +55,8 @@ def rows(records: list[dict]) -> list[dict]:
         row["seeds"].append(run["case"].get("seed"))
         row["fell"].append(fell)
         row["failed"].append(summary is None)
+        # a run on an explicit ground that diverged and ran again at a finer plant step
+        row["finer_step"].append(summary is not None and bool(summary.get("diverged_plant_steps")))
         walked = summary is not None and not fell
         row["deficit"].append(summary["steady_state_error"] if walked else None)
         row["walked"].append(summary["mean_velocity_last_10_steps"] if walked else None)
@@ -72,7 +75,8 @@ def markdown(table: list[dict], source: str) -> str:
         f"From `{source}`: the lateral regulator alone, from rest, invariant EKF, the paper "
         "profile, 50 s. Deficit: the target minus the mean step velocity over the last 10 "
         "steps (m/s; positive: slower than the gait, the paper's premise). Per cell: falls of "
-        "the seeds (and runs the simulator failed: neither a fall nor a walk), the deficit's "
+        "the seeds (and runs the simulator failed: neither a fall nor a walk; and runs that "
+        "diverged at the control period's plant step and ran again at a finer one), the deficit's "
         "mean (and range) over the seeds that walked, and the walked speed's share of the "
         "gait's.",
         "",
@@ -89,8 +93,10 @@ def markdown(table: list[dict], source: str) -> str:
             walked = [w for w in row["walked"] if w is not None]
             share = f", {np.mean(walked) / v:.3f} of it" if walked else ""
             failed = f", {sum(row['failed'])} failed" if any(row["failed"]) else ""
+            finer = row.get("finer_step", [])
+            finer = f", {sum(finer)} at a finer plant step" if any(finer) else ""
             cells.append(
-                f"{sum(row['fell'])}/{len(row['seeds'])} fall{failed}; "
+                f"{sum(row['fell'])}/{len(row['seeds'])} fall{failed}{finer}; "
                 f"{mean_and_range(row['deficit'], '+.4f')}{share}"
             )
         lines.append(f"| {setup} | " + " | ".join(cells) + " |")
