@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 
 import pytest
 
@@ -50,6 +51,21 @@ def test_a_report_embeds_no_symlink_and_no_fifo(tmp_path):
     with pytest.raises(ExotoolsError, match="not a regular file"):
         write_report([study], tmp_path / "report.html")
     assert not (tmp_path / "report.html").exists()
+
+
+def test_a_recording_link_in_a_report_is_a_path_never_a_script(tmp_path):
+    """A study folder named `javascript:...` became `<a href='javascript:...'>`, which ran on a
+    click; the link is now "./" and percent-encoded, so no name is read as a URL scheme."""
+    study = tmp_path / "javascript:document.body.setAttribute('data-pwned','yes')"
+    (study / "case").mkdir(parents=True)
+    (study / "results.md").write_text("# s\n| a |\n|---|\n| 1 |\n")
+    (study / "case" / "recording.html").write_text("<html></html>")
+    write_report([study], tmp_path / "report.html")
+    page = (tmp_path / "report.html").read_text()
+    assert re.findall(r"href='([^']*)'", page) == [
+        "./javascript%3Adocument.body.setAttribute%28%27data-pwned%27%2C%27yes%27%29/case/"
+        "recording.html"
+    ]
 
 
 def _sleep_and_report(folder: str) -> None:

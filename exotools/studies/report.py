@@ -61,13 +61,23 @@ def _study_section(folder: Path, out_parent: Path) -> list[str]:
     parts.append(_markdown_table_html(text))
     for rec in sorted(folder.glob("*/recording.html")):
         rec = rec.resolve()
-        rel = rec.relative_to(out_parent) if rec.is_relative_to(out_parent) else rec
         parts.append(
-            f"<p><a href='{html.escape(str(rel))}'>recording: {html.escape(rec.parent.name)}</a></p>"
+            f"<p><a href='{html.escape(_link(rec, out_parent))}'>recording: "
+            f"{html.escape(rec.parent.name)}</a></p>"
         )
     count = len(load_results(folder)) if (folder / "results.json").exists() else 0
     parts.append(f"<p>{count} cases.</p>")
     return parts
+
+
+def _link(path: Path, base: Path) -> str:
+    """A link to `path` from a page in `base`: relative and percent-encoded ("./" first, so a
+    folder named "javascript:..." is a path, never a URL scheme), or a file URI."""
+    from urllib.parse import quote
+
+    if path.is_relative_to(base):
+        return "./" + quote(path.relative_to(base).as_posix())
+    return path.as_uri()
 
 
 def write_report(folders: list[Path], output: Path) -> int:
