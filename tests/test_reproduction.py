@@ -189,6 +189,22 @@ def test_publish_keeps_results_table_and_figures_without_logs_or_tracebacks(tmp_
         check_published(target)
 
 
+def test_publish_copies_no_symlink_and_keeps_the_published_folder(tmp_path):
+    """`ln -s /etc/hostname leak.png` in a run folder put the host's name into results/; now
+    the publish is refused, naming the file, and the published folder stays as it was."""
+    study = tmp_path / "out" / "speeds"
+    study.mkdir(parents=True)
+    (study / "results.json").write_text(json.dumps([run(0, 0.15)]))
+    (study / "results.md").write_text("# t\n")
+    results = tmp_path / "results"
+    before = publish(study, results)
+    held = {p.name: p.read_bytes() for p in before.iterdir()}
+    (study / "leak.png").symlink_to("/etc/hostname")
+    with pytest.raises(ExotoolsError, match=r"leak\.png"):
+        publish(study, results)
+    assert {p.name: p.read_bytes() for p in before.iterdir()} == held
+
+
 def test_a_published_folder_is_not_re_rendered(tmp_path):
     from exotools.studies.running import render_study
 

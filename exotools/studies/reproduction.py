@@ -39,6 +39,7 @@ import numpy as np
 from exotools.atomic import atomic_write_text
 from exotools.errors import ExotoolsError
 from exotools.provenance import strict_json
+from exotools.safe_read import read_regular
 from exotools.studies.claim_figures import write_claim_figures
 from exotools.studies.running import MANIFEST, load_results
 from exotools.studies.tables import groups, settle_time, stride_averages, stride_rms
@@ -414,6 +415,10 @@ def _check_committable(folder: Path, records: list[dict]) -> None:
             )
 
 
+#: the largest table or figure `publish` copies
+MAX_PUBLISHED_BYTES = 32 << 20
+
+
 def publish(folder: Path, results_dir: Path) -> Path:
     """Copy a study folder's small files (results without tracebacks, table, figures) into
     results/<study>/, replacing that folder whole (exotools.atomic_folder): an interrupted
@@ -444,8 +449,11 @@ def publish(folder: Path, results_dir: Path) -> Path:
             for path in sorted(folder.glob(pattern)):
                 if path.name == "results.json":
                     atomic_write_text(staging / path.name, strict_json(clean))
-                else:
-                    shutil.copyfile(path, staging / path.name)
+                else:  # the folder's own regular files: never a symlink's target or a FIFO
+                    data = read_regular(
+                        path, MAX_PUBLISHED_BYTES, "a study's file", follow_symlinks=False
+                    )
+                    (staging / path.name).write_bytes(data)
         manifest = {
             "format": MANIFEST_FORMAT,
             "version": 1,
