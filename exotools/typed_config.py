@@ -70,9 +70,43 @@ def read_toml(path: str | Path, what: str, error: type[ExotoolsError] = Exotools
     path = Path(path)
     data = read_regular(path, MAX_FILE_BYTES, what, error)
     try:
-        return tomllib.loads(data.decode("utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:
         raise error(f"{what} {str(path)!r} is not valid TOML: {e}") from None
+    return parse_toml(text, f"{what} {str(path)!r}", error)
+
+
+def parse_toml(text: str, what: str, error: type[ExotoolsError] = ExotoolsError) -> dict:
+    """TOML text as a dict; malformed text, or tables and arrays nested more than MAX_NESTING
+    deep, is one `error` naming `what`."""
+    try:
+        table = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise error(f"{what} is not valid TOML: {e}") from None
+    except RecursionError:
+        table = None
+    if table is None or nesting_depth(table) > MAX_NESTING:
+        raise error(f"{what} nests its tables or arrays more than {MAX_NESTING} deep")
+    return table
+
+
+#: the deepest nesting of tables and arrays a configuration file may hold (the project's own
+#: files nest 4 deep)
+MAX_NESTING = 32
+
+
+def nesting_depth(value) -> int:
+    """How deep `value`'s dicts and lists nest (a scalar: 0), counted without recursion."""
+    deepest, stack = 0, [(value, 0)]
+    while stack:
+        item, depth = stack.pop()
+        if isinstance(item, dict | list):
+            depth += 1
+            deepest = max(deepest, depth)
+            if depth > MAX_NESTING:
+                return depth
+            stack.extend((v, depth) for v in (item.values() if isinstance(item, dict) else item))
+    return deepest
 
 
 def number(value, where: str, low: float | None = None, high: float | None = None) -> float:

@@ -21,6 +21,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from exotools.errors import ExotoolsError
+from tests.conftest import run_exotools
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = 40
@@ -234,6 +235,26 @@ def test_a_toml_loader_gives_an_object_or_one_line(tmp_path, name, load, base):
         _outcome(load, _toml_case(tmp_path, name, to_toml(table)))
 
     check()
+
+
+@pytest.mark.parametrize(
+    "text",
+    ["a = " + "[" * 5000 + "]" * 5000, "a = " + "{b = " * 5000 + "1" + "}" * 5000,
+     "[" + ".".join(["x"] * 5000) + "]\ny = 1"],
+    ids=["arrays", "inline tables", "tables"],
+)  # fmt: skip
+def test_a_toml_file_nested_5000_deep_is_one_line(tmp_path, text):
+    """A RecursionError traceback from tomllib, or a table that deep for the code after it:
+    either is now one error, for every TOML file the project reads."""
+    from exotools.typed_config import read_toml
+
+    path = tmp_path / "deep.toml"
+    path.write_text(text)
+    with pytest.raises(ExotoolsError, match="nests its tables or arrays more than 32 deep"):
+        read_toml(path, "scenario")
+    result = run_exotools("simulate", "--scenario", str(path), "--out", str(tmp_path / "o"))
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "more than 32 deep" in result.stderr
 
 
 # ---------------------------------------------------------------- JSON files

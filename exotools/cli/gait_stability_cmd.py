@@ -81,12 +81,9 @@ def _perturbations(text: str) -> tuple[float, ...]:
 def _overrides(text: str | None) -> dict:
     if text is None:
         return {}
-    import tomllib
+    from exotools.typed_config import parse_toml
 
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise ExotoolsError(f"--plant-overrides is not TOML: {e}") from None
+    return parse_toml(text, "--plant-overrides")
 
 
 def _velocities(text: str | None, library) -> list[float]:
