@@ -257,6 +257,33 @@ def test_a_toml_file_nested_5000_deep_is_one_line(tmp_path, text):
     assert "more than 32 deep" in result.stderr
 
 
+@pytest.mark.parametrize(
+    ("body", "message"),
+    [
+        ("[random]\nregulators = []\ncases = 3", "regulators must be distinct names"),
+        ("[random]\nregulators = ['none', 'none']\ncases = 2", "regulators must be distinct"),
+        ("[random]\ncases = inf", "cases must be an integer"),
+        ("[random]\ncases = nan", "cases must be an integer"),
+        ("[random]\ncases = 1e12", "cases must be an integer in \\[1, 10000\\]"),
+        ("[random]\ncases = 3\nseed = -1", "seed must be an integer"),
+        ("[random]\ncases = 3\nseed = 1.5", "seed must be an integer"),
+        ("[random]\ncases = 3\nvelocity = [0.1, 'x']", "velocity must be a number"),
+        ("[random]\ncases = 3\nvelocity = [0.1, 0.2, 0.3]", "a number or \\[low, high\\]"),
+        ("[random]\ncases = 3\nvelocity = [0.2, 0.1]", "low must not exceed high"),
+        ("[[random]]\ncases = 3", "must be one table"),
+    ],
+)
+def test_a_bad_random_table_is_one_error_before_any_case(tmp_path, body, message):
+    """Each of these gave a traceback, or (1e12 written as a float) skipped the case limit
+    and filled the memory, or (seed 1.5) was truncated."""
+    from exotools.studies.study_file import load_study
+
+    path = tmp_path / "envelope.toml"
+    path.write_text("[study]\nname = 'e'\nduration_s = 5.0\n" + body + "\n")
+    with pytest.raises(ExotoolsError, match=message):
+        load_study(path)
+
+
 # ---------------------------------------------------------------- JSON files
 @pytest.fixture(scope="module")
 def small_library() -> dict:

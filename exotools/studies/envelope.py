@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from exotools.errors import ExotoolsError
+from exotools.typed_config import number, require
 
 RANDOM_KEYS = {
     "cases",
@@ -25,20 +26,63 @@ RANDOM_KEYS = {
 }
 
 
+#: the regulators a [random] table may name, and the most cases it may draw
+REGULATORS = ("none", "lateral", "foot-placement", "adaptive")
+DEFAULT_REGULATORS = ("none", "foot-placement", "adaptive")
+MAX_RANDOM_CASES = 10_000
+
+
 def _uniform(rng: np.random.Generator, spec, name: str) -> float:
     if isinstance(spec, (int, float)):
         return float(spec)
-    if isinstance(spec, list) and len(spec) == 2:
-        return float(rng.uniform(float(spec[0]), float(spec[1])))
-    raise ExotoolsError(f"[random] {name}: expected a number or [low, high]")
+    return float(rng.uniform(float(spec[0]), float(spec[1])))
+
+
+def _integer(table: dict, key: str, default: int, low: int, high: int, where: str) -> int:
+    value = table.get(key, default)
+    require(
+        isinstance(value, int) and not isinstance(value, bool) and low <= value <= high,
+        f"{where}: [random] {key} must be an integer in [{low}, {high}], not {value!r}",
+    )
+    return value
+
+
+def check_random(table, where: str) -> None:
+    """Refuse a [random] table that is not one table of known keys: an integer `cases` and
+    `seed`, distinct known `regulators`, and each drawn key a finite number or [low, high]."""
+    require(
+        isinstance(table, dict), f"{where}: [random] must be one table, not {type(table).__name__}"
+    )
+    unknown = set(table) - RANDOM_KEYS
+    require(not unknown, f"{where}: unknown [random] key {sorted(unknown)[0] if unknown else ''!r}")
+    _integer(table, "cases", 0, 1, MAX_RANDOM_CASES, where)
+    _integer(table, "seed", 0, 0, 2**32 - 1, where)
+    regulators = table.get("regulators", list(DEFAULT_REGULATORS))
+    require(
+        isinstance(regulators, list)
+        and regulators
+        and all(isinstance(r, str) and r in REGULATORS for r in regulators)
+        and len(set(regulators)) == len(regulators),
+        f"{where}: [random] regulators must be distinct names of {list(REGULATORS)}, "
+        f"not {regulators!r}",
+    )
+    for key in sorted(RANDOM_KEYS - {"cases", "seed", "regulators"}):
+        if key not in table:
+            continue
+        spec, at = table[key], f"{where}: [random] {key}"
+        values = spec if isinstance(spec, list) else [spec]
+        require(
+            (len(values) == 2 or not isinstance(spec, list)),
+            f"{at} must be a number or [low, high], not {spec!r}",
+        )
+        bounds = [number(v, at) for v in values]
+        require(bounds == sorted(bounds), f"{at}: low must not exceed high, not {spec!r}")
 
 
 def random_cases(table: dict, where: str) -> list[dict]:
     """Cases from a `[random]` table: `cases` in all, each scenario with every regulator."""
-    unknown = set(table) - RANDOM_KEYS
-    if unknown:
-        raise ExotoolsError(f"{where}: unknown [random] key {sorted(unknown)[0]!r}")
-    regulators = list(table.get("regulators", ["none", "foot-placement", "adaptive"]))
+    check_random(table, where)
+    regulators = list(table.get("regulators", list(DEFAULT_REGULATORS)))
     total = int(table.get("cases", 0))
     if total < len(regulators) or total % len(regulators):
         raise ExotoolsError(

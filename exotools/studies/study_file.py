@@ -29,7 +29,7 @@ from exotools.simulation.scenario import (
     as_table,
     scenario_from_table,
 )
-from exotools.studies.envelope import random_cases
+from exotools.studies.envelope import check_random, random_cases
 from exotools.typed_config import read_toml
 
 #: every key of a Scenario, which a case or the [study] table may give
@@ -103,8 +103,9 @@ def _cases(raw: dict, path: Path, seeds: list[int] | None) -> list[dict]:
     if not isinstance(grid, dict) or not all(isinstance(v, list) and v for v in grid.values()):
         _fail(path, "every [grid] key needs a non-empty list of values")
     count = len(listed) + (math.prod(len(v) for v in grid.values()) if grid else 0)
-    if isinstance(raw.get("random"), dict):
-        count += raw["random"].get("cases", 0) if isinstance(raw["random"].get("cases"), int) else 0
+    if "random" in raw:
+        check_random(raw["random"], path.name)
+        count += raw["random"].get("cases", 0)
     count *= len(seeds) if seeds else 1
     if count > MAX_CASES:
         _fail(path, f"{count} cases; a study holds at most {MAX_CASES}")
