@@ -307,6 +307,23 @@ def test_the_library_loader_gives_an_object_or_one_line(tmp_path, small_library)
     check()
 
 
+@pytest.mark.parametrize("where", ["options", "patient"])
+def test_a_library_holding_nan_is_one_error_for_check_and_compare(tmp_path, small_library, where):
+    """A NaN in a library's options or model.patient gave `gait check` and `gait compare` a
+    JSON ValueError traceback (at the content hash); now the file is refused when read."""
+    raw = copy.deepcopy(small_library)
+    if where == "options":
+        raw["options"]["torso"][next(iter(raw["options"]["torso"]))] = math.nan
+    else:
+        raw["model"]["patient"]["mass_kg"] = math.nan
+    path = tmp_path / "nan.json"
+    path.write_text(json.dumps(raw))
+    for command in (["gait", "check", str(path)], ["gait", "compare", str(path), str(path)]):
+        result = run_exotools(*command)
+        assert result.returncode == 2 and "Traceback" not in result.stderr
+        assert "must be a finite number" in result.stderr
+
+
 def test_a_stability_record_gives_an_object_or_one_line():
     from exotools.gait.stability_record import check_record
     from tests.test_stability import _record

@@ -365,6 +365,10 @@ class GaitLibrary:
                     f"{contact['frames'][side]!r}"
                 )
         options = _record(raw, "options", required=False)
+        for name, record in (("model", model), ("options", options)):
+            where = _non_finite_at(record, name)
+            if where is not None:  # free-form records: their values are checked by their users
+                raise GaitLibraryError(f"field {where!r} must be a finite number")
         gaits = [gait_from_json(g, i, nj) for i, g in enumerate(_field(raw, "gaits", list))]
         vs = [g.velocity for g in gaits]
         if any(b <= a for a, b in itertools.pairwise(vs)):
@@ -389,6 +393,20 @@ class GaitLibrary:
                 stacklevel=2,
             )
         return library
+
+
+def _non_finite_at(value, where: str) -> str | None:
+    """The path of the first NaN or infinity in nested dicts and lists, or None."""
+    stack = [(value, where)]
+    while stack:
+        item, at = stack.pop()
+        if isinstance(item, float) and not math.isfinite(item):
+            return at
+        if isinstance(item, dict):
+            stack.extend((v, f"{at}.{k}") for k, v in item.items())
+        elif isinstance(item, list):
+            stack.extend((v, f"{at}[{i}]") for i, v in enumerate(item))
+    return None
 
 
 def check_contact(contact: dict) -> None:
