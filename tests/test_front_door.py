@@ -162,7 +162,9 @@ def test_publishing_a_published_folder_onto_itself_keeps_it(tmp_path, monkeypatc
     monkeypatch.chdir(tmp_path)
     published = tmp_path / "results" / "speeds"
     published.mkdir(parents=True)
-    (published / "results.json").write_text('[{"case": {"name": "a"}, "ok": false}]\n')
+    (published / "results.json").write_text(
+        '[{"case": {"name": "a"}, "ok": false, "error": "E"}]\n'
+    )
     (published / "results.md").write_text("# speeds\n")
     (published / "speeds.png").write_bytes(b"png")
     before = {p.name: p.read_bytes() for p in published.iterdir()}
@@ -179,7 +181,7 @@ def test_publish_and_report_refuse_a_target_that_overlaps_their_source(
     monkeypatch.chdir(tmp_path)
     run = tmp_path / "pub" / "results.md" / "results.md"
     run.mkdir(parents=True)
-    (run / "results.json").write_text('[{"case": {"name": "a"}, "ok": false}]\n')
+    (run / "results.json").write_text('[{"case": {"name": "a"}, "ok": false, "error": "E"}]\n')
     (run / "results.md").write_text("# s\n| a |\n|---|\n| 1 |\n")
     (run / "a").mkdir()
     (run / "a" / "log.npz").write_bytes(b"log")
@@ -197,7 +199,9 @@ def test_a_publish_never_mixes_old_and_new_files(tmp_path):
 
     run_folder = tmp_path / "out" / "speeds"
     run_folder.mkdir(parents=True)
-    (run_folder / "results.json").write_text('[{"case": {"name": "a"}, "ok": false}]\n')
+    (run_folder / "results.json").write_text(
+        '[{"case": {"name": "a"}, "ok": false, "error": "E"}]\n'
+    )
     (run_folder / "results.md").write_text("# new\n")
     old = tmp_path / "results" / "speeds"
     old.mkdir(parents=True)

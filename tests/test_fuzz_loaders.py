@@ -339,7 +339,16 @@ def test_a_stability_record_gives_an_object_or_one_line():
 def test_a_results_file_gives_records_or_one_line(tmp_path):
     from exotools.studies.running import load_results
 
-    base = [{"case": {"name": "a", "velocity": 0.15}, "ok": True, "summary": {"fell": False}}]
+    base = [
+        {
+            "case": {"name": "a", "velocity": 0.15},
+            "ok": True,
+            "summary": {"fell": False, "fell_at_s": None},
+            "t_step": [1.0, 2.0],
+            "v_step": [0.15, 0.15],
+        }
+    ]
+    assert load_results_of(tmp_path, base) == base
 
     @FUZZ
     @given(edited({"records": base}))
@@ -348,6 +357,44 @@ def test_a_results_file_gives_records_or_one_line(tmp_path):
         _outcome(load_results, tmp_path)
 
     check()
+
+
+def load_results_of(folder, records):
+    from exotools.studies.running import load_results
+
+    (folder / "results.json").write_text(json.dumps(records, allow_nan=True))
+    return load_results(folder)
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda r: r.pop("summary"), "no summary"),
+        (lambda r: r.pop("ok"), "no ok flag"),
+        (lambda r: r.update(t_step="x"), "t_step and v_step"),
+        (lambda r: r.update(v_step=[0.1]), "t_step and v_step"),
+        (lambda r: r["summary"].update(fell=True), "fell and fell_at_s disagree"),
+    ],
+)
+def test_study_render_of_a_damaged_record_is_one_line(tmp_path, edit, message):
+    """`study render` gave a KeyError or TypeError traceback on a record without `summary`
+    or `ok`, or with `t_step = "x"`; the records are now checked when read."""
+    study = tmp_path / "s.toml"
+    study.write_text(to_toml(STUDY))
+    record = {
+        "case": {"name": "a, seed 0", "group": "a", "velocity": 0.15, "regulator": "none"},
+        "ok": True,
+        "summary": {"fell": False, "fell_at_s": None},
+        "t_step": [1.0, 2.0],
+        "v_step": [0.15, 0.15],
+    }
+    edit(record)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "results.json").write_text(json.dumps([record]))
+    result = run_exotools("study", "render", str(study), "--out", str(out))
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "record 0 is not a run record" in result.stderr and message in result.stderr
 
 
 # ---------------------------------------------------------------- npz files

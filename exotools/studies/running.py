@@ -71,14 +71,43 @@ def load_results(folder: str | Path) -> list[dict]:
         raise ExotoolsError(f"cannot read {path}: {e}") from None
     except RecursionError:
         raise ExotoolsError(f"cannot read {path}: nested too deeply") from None
-    if not isinstance(records, list) or not all(
-        isinstance(r, dict)
-        and isinstance(r.get("case"), dict)
-        and isinstance(r["case"].get("name"), str)
-        for r in records
-    ):
+    if not isinstance(records, list):
         raise ExotoolsError(f"{path}: not a study's results (a list of run records)")
+    for k, record in enumerate(records):
+        problem = record_problem(record)
+        if problem:
+            raise ExotoolsError(f"{path}: record {k} is not a run record: {problem}")
     return records
+
+
+def record_problem(record) -> str | None:
+    """What makes `record` not a run record (a case with a name, `ok`; a finished run's
+    summary with its `fell` and `fell_at_s`, and step times and velocities, numbers of one
+    length; a failed run's error), or None."""
+    if not isinstance(record, dict) or not isinstance(record.get("case"), dict):
+        return "no case table"
+    if not isinstance(record["case"].get("name"), str):
+        return "its case has no name"
+    if not isinstance(record.get("ok"), bool):
+        return "no ok flag"
+    if not record["ok"]:
+        return None if isinstance(record.get("error"), str) else "a failed run without its error"
+    summary = record.get("summary")
+    if not isinstance(summary, dict) or not isinstance(summary.get("fell"), bool):
+        return "no summary with its fell flag"
+    fell_at = summary.get("fell_at_s")
+    if summary["fell"] != (fell_at is not None) or not (
+        fell_at is None or (isinstance(fell_at, int | float) and not isinstance(fell_at, bool))
+    ):
+        return "fell and fell_at_s disagree"
+    series = [record.get("t_step"), record.get("v_step")]
+    if not all(
+        isinstance(s, list)
+        and all(isinstance(x, int | float) and not isinstance(x, bool) for x in s)
+        for s in series
+    ) or len(series[0]) != len(series[1]):
+        return "t_step and v_step must be lists of numbers of one length"
+    return None
 
 
 def case_identity(case: dict) -> tuple[str, str, dict]:
