@@ -69,8 +69,19 @@ CASE = "[[case]]\nvelocity = 0.15\nregulator = 'none'\n"
         ("[study]\nname = '/tmp/absolute'\n" + CASE, "must be a plain file name"),
         ("[study]\nname = ''\n" + CASE, "must be a plain file name"),
         ("[study]\nname = 3\n" + CASE, "must be a plain file name"),
-        ("[study]\n" + CASE + "name = 'a | b'\n", "without '|'"),
-        ("[study]\n" + CASE + 'name = "bell\\u0007"\n', "must be printable"),
+        ("[study]\n" + CASE + "name = 'a | b'\n", "without any of"),
+        ("[study]\n" + CASE + 'name = "bell\\u0007"\n', "must be 1-200 printable"),
+        # text that reaches results.md, HTML and the figures' mathtext
+        ("[study]\n" + CASE + "group = 'a | b'\n", "case group 'a | b'"),
+        ("[study]\ntitle = 'x | y\\n| --- |'\n" + CASE, "title"),
+        ("[study]\ntitle = '<script>alert(1)</script>'\n" + CASE, "title"),
+        ("[study]\ntitle = '$\\\\undefinedcmd$'\n" + CASE, "title"),
+        ("[study]\n" + CASE + "name = '$x^$'\n", "case name"),
+        ("[study]\ntitle = 3\n" + CASE, "title must be a string"),
+        # names of files the study writes beside its cases
+        ("[study]\n" + CASE + "name = 'results.json'\n", "name of a file the study writes"),
+        ("[study]\n" + CASE + "name = 'results.md'\n", "name of a file the study writes"),
+        ("[study]\nname = 's'\n" + CASE + "name = 's.png'\n", "the study's figure"),
         ("[study]\n" + CASE + "name = 'Case'\n" + CASE + "name = 'case'\n", "the same folder"),
     ],
 )

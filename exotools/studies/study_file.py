@@ -89,6 +89,29 @@ def _case_name(case: dict, own_seed: bool = False) -> str:
     return ", ".join(parts)
 
 
+#: the files a study's folder holds beside its cases' folders
+OUTPUT_NAMES = frozenset({"results.json", "results.md", "manifest.json", ".lock"})
+
+#: characters a name or title may not hold: they end a Markdown table's cell ("|"), open
+#: HTML ("<", ">"), start matplotlib's mathtext ("$") or escape it ("\\")
+MARKUP = frozenset("|<>$\\")
+
+
+def _check_text(path: Path, what: str, text: str) -> None:
+    """A name or title that reaches the terminal, results.md, HTML and the figures: printable
+    text of 1-200 characters, none of them MARKUP."""
+    if not (
+        text.strip()
+        and len(text) <= 200
+        and all(ch.isprintable() and ch not in MARKUP for ch in text)
+    ):
+        _fail(
+            path,
+            f"{what} {text!r} must be 1-200 printable characters without any of "
+            f"{' '.join(sorted(MARKUP))} (it is a row of results.md, HTML and a figure's text)",
+        )
+
+
 def _fail(path: Path, message: str):
     raise ExotoolsError(f"{path.name}: {message}")
 
@@ -177,13 +200,12 @@ def load_study(path: str | Path) -> Study:
                 full["name"] = f"{case['name']}, seed {full['seed']}"
         out.append(full)
     names = [c["name"] for c in out]
-    for name in names:
-        if not name.strip() or any(ch == "|" or not ch.isprintable() for ch in name):
-            _fail(
-                path,
-                f"case name {name!r} must be printable text without '|' (it is a row "
-                "of results.md and a line of the terminal)",
-            )
+    for case in out:
+        _check_text(path, "case name", case["name"])
+        if "group" in case:
+            _check_text(path, "case group", case["group"])
+        if case["name"] in OUTPUT_NAMES or case_folder(case["name"]) in OUTPUT_NAMES:
+            _fail(path, f"case name {case['name']!r} is the name of a file the study writes")
     if len(set(names)) != len(names):
         _fail(path, f"two cases have the same name {_first_repeat(names)!r}")
     # folders compared without case: "Case" and "case" collide on macOS and Windows
@@ -207,9 +229,17 @@ def load_study(path: str | Path) -> Study:
             "'.', 1-120 of them, not starting or ending with '.' or '_'): the study's figures "
             "are named after it",
         )
+    title = study.get("title", path.stem)
+    if not isinstance(title, str):
+        _fail(path, f"title must be a string, not {title!r}")
+    _check_text(path, "title", title)
+    for figure_name in [name] + [f"{name}_{kind}" for kind in figures]:
+        for case in out:
+            if case_folder(case["name"]) in (figure_name + ".png", figure_name + ".svg"):
+                _fail(path, f"case name {case['name']!r} is the name of the study's figure")
     return Study(
         name=name,
-        title=str(study.get("title", path.stem)),
+        title=title,
         figures=figures,
         recordings=tuple(recordings),
         cases=tuple(out),
