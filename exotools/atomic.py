@@ -108,11 +108,59 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
     return atomic_write_bytes(path, text.encode("utf-8"))
 
 
-def check_writable_folder(folder: str | os.PathLike) -> Path:
-    """Fail before any work if `folder` cannot be created or written: a real temporary file is
-    tried in it, or in its nearest existing ancestor (permission bits do not tell about
-    read-only mounts or /proc). Creates nothing."""
+#: characters an output folder's name may not hold: a shell's or a glob's pattern
+GLOB_CHARACTERS = frozenset("*?[]")
+#: the longest output folder name (bytes): its lock and staging siblings add up to 40 to it
+#: under the file system's 255
+MAX_FOLDER_NAME_BYTES = 200
+#: the room (bytes) a command needs under its output folder: a case's folder and a file
+PATH_ROOM_BYTES = 200
+
+
+def check_folder_name(folder: str | os.PathLike, what: str = "--out") -> Path:
+    """Refuse, before any work, an output folder that is empty, the working folder or one of
+    its ancestors, a pattern, or too long for the files that will be written under it."""
+    text = os.fspath(folder)
+    if not text.strip():
+        raise ExotoolsError(f"{what} must name a folder, not an empty string")
+    folder = Path(text)
+    real = folder.resolve()
+    if real == Path.cwd().resolve() or real in Path.cwd().resolve().parents:
+        raise ExotoolsError(
+            f"{what} {text!r} is the working folder or holds it: give a folder of its own"
+        )
+    if any(ch in GLOB_CHARACTERS for ch in folder.name):
+        raise ExotoolsError(f"{what} {text!r}: a folder name without any of * ? [ ]")
+    if len(os.fsencode(real.name)) > MAX_FOLDER_NAME_BYTES:
+        raise ExotoolsError(
+            f"{what} {text!r}: a folder name of at most {MAX_FOLDER_NAME_BYTES} bytes"
+        )
+    if len(os.fsencode(str(real))) + PATH_ROOM_BYTES > os.pathconf("/", "PC_PATH_MAX"):
+        raise ExotoolsError(f"{what} {text!r}: the path is too long for the files under it")
+    return folder
+
+
+def check_own_folder(folder: str | os.PathLike, owns, what: str = "--out") -> None:
+    """Refuse a folder that holds an entry the command did not write: `owns(entry)` says,
+    for each (a Path), whether the command writes it. Dot-entries are the command's own
+    locks and staging; a missing folder passes."""
     folder = Path(folder)
+    if not folder.is_dir():
+        return
+    for entry in sorted(folder.iterdir()):
+        if not entry.name.startswith(".") and not owns(entry):
+            raise ExotoolsError(
+                f"{what} {str(folder)!r} holds {entry.name!r}, which this command does not "
+                "write: give an empty or new folder, or the folder of an earlier run of it"
+            )
+
+
+def check_writable_folder(folder: str | os.PathLike, what: str = "--out") -> Path:
+    """Fail before any work if `folder` cannot be created or written (a real temporary file
+    is tried in it, or in its nearest existing ancestor: permission bits do not tell about
+    read-only mounts or /proc), or if its name is refused by `check_folder_name`. Creates
+    nothing."""
+    folder = check_folder_name(folder, what)
     if folder.exists() and not folder.is_dir():
         raise ExotoolsError(f"{str(folder)!r} exists and is not a folder")
     existing = _nearest_existing_folder(folder, folder)

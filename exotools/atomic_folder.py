@@ -52,8 +52,8 @@ def recover(target: str | os.PathLike) -> None:
         else:
             old.rename(target)
     prefix = _sibling(target, "new.").name
-    if target.parent.is_dir():
-        for left in target.parent.glob(f"{prefix}*"):
+    if target.parent.is_dir():  # by prefix, not glob: a name may hold a glob's characters
+        for left in [p for p in target.parent.iterdir() if p.name.startswith(prefix)]:
             pid = left.name[len(prefix) :]
             if not pid.isdigit() or int(pid) == os.getpid() or not _alive(int(pid)):
                 shutil.rmtree(left, ignore_errors=True)
@@ -66,7 +66,7 @@ def locked(target: str | os.PathLike, what: str = "--out"):
     file, and any folder made to hold it that stays empty, are removed at the end."""
     import fcntl
 
-    target = Path(target).absolute()
+    target = Path(target).resolve()  # one lock per folder, whatever link names it
     made = []
     for folder in reversed(target.parents):
         if not folder.exists():

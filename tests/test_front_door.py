@@ -4,7 +4,9 @@ run and study folders stay whole and inside where they were asked for."""
 from __future__ import annotations
 
 import json
+import os
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,6 +17,8 @@ from exotools.errors import ExotoolsError
 from exotools.simulation.scenario import Scenario, load_scenario, scenario_from_table
 from exotools.studies.study_file import MAX_CASES, case_folder, load_study
 from tests.conftest import run_exotools
+
+ROOT = Path(__file__).resolve().parents[1]
 
 ONE_CASE = """
 [study]
@@ -325,3 +329,78 @@ def test_a_run_never_replaces_a_folder_holding_other_files(library_file, tmp_pat
     assert rc == 2 and "thesis.tex" in _one_line_error(capsys)
     assert [p.name for p in mine.iterdir()] == ["thesis.tex"]
     shutil.rmtree(mine)
+
+
+def _mini_study(tmp_path) -> Path:
+    path = tmp_path / "mini.toml"
+    path.write_text(
+        f"[study]\nname = 'mini'\nlibrary = '{ROOT / 'results' / 'library.json'}'\n"
+        "duration_s = 0.05\nstart = 'orbit'\nestimator = 'ground-truth'\n"
+        "[[case]]\nname = 'a'\nvelocity = 0.15\nregulator = 'none'\n"
+    )
+    return path
+
+
+@pytest.mark.parametrize(
+    ("out", "message"),
+    [
+        ("", "not an empty string"),
+        (".", "the working folder or holds it"),
+        ("..", "the working folder or holds it"),
+        ("x*", "without any of"),
+        ("a" * 238, "at most 200 bytes"),
+    ],
+)
+def test_an_output_folder_name_is_refused_before_any_run(tmp_path, monkeypatch, out, message):
+    """`--out ''` wrote into the working folder, `--out .` swapped it away from under the
+    shell, `--out 'x*'` deleted another writer's staging folder (a glob), and a 238-character
+    name failed only after the simulation."""
+    work = tmp_path / "work"
+    work.mkdir()
+    study = _mini_study(tmp_path)
+    result = run_exotools("study", "run", str(study), "--out", out, cwd=work)
+    assert result.returncode == 2 and message in result.stderr, result.stderr
+    assert sorted(p.name for p in work.iterdir()) == []
+
+
+def test_study_run_refuses_a_folder_holding_the_users_own_files(tmp_path):
+    """`study run --out u` replaced the user's own u/results.md and u/results.json."""
+    study = _mini_study(tmp_path)
+    out = tmp_path / "u"
+    out.mkdir()
+    (out / "results.md").write_text("my notes\n")
+    (out / "results.json").write_text('{"mine": 1}\n')
+    result = run_exotools("study", "run", str(study), "--out", str(out))
+    assert result.returncode == 2 and "holds 'results.json'" in result.stderr, result.stderr
+    assert (out / "results.md").read_text() == "my notes\n"
+    (out / "results.json").unlink()
+    result = run_exotools("study", "run", str(study), "--out", str(out))
+    assert result.returncode == 2 and "holds 'results.md'" in result.stderr
+    (out / "results.md").unlink()
+    # its own earlier run is resumed, not refused
+    assert run_exotools("study", "run", str(study), "--out", str(out)).returncode == 0
+    again = run_exotools("study", "run", str(study), "--out", str(out))
+    assert again.returncode == 0 and "already done" in again.stdout + again.stderr
+
+
+def test_a_glob_named_folder_keeps_another_writers_staging(tmp_path):
+    """recover() globbed `.x*.exotools_new.*`, which matched the live staging folder of `xyz`."""
+    live = tmp_path / f".xyz.exotools_new.{os.getppid()}"
+    live.mkdir()
+    recover(tmp_path / "x*")
+    assert live.exists()
+
+
+def test_a_symlink_to_a_locked_folder_is_the_same_lock(tmp_path):
+    """`--out a/real` and `--out a/link` (a link to it) both ran, each failing a case."""
+    from exotools.atomic_folder import locked
+
+    real = tmp_path / "real"
+    real.mkdir()
+    (tmp_path / "link").symlink_to(real)
+    with (
+        locked(real),
+        pytest.raises(ExotoolsError, match="being written by another"),
+        locked(tmp_path / "link"),
+    ):
+        pass

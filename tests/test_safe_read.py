@@ -118,7 +118,7 @@ def test_a_results_file_whose_case_names_are_not_text_is_one_error(tmp_path):
 
     for name in ("3", "[1, 2]", "null"):
         (tmp_path / "results.json").write_text(f'[{{"case": {{"name": {name}}}, "ok": true}}]')
-        with pytest.raises(ExotoolsError, match="not a study's results"):
+        with pytest.raises(ExotoolsError, match="is not a run record: its case has no name"):
             load_results(tmp_path)
 
 
@@ -205,7 +205,7 @@ def test_compare_names_the_cases_of_two_different_studies(tmp_path, capsys):
     for folder, name in (("a", "fast"), ("b", "slow")):
         (tmp_path / folder).mkdir()
         (tmp_path / folder / "results.json").write_text(
-            f'[{{"case": {{"name": "{name}"}}, "ok": false}}]'
+            f'[{{"case": {{"name": "{name}"}}, "ok": false, "error": "E"}}]'
         )
     assert main(["study", "compare", str(tmp_path / "a"), str(tmp_path / "b")]) == 1
     out = capsys.readouterr().out
@@ -214,7 +214,9 @@ def test_compare_names_the_cases_of_two_different_studies(tmp_path, capsys):
 
 def test_a_stopped_study_without_its_table_is_told_how_to_draw_it(tmp_path):
     (tmp_path / "s").mkdir()
-    (tmp_path / "s" / "results.json").write_text('[{"case": {"name": "a"}, "ok": false}]')
+    (tmp_path / "s" / "results.json").write_text(
+        '[{"case": {"name": "a"}, "ok": false, "error": "E"}]'
+    )
     with pytest.raises(ExotoolsError, match="exotools study render"):
         write_report([tmp_path / "s"], tmp_path / "report.html")
 

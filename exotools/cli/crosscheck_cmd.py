@@ -15,6 +15,10 @@ from exotools.errors import ExotoolsError
 DEFAULT_JIMINY_PYTHON = ".venv-jiminy/bin/python"
 
 
+#: the indexes `crosscheck` writes into its --raw folder beside the runs' arrays (.npz)
+RAW_INDEXES = frozenset({"request.json", "jiminy.json"})
+
+
 def register(sub) -> None:
     """Add `crosscheck` to the commands."""
     cc = sub.add_parser(
@@ -59,7 +63,7 @@ def _velocities(text: str) -> list[float]:
 
 def run_crosscheck_cmd(args: argparse.Namespace) -> int:
     """Check everything, run both sides, write results.json, results.md and the figures."""
-    from exotools.atomic import atomic_write_text, check_writable_folder
+    from exotools.atomic import atomic_write_text, check_own_folder, check_writable_folder
     from exotools.crosscheck.report import figures, page
     from exotools.crosscheck.study import run_crosscheck
     from exotools.crosscheck.terms import TERMS_FILE, load_terms
@@ -83,7 +87,12 @@ def run_crosscheck_cmd(args: argparse.Namespace) -> int:
         out = Path(args.out)
         check_writable_folder(out)
         if args.raw:
-            check_writable_folder(Path(args.raw))
+            check_writable_folder(Path(args.raw), "--raw")
+            check_own_folder(
+                args.raw,
+                lambda e: e.is_file() and (e.suffix == ".npz" or e.name in RAW_INDEXES),
+                "--raw",
+            )
     except ExotoolsError as e:
         print(f"exotools crosscheck: {e}", file=sys.stderr)
         return 2

@@ -10,6 +10,26 @@ from pathlib import Path
 
 from exotools.errors import ExotoolsError
 
+#: the files `gait landing` writes into its --out folder
+LANDING_FILES = frozenset({"results.json", "results.md", "loads.png"})
+
+
+def _written_by_landing(entry: Path) -> bool:
+    """Whether `entry` of an --out folder is one an earlier `gait landing` wrote."""
+    from exotools.safe_read import read_regular
+
+    if entry.is_symlink() or not entry.is_file() or entry.name not in LANDING_FILES:
+        return False
+    try:
+        head = read_regular(entry, 64 << 20, "landing file", follow_symlinks=False)
+    except ExotoolsError:
+        return False
+    if entry.name == "results.json":
+        return b'"format": "exotools.landing"' in head
+    if entry.name == "results.md":
+        return head.startswith(b"# ")
+    return head.startswith(b"\x89PNG")
+
 
 def register(sub) -> None:
     """Add `gait landing` to the `gait` sub-commands."""
@@ -112,7 +132,7 @@ def _run_landing(args: argparse.Namespace) -> int:
     import pinocchio as pin
     from tqdm import tqdm
 
-    from exotools.atomic import atomic_write_text, check_writable_folder
+    from exotools.atomic import atomic_write_text, check_own_folder, check_writable_folder
     from exotools.constants import GRAVITY
     from exotools.gait.library import GaitLibrary
     from exotools.provenance import commit_id, relative_path, strict_json, versions
@@ -140,6 +160,7 @@ def _run_landing(args: argparse.Namespace) -> int:
                 raise ExotoolsError(f"--beside {args.beside}: not a landing results file")
         out = Path(args.out)
         check_writable_folder(out)
+        check_own_folder(out, _written_by_landing)
     except ExotoolsError as e:
         print(f"exotools gait landing: {e}", file=sys.stderr)
         return 2

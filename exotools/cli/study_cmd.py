@@ -82,10 +82,10 @@ def run_study_cmd(args: argparse.Namespace) -> int:
     """Run a study with a progress bar and a line per finished case."""
     from tqdm import tqdm
 
-    from exotools.atomic import check_writable_folder
+    from exotools.atomic import check_own_folder, check_writable_folder
     from exotools.provenance import relative_path
     from exotools.simulation.scenario import resolve
-    from exotools.studies.running import run_study
+    from exotools.studies.running import owned_by_study, run_study
     from exotools.studies.study_file import case_scenario, load_study, on_plant, on_switching
 
     choice = executor_choice_from(args)
@@ -95,6 +95,7 @@ def run_study_cmd(args: argparse.Namespace) -> int:
     if args.switching:
         study = on_switching(study, args.switching)
     check_writable_folder(args.out)
+    check_own_folder(args.out, lambda entry: owned_by_study(study, entry))
     # recorded relative to the working directory when inside it, so results name no machine
     overrides = {
         k: relative_path(getattr(args, k)) for k in ("library", "robot") if getattr(args, k)

@@ -171,6 +171,37 @@ def finished_case(case: dict, out_dir: Path) -> dict | None:
     return _record(case, summary, t_step, v_step, resumed=True)
 
 
+#: the files a run writes into its folder (exotools.simulation.runner.run)
+RUN_FILES = frozenset(
+    {"log.npz", "summary.json", "velocity.png", "recording.html", "adaptive_weights.npz"}
+)
+
+
+def owned_by_study(study: Study, entry: Path) -> bool:
+    """Whether `entry`, in a study's output folder, is one `run_study` writes: a run's folder
+    (of any case: a resumed study may have dropped some), the study's results, table and
+    figures."""
+    if entry.is_symlink():
+        return False
+    if entry.is_dir():
+        return all(p.name in RUN_FILES or p.name.startswith(".") for p in entry.iterdir())
+    if entry.name == "results.json":
+        try:
+            load_results(entry.parent)
+        except ExotoolsError:
+            return False
+        return True
+    if entry.name == "results.md":
+        from exotools.safe_read import read_regular
+
+        try:
+            head = read_regular(entry, 1 << 20, "results table", follow_symlinks=False)
+        except ExotoolsError:
+            return False
+        return head.startswith(b"# ") and b"Study file: `" in head
+    return entry.suffix in (".png", ".svg") and entry.stem.startswith(study.name)
+
+
 def run_study(
     study: Study, out_dir: Path, jobs: int = 1, on_result=None, executor=None
 ) -> list[dict]:
