@@ -8,6 +8,7 @@ leaves no empty folder behind.
 from __future__ import annotations
 
 import os
+import stat
 import tempfile
 from pathlib import Path
 
@@ -81,6 +82,17 @@ def _remove_empty(folders: list[Path]) -> None:
             return
 
 
+def _mode_for(path: Path) -> int:
+    """The mode a rewritten file keeps (its own), or a new file gets (0o666 less the umask),
+    as an `open` in place would give it; mkstemp's 0o600 would hide it from the group."""
+    try:
+        return stat.S_IMODE(os.stat(path).st_mode)
+    except FileNotFoundError:
+        umask = os.umask(0)
+        os.umask(umask)
+        return 0o666 & ~umask
+
+
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     """Write `data` to a temporary file beside `path`, then rename it into place; missing
     parent folders are created first, and removed again if the write fails."""
@@ -93,7 +105,7 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
-        os.chmod(tmp, 0o644)
+        os.chmod(tmp, _mode_for(path))
         os.replace(tmp, path)
     except BaseException:
         if tmp is not None:

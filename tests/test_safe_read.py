@@ -243,3 +243,21 @@ def test_a_study_whose_runs_all_failed_draws_its_figure_without_warnings(tmp_pat
         warnings.simplefilter("error")  # "No artists with labels found to put in legend"
         write_figures(study, [{"case": study.cases[0], "ok": False}], tmp_path)
     assert (tmp_path / "s.png").is_file()
+
+
+def test_an_atomic_write_keeps_the_files_mode_and_the_umask(tmp_path):
+    """Every atomic write forced 0644: a group-writable file lost its bit, and a umask of 077
+    still gave a world-readable file."""
+    from exotools.atomic import atomic_write_text
+
+    shared = tmp_path / "shared.txt"
+    shared.write_text("old")
+    shared.chmod(0o664)
+    atomic_write_text(shared, "new")
+    assert shared.stat().st_mode & 0o777 == 0o664 and shared.read_text() == "new"
+    old = os.umask(0o077)
+    try:
+        atomic_write_text(tmp_path / "private.txt", "x")
+    finally:
+        os.umask(old)
+    assert (tmp_path / "private.txt").stat().st_mode & 0o777 == 0o600
