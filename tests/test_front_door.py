@@ -404,3 +404,15 @@ def test_a_symlink_to_a_locked_folder_is_the_same_lock(tmp_path):
         locked(tmp_path / "link"),
     ):
         pass
+
+
+def test_a_recording_asked_for_after_the_run_is_made_on_resume(tmp_path):
+    """Adding `recordings` to a finished study said "already done" and wrote no recording."""
+    study = _mini_study(tmp_path)
+    out = tmp_path / "out"
+    assert run_exotools("study", "run", str(study), "--out", str(out)).returncode == 0
+    assert not (out / "a" / "recording.html").exists()
+    study.write_text(study.read_text().replace("[study]\n", "[study]\nrecordings = ['a']\n"))
+    again = run_exotools("study", "run", str(study), "--out", str(out))
+    assert again.returncode == 0 and "already done" not in again.stdout + again.stderr
+    assert (out / "a" / "recording.html").stat().st_size > 1000

@@ -153,6 +153,8 @@ def finished_case(case: dict, out_dir: Path) -> dict | None:
     summary_file, log_file = folder / "summary.json", folder / "log.npz"
     if not (summary_file.exists() and log_file.exists()):
         return None
+    if case.get("record_html") and not (folder / "recording.html").is_file():
+        return None  # a recording asked for since: the run is done again to make it
     try:
         summary = json.loads(summary_file.read_text(encoding="utf-8"))
         ran = summary["ran_with"]
