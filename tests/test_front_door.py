@@ -414,5 +414,5 @@ def test_a_recording_asked_for_after_the_run_is_made_on_resume(tmp_path):
     assert not (out / "a" / "recording.html").exists()
     study.write_text(study.read_text().replace("[study]\n", "[study]\nrecordings = ['a']\n"))
     again = run_exotools("study", "run", str(study), "--out", str(out))
-    assert again.returncode == 0 and "already done" not in again.stdout + again.stderr
+    assert again.returncode == 0 and "(resumed)" not in again.stdout + again.stderr
     assert (out / "a" / "recording.html").stat().st_size > 1000
