@@ -103,13 +103,18 @@ def _run_dask(choice: ExecutorChoice, fn: Callable, calls: list[tuple]) -> Itera
                 f"cannot reach the Dask scheduler at {choice.scheduler}: {e}"
             ) from None
     else:
-        cluster = LocalCluster(
-            n_workers=choice.dask_local,
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",
-            dashboard_address=None,
-        )
+        import dask
+
+        # no dashboard, and no routes on the HTTP server every Dask scheduler opens (on
+        # 127.0.0.1, port 8787 or the next free one): it answers every path with 404
+        with dask.config.set({"distributed.scheduler.http.routes": []}):
+            cluster = LocalCluster(
+                n_workers=choice.dask_local,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address=None,
+            )
         client = Client(cluster)
     try:
         pending = dask_completed([client.submit(fn, *args, pure=False) for args in calls])

@@ -147,6 +147,24 @@ def test_study_run_refuses_a_bad_scheduler_address_first(capsys, tmp_path, monke
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.parametrize(
+    "flags",
+    [
+        ["--jobs", "2", "--dask-local", "2"],
+        ["--scheduler", "tcp://127.0.0.1:8786", "--dask-local", "2"],
+        ["--jobs", "2", "--scheduler", "tcp://127.0.0.1:8786"],
+    ],
+)
+def test_two_places_to_run_are_refused_not_one_dropped(capsys, tmp_path, monkeypatch, flags):
+    """`--jobs` beside `--dask-local`, and `--dask-local` beside `--scheduler`, were silently
+    ignored."""
+    monkeypatch.chdir(tmp_path)
+    study = Path(paths.REPO_ROOT) / "studies" / "speeds.toml"
+    argv = ["study", "run", str(study), *flags, "--out", "runs"]
+    _refused(capsys, argv, f"{flags[0]} and {flags[2]} choose two places to run")
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_model_build_makes_the_missing_output_folders(capsys, tmp_path):
     # the README tour's first command, into a folder that does not exist yet
     target = tmp_path / "out" / "patient80.urdf"

@@ -642,3 +642,24 @@ def test_the_premise_table_reads_each_setup_and_speed_from_the_case_names():
     assert "1/3 fall, 1 failed, 1 at a finer plant step; +0.0100, 0.900 of it" in page
     with pytest.raises(ExotoolsError, match="is not named"):
         rows([run("no speed here", 0, 0.0)])
+
+
+def test_a_dask_local_cluster_serves_nothing_over_http():
+    """`--dask-local` answered /health and /metrics on 127.0.0.1:8787 while its help said "no
+    dashboard"; the scheduler's HTTP server now has no routes."""
+    import urllib.error
+    import urllib.request
+
+    from exotools.executor import ExecutorChoice, run_all
+
+    codes = {}
+    for _ in run_all(ExecutorChoice(jobs=1, dask_local=1), abs, [(-1,)]):  # the cluster is up
+        for path in ("/status", "/health", "/metrics", "/"):
+            try:
+                urllib.request.urlopen(f"http://127.0.0.1:8787{path}", timeout=5)
+                codes[path] = 200
+            except urllib.error.HTTPError as e:
+                codes[path] = e.code
+            except OSError:
+                codes[path] = "closed"
+    assert set(codes.values()) <= {404, "closed"}, codes

@@ -98,13 +98,14 @@ def fail(message: str) -> int:
 
 def add_executor_options(parser: argparse.ArgumentParser, jobs_help: str) -> None:
     """Where independent work runs: local processes, a Dask scheduler or a loopback cluster."""
-    parser.add_argument("--jobs", type=int, default=1, metavar="N", help=jobs_help)
+    parser.add_argument("--jobs", type=int, metavar="N", help=f"{jobs_help} (default 1)")
     parser.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask scheduler")
     parser.add_argument(
         "--dask-local",
         type=int,
         metavar="N",
-        help="start a loopback Dask LocalCluster of N workers (bound to 127.0.0.1, no dashboard)",
+        help="start a loopback Dask LocalCluster of N workers (bound to 127.0.0.1, no "
+        "dashboard: the HTTP port every Dask scheduler opens serves nothing)",
     )
 
 
@@ -113,6 +114,18 @@ def executor_choice_from(args: argparse.Namespace):
     from exotools.errors import ExotoolsError
     from exotools.executor import MAX_LOCAL_WORKERS, ExecutorChoice
 
+    given = [
+        flag
+        for flag, value in (("--jobs", args.jobs), ("--scheduler", args.scheduler),
+                            ("--dask-local", args.dask_local))
+        if value is not None
+    ]  # fmt: skip
+    if len(given) > 1:
+        raise ExotoolsError(
+            f"{given[0]} and {given[1]} choose two places to run: give one of --jobs, "
+            "--scheduler and --dask-local"
+        )
+    args.jobs = 1 if args.jobs is None else args.jobs  # what the commands read after this
     if not 1 <= args.jobs <= MAX_LOCAL_WORKERS:
         raise ExotoolsError(f"--jobs must be in [1, {MAX_LOCAL_WORKERS}]")
     if args.dask_local is not None and not 1 <= args.dask_local <= MAX_LOCAL_WORKERS:
