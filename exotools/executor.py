@@ -71,24 +71,68 @@ def die_with_parent() -> None:
             os._exit(1)
 
 
-def run_all(choice: ExecutorChoice, fn: Callable, calls: Iterable[tuple]) -> Iterator:
-    """Yield fn(*args) for every args in `calls`, as they complete."""
+def run_all(
+    choice: ExecutorChoice,
+    fn: Callable,
+    calls: Iterable[tuple],
+    on_lost: Callable[[tuple], object] | None = None,
+) -> Iterator:
+    """Yield fn(*args) for every args in `calls`, as they complete.
+
+    A worker process that dies (killed, out of memory, crashed) takes no other call with it:
+    the calls it may have held run again, each alone, and a call whose lone worker dies too
+    yields `on_lost(*args)` (or, without `on_lost`, raises ExotoolsError)."""
     calls = list(calls)
     if choice.scheduler or choice.dask_local:
-        yield from _run_dask(choice, fn, calls)
+        yield from _run_dask(choice, fn, calls, on_lost)
     elif choice.jobs <= 1:
         for args in calls:
             yield fn(*args)
     else:
+        yield from _run_pool(choice.jobs, fn, calls, on_lost)
+
+
+def _lost(on_lost, args: tuple, why: str):
+    if on_lost is None:
+        raise ExotoolsError(f"a worker process died running a case ({why})")
+    return on_lost(*args)
+
+
+def _run_pool(jobs: int, fn: Callable, calls: list[tuple], on_lost) -> Iterator:
+    """`run_all` on local processes. After a pool breaks, the first `jobs` + 1 unfinished
+    calls (the ones its workers and call queue held) run one pool each; the rest go on in a
+    fresh pool of `jobs`."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    pending, suspects = list(calls), []
+    while pending or suspects:
+        alone = bool(suspects)
+        batch = [suspects.pop(0)] if alone else pending
         with ProcessPoolExecutor(
-            max_workers=choice.jobs, mp_context=mp.get_context("spawn"), initializer=die_with_parent
+            max_workers=1 if alone else jobs,
+            mp_context=mp.get_context("spawn"),
+            initializer=die_with_parent,
         ) as pool:
-            futures = [pool.submit(fn, *args) for args in calls]
+            futures = {pool.submit(fn, *args): k for k, args in enumerate(batch)}
+            done, broken = set(), False
             for future in as_completed(futures):
-                yield future.result()
+                try:
+                    result = future.result()
+                except BrokenProcessPool:
+                    broken = True
+                    continue
+                done.add(futures[future])
+                yield result
+        unfinished = [args for k, args in enumerate(batch) if k not in done]
+        if alone:
+            if broken:
+                yield _lost(on_lost, batch[0], "it died again running alone")
+            continue
+        pending = unfinished[jobs + 1 :]
+        suspects = unfinished[: jobs + 1]
 
 
-def _run_dask(choice: ExecutorChoice, fn: Callable, calls: list[tuple]) -> Iterator:
+def _run_dask(choice: ExecutorChoice, fn: Callable, calls: list[tuple], on_lost=None) -> Iterator:
     try:
         from distributed import Client, LocalCluster
         from distributed import as_completed as dask_completed
@@ -117,9 +161,14 @@ def _run_dask(choice: ExecutorChoice, fn: Callable, calls: list[tuple]) -> Itera
             )
         client = Client(cluster)
     try:
-        pending = dask_completed([client.submit(fn, *args, pure=False) for args in calls])
-        for future in pending:
-            result = future.result()
+        from distributed import KilledWorker
+
+        futures = {client.submit(fn, *args, pure=False): args for args in calls}
+        for future in dask_completed(list(futures)):
+            try:
+                result = future.result()
+            except KilledWorker as e:  # Dask already ran it again on other workers
+                result = _lost(on_lost, futures[future], str(e))
             # Let the cluster forget a collected result: otherwise the loss of the worker that
             # holds it makes the scheduler run that case again.
             future.release()

@@ -261,3 +261,33 @@ def test_an_atomic_write_keeps_the_files_mode_and_the_umask(tmp_path):
     finally:
         os.umask(old)
     assert (tmp_path / "private.txt").stat().st_mode & 0o777 == 0o600
+
+
+def _die_on(marker: str, value: int) -> int:
+    """A case that kills its own worker: once when `marker` names a missing file (it makes
+    it), always for a negative value."""
+    import os
+    import signal
+    from pathlib import Path
+
+    if value < 0 or (value == 3 and not Path(marker).exists()):
+        Path(marker).touch()
+        os.kill(os.getpid(), signal.SIGKILL)
+    return value
+
+
+def test_a_killed_worker_loses_no_other_case_and_its_own_only_if_it_dies_alone(tmp_path):
+    """One `--jobs 2` worker killed with kill -9 aborted the study with BrokenProcessPool:
+    now the cases it may have held run again, alone, and only a case that kills its lone
+    worker too comes back lost."""
+    from exotools.executor import ExecutorChoice, run_all
+
+    marker = str(tmp_path / "killed_once")
+    calls = [(marker, v) for v in (1, 2, 3, 4, 5, -1, 6)]
+    results = list(
+        run_all(ExecutorChoice(jobs=2), _die_on, calls, on_lost=lambda m, v: ("lost", v))
+    )
+    assert sorted(r for r in results if isinstance(r, int)) == [1, 2, 3, 4, 5, 6]
+    assert [r for r in results if not isinstance(r, int)] == [("lost", -1)]
+    with pytest.raises(ExotoolsError, match="a worker process died"):
+        list(run_all(ExecutorChoice(jobs=2), _die_on, [(marker, -1)]))

@@ -42,6 +42,16 @@ def _step_series(logs: dict) -> tuple[np.ndarray, np.ndarray]:
     return t_step, v_step
 
 
+def lost_case(case: dict, out_dir: str) -> dict:
+    """The record of a case whose worker process died, alone, while running it."""
+    return {
+        "case": case,
+        "ok": False,
+        "error": "its worker process died while running it (killed, out of memory or crashed), "
+        "twice: the second time alone",
+    }
+
+
 def run_case(case: dict, out_dir: str) -> dict:
     """Worker: run one case's scenario into out_dir/<case>/ and return its result record.
 
@@ -229,7 +239,7 @@ def _run_study_locked(study: Study, out_dir: Path, jobs: int, on_result, executo
                 on_result(done)
         else:
             todo.append((case, str(out_dir)))
-    for r in run_all(choice, run_case, todo):
+    for r in run_all(choice, run_case, todo, on_lost=lost_case):
         results.append(r)
         if on_result:
             on_result(r)
