@@ -56,3 +56,48 @@ def read_regular(
         raise error(f"cannot read {what} {name!r}: {e.strerror}") from None
     finally:
         os.close(fd)
+
+
+def load_npz(
+    path: str | os.PathLike,
+    limit: int,
+    what: str,
+    error: type[ExotoolsError] = ExotoolsError,
+) -> dict:
+    """The arrays of the .npz file `path` (read by `read_regular`, at most `limit` bytes),
+    each checked against `limit` from its header before it is allocated: a small file that
+    declares a huge array is refused, not allocated. No pickled objects."""
+    import io
+    import zipfile
+
+    import numpy as np
+
+    data = read_regular(path, limit, what, error)
+    name = str(Path(path))
+    try:
+        with zipfile.ZipFile(io.BytesIO(data)) as archive:
+            arrays = {}
+            for member in archive.namelist():
+                with archive.open(member) as f:
+                    major, _ = np.lib.format.read_magic(f)
+                    read_header = (
+                        np.lib.format.read_array_header_1_0
+                        if major == 1
+                        else np.lib.format.read_array_header_2_0
+                    )
+                    shape, _, dtype = read_header(f)
+                    if dtype.hasobject:
+                        raise error(f"{what} {name!r}: {member} holds Python objects")
+                    size = int(np.prod(shape, dtype=object)) * dtype.itemsize
+                    if size > limit:
+                        raise error(
+                            f"{what} {name!r}: {member} declares {size} bytes, more than it "
+                            f"may be ({limit} bytes)"
+                        )
+                with archive.open(member) as f:
+                    arrays[member.removesuffix(".npy")] = np.lib.format.read_array(
+                        f, allow_pickle=False
+                    )
+            return arrays
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as e:
+        raise error(f"{what} {name!r} is not a readable .npz file ({e})") from None

@@ -291,3 +291,91 @@ def test_a_killed_worker_loses_no_other_case_and_its_own_only_if_it_dies_alone(t
     assert [r for r in results if not isinstance(r, int)] == [("lost", -1)]
     with pytest.raises(ExotoolsError, match="a worker process died"):
         list(run_all(ExecutorChoice(jobs=2), _die_on, [(marker, -1)]))
+
+
+@pytest.mark.parametrize(
+    "command",
+    ["simulate --adaptive-weights", "study compare", "study page --page", "gait landing --beside",
+     "study run over a FIFO log"],
+)  # fmt: skip
+def test_no_command_hangs_on_a_fifo(tmp_path, command):
+    """Each of these hung on a FIFO (or /dev/zero) where a file was expected."""
+    from pathlib import Path
+
+    from tests.conftest import run_exotools
+
+    root = Path(__file__).resolve().parents[1]
+    library = str(root / "results" / "library.json")
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    if command == "simulate --adaptive-weights":
+        args = [
+            "simulate",
+            "--library",
+            library,
+            "--velocity",
+            "0.15",
+            "--regulator",
+            "adaptive",
+            "--duration",
+            "0.1",
+            "--adaptive-weights",
+            str(fifo),
+            "--out",
+            str(tmp_path / "o"),
+        ]
+    elif command == "study compare":
+        for name in ("a", "b"):
+            (tmp_path / name).mkdir()
+            os.mkfifo(tmp_path / name / "results.json")
+        args = ["study", "compare", str(tmp_path / "a"), str(tmp_path / "b")]
+    elif command == "study page --page":
+        args = [
+            "study",
+            "page",
+            str(root / "studies" / "claims.toml"),
+            "--results",
+            str(root / "results"),
+            "--page",
+            str(fifo),
+        ]
+    elif command == "gait landing --beside":
+        args = ["gait", "landing", library, "--beside", str(fifo), "--out", str(tmp_path / "o")]
+    else:
+        study = tmp_path / "s.toml"
+        study.write_text(
+            f"[study]\nname = 's'\nlibrary = '{library}'\nduration_s = 0.05\nstart = 'orbit'\n"
+            "estimator = 'ground-truth'\n[[case]]\nname = 'a'\nvelocity = 0.15\n"
+            "regulator = 'none'\n"
+        )
+        out = tmp_path / "out"
+        assert run_exotools("study", "run", str(study), "--out", str(out)).returncode == 0
+        (out / "a" / "log.npz").unlink()  # a FIFO as the log: the case is run again
+        os.mkfifo(out / "a" / "log.npz")
+        args = ["study", "run", str(study), "--out", str(out)]
+    result = run_exotools(*args, timeout=120)  # a hang fails here, on the timeout
+    assert "Traceback" not in result.stderr, result.stderr
+    if command != "study run over a FIFO log":
+        assert result.returncode == 2 and "not a regular file" in result.stderr, result.stderr
+
+
+def test_a_small_npz_declaring_a_huge_array_is_refused_before_allocation(tmp_path):
+    """A 3 MB .npz that declares a (2, 2e8) weights array was allocated in full (3 GB)
+    before its shape was checked; the header is read first now."""
+    import zipfile
+
+    import numpy as np
+
+    from exotools.simulation.scenario import load_adaptive_weights
+
+    path = tmp_path / "w.npz"
+    header = np.lib.format.header_data_from_array_1_0(np.zeros((2, 4)))
+    header["shape"] = (2, 200_000_000)
+    with zipfile.ZipFile(path, "w") as archive:
+        with archive.open("weights.npy", "w") as f:
+            np.lib.format.write_array_header_1_0(f, header)
+            f.write(np.zeros(1000).tobytes())
+        with archive.open("format_version.npy", "w") as f:
+            np.lib.format.write_array(f, np.array(1))
+    with pytest.raises(ExotoolsError, match="declares 3200000000 bytes"):
+        load_adaptive_weights(str(path), 4)

@@ -155,7 +155,12 @@ def _run_landing(args: argparse.Namespace) -> int:
         variant = _variant(args, velocities[0])
         beside = None
         if args.beside:
-            beside = json.loads(Path(args.beside).read_text())
+            from exotools.safe_read import read_regular
+
+            try:
+                beside = json.loads(read_regular(args.beside, 64 << 20, "--beside"))
+            except (ValueError, RecursionError):
+                beside = None
             if not isinstance(beside, dict) or beside.get("format") != "exotools.landing":
                 raise ExotoolsError(f"--beside {args.beside}: not a landing results file")
         out = Path(args.out)

@@ -365,28 +365,30 @@ def _simulated_model(s: Scenario, library) -> tuple[str, dict]:
 MAX_ADAPTIVE_WEIGHT = 1e6
 
 
+#: the largest adaptive-weights file read (a (2, neurons) array and its version)
+MAX_ADAPTIVE_WEIGHTS_BYTES = 1 << 20
+
+
 def load_adaptive_weights(path: str, neurons: int):
     """Weights saved by an earlier run (adaptive_weights.npz), checked against the gains."""
-    import zipfile
 
     import numpy as np
 
+    from exotools.safe_read import load_npz
+
     what = f"adaptive_weights {path}"
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            if not hasattr(data, "files") or not {"format_version", "weights"} <= set(data.files):
-                raise ExotoolsError(
-                    f"{what}: not an adaptive-weights file (need the arrays 'weights' and "
-                    "'format_version' that exotools simulate writes)"
-                )
-            version = data["format_version"]
-            if version.shape != () or int(version) != 1:
-                raise ExotoolsError(f"{what}: unsupported adaptive-weights version")
-            weights = np.asarray(data["weights"])
-    except FileNotFoundError:
-        raise ExotoolsError(f"{what}: no such file") from None
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile):
-        raise ExotoolsError(f"{what}: not a readable .npz file (corrupt or truncated?)") from None
+    # a regulator's weights are a few kB: a FIFO, a device or a file declaring a huge array is
+    # refused before anything is allocated
+    data = load_npz(path, MAX_ADAPTIVE_WEIGHTS_BYTES, "adaptive_weights")
+    if not {"format_version", "weights"} <= set(data):
+        raise ExotoolsError(
+            f"{what}: not an adaptive-weights file (need the arrays 'weights' and "
+            "'format_version' that exotools simulate writes)"
+        )
+    version = data["format_version"]
+    if version.shape != () or version.dtype.kind not in "iu" or int(version) != 1:
+        raise ExotoolsError(f"{what}: unsupported adaptive-weights version")
+    weights = np.asarray(data["weights"])
     if weights.dtype.kind not in "fiu" or weights.shape != (2, neurons):
         raise ExotoolsError(
             f"{what}: weights must be a (2, {neurons}) array of numbers, got "

@@ -16,6 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from exotools.errors import ExotoolsError
 from exotools.simulation.scenario import FILE_KEYS, IDENTITY_HASHES, OUTPUT_KEYS
 
 TIMING_KEYS = {"wall_time_s", "real_time_factor"}
@@ -60,15 +61,14 @@ def _record_part(record: dict, key: str):
 def _same_logs(a: Path, b: Path) -> bool:
     """Whether two log.npz files hold the same arrays, bit for bit; False when either is
     truncated or unreadable."""
-    import zipfile
+    from exotools.safe_read import load_npz
+    from exotools.studies.regulator_error import MAX_LOG_BYTES
 
     try:
-        with np.load(a, allow_pickle=False) as la, np.load(b, allow_pickle=False) as lb:
-            return set(la.files) == set(lb.files) and all(
-                np.array_equal(la[k], lb[k]) for k in la.files
-            )
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile):
+        la, lb = (load_npz(p, MAX_LOG_BYTES, "run log") for p in (a, b))
+    except ExotoolsError:
         return False
+    return set(la) == set(lb) and all(np.array_equal(la[k], lb[k]) for k in la)
 
 
 class Comparison(NamedTuple):

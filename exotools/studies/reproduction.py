@@ -365,8 +365,8 @@ def studies_section(studies: list[str], results_dir: Path, page: Path) -> str:
             )
             continue
         try:
-            text = (folder / "results.md").read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as e:
+            text = read_regular(folder / "results.md", MAX_PAGE_BYTES, "results table").decode()
+        except UnicodeDecodeError as e:
             raise ExotoolsError(f"cannot read {folder / 'results.md'}: {e}") from None
         title = text.splitlines()[0].lstrip("# ").strip()
         block = [f"### {title}", ""]
@@ -404,7 +404,11 @@ def _check_committable(folder: Path, records: list[dict]) -> None:
             "relative to the checkout: run the study from its root with relative paths"
         )
     table = folder / "results.md"
-    text = table.read_text(encoding="utf-8") if table.exists() else ""
+    text = (
+        read_regular(table, MAX_PAGE_BYTES, "results table").decode("utf-8", "replace")
+        if table.exists()
+        else ""
+    )
     source = re.search(r"Study file: `([^`]*)`", text)
     if source:
         name = source.group(1)
@@ -414,6 +418,9 @@ def _check_committable(folder: Path, records: list[dict]) -> None:
                 "checkout (relative to it): commit the study file and run it from there"
             )
 
+
+#: the largest page or results table `study page` reads
+MAX_PAGE_BYTES = 16 << 20
 
 #: the largest table or figure `publish` copies
 MAX_PUBLISHED_BYTES = 32 << 20
@@ -485,7 +492,7 @@ def check_published(folder: Path) -> None:
     if not path.exists():
         return
     try:
-        manifest = json.loads(path.read_text(encoding="utf-8"))
+        manifest = json.loads(read_regular(path, MAX_PAGE_BYTES, "manifest"))
         files = manifest["files"]
         if manifest.get("format") != MANIFEST_FORMAT or not isinstance(files, dict):
             raise ValueError("not a manifest")
@@ -533,8 +540,8 @@ def write_page(
     for name in grounds_by_study + [name for name, _ in BESIDE]:
         check_published(results_dir / name)
     try:
-        text = page.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
+        text = read_regular(page, MAX_PAGE_BYTES, "page").decode("utf-8")
+    except UnicodeDecodeError as e:
         raise ExotoolsError(f"cannot read {page}: {e}") from None
     for suffix, block, reason_field in GROUNDS:
         table = verdict_table(claims, results_dir, criteria, suffix, reason_field)

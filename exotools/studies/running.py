@@ -72,11 +72,17 @@ def run_case(case: dict, out_dir: str) -> dict:
         }
 
 
+#: the largest results.json read (the biggest committed one is a few MB)
+MAX_RESULTS_BYTES = 256 << 20
+
+
 def load_results(folder: str | Path) -> list[dict]:
     """A study folder's results.json, checked to be a list of run records."""
+    from exotools.safe_read import read_regular
+
     path = Path(folder) / "results.json"
     try:
-        records = json.loads(path.read_text(encoding="utf-8"))
+        records = json.loads(read_regular(path, MAX_RESULTS_BYTES, "study results"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
         raise ExotoolsError(f"cannot read {path}: {e}") from None
     except RecursionError:
@@ -156,7 +162,9 @@ def finished_case(case: dict, out_dir: Path) -> dict | None:
     import zipfile
 
     from exotools.atomic_folder import recover
+    from exotools.safe_read import load_npz, read_regular
     from exotools.simulation.summary import step_velocities
+    from exotools.studies.regulator_error import MAX_LOG_BYTES
 
     folder = Path(out_dir) / case_folder(case["name"])
     recover(folder)
@@ -166,20 +174,20 @@ def finished_case(case: dict, out_dir: Path) -> dict | None:
     if case.get("record_html") and not (folder / "recording.html").is_file():
         return None  # a recording asked for since: the run is done again to make it
     try:
-        summary = json.loads(summary_file.read_text(encoding="utf-8"))
+        summary = json.loads(read_regular(summary_file, MAX_LOG_BYTES, "run summary"))
         ran = summary["ran_with"]
         if (ran["scenario_sha256"], ran["code_sha256"], ran.get("versions")) != case_identity(case):
             return None
-        with np.load(log_file, allow_pickle=False) as log:
-            series = {k: log[k] for k in ("pelvis_t", "pelvis", "phase_t", "phase")}
+        log = load_npz(log_file, MAX_LOG_BYTES, "run log")
+        series = {k: log[k] for k in ("pelvis_t", "pelvis", "phase_t", "phase")}
         if not _log_is_whole(series):
             return None
         v_step, t_step = step_velocities(series["pelvis_t"], series["pelvis"], series["phase"])
     except (
         OSError, ValueError, KeyError, TypeError, IndexError, EOFError, RecursionError,
-        zipfile.BadZipFile,
+        zipfile.BadZipFile, ExotoolsError,
     ):  # fmt: skip
-        return None  # unreadable or truncated: run it again
+        return None  # unreadable, truncated, not a regular file: run it again
     return _record(case, summary, t_step, v_step, resumed=True)
 
 
