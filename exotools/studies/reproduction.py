@@ -450,6 +450,7 @@ def publish(folder: Path, results_dir: Path) -> Path:
     if in_checkout(results_dir):
         _check_committable(folder, clean)
     check_replaceable(target, _published_names(target))
+    published_at = commit_id()  # before the staging folder, which would make the tree dirty
     staging = staging_folder(target)
     try:
         for pattern in PUBLISHED:
@@ -465,7 +466,7 @@ def publish(folder: Path, results_dir: Path) -> Path:
             "format": MANIFEST_FORMAT,
             "version": 1,
             "published_from": relative_path(folder),
-            "published_at_commit": commit_id(),
+            "published_at_commit": published_at,
             "files": {p.name: file_sha256(p) for p in sorted(staging.iterdir())},
         }
         atomic_write_text(staging / MANIFEST, strict_json(manifest))
