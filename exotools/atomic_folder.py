@@ -60,10 +60,11 @@ def recover(target: str | os.PathLike) -> None:
 
 
 @contextlib.contextmanager
-def locked(target: str | os.PathLike, what: str = "--out"):
+def locked(target: str | os.PathLike, what: str = "--out", wait: bool = False):
     """Hold `target`'s lock (a file beside it, `flock`ed: the kernel drops it when the process
-    dies) while the block writes into `target`; a second writer is refused at once. The lock
-    file, and any folder made to hold it that stays empty, are removed at the end."""
+    dies) while the block writes into `target`; a second writer is refused at once, or with
+    `wait` (for a short write) waits its turn. The lock file, and any folder made to hold it
+    that stays empty, are removed at the end."""
     import fcntl
 
     target = Path(target).resolve()  # one lock per folder, whatever link names it
@@ -73,24 +74,29 @@ def locked(target: str | os.PathLike, what: str = "--out"):
             folder.mkdir()
             made.append(folder)
     path = _sibling(target, "lock")
-    fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
     try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
+        while True:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
+            except BlockingIOError:
+                os.close(fd)
+                raise ExotoolsError(
+                    f"{what} {str(target)!r} is being written by another exotools process: "
+                    "wait for it to finish, or give another folder"
+                ) from None
+            try:  # a holder unlinks its lock file on leaving: a lock on that one is nobody's
+                if os.stat(path, follow_symlinks=False).st_ino == os.fstat(fd).st_ino:
+                    break
+            except FileNotFoundError:
+                pass
             os.close(fd)
-            fd = None
-            raise ExotoolsError(
-                f"{what} {str(target)!r} is being written by another exotools process: wait "
-                "for it to finish, or give another folder"
-            ) from None
         try:
             yield target
         finally:
             path.unlink(missing_ok=True)  # still held: a newcomer makes a fresh one
-    finally:
-        if fd is not None:
             os.close(fd)
+    finally:
         for folder in reversed(made):
             with contextlib.suppress(OSError):
                 folder.rmdir()  # only if nothing else was put there

@@ -230,3 +230,46 @@ def test_gait_stability_command_stores_check_prints_and_plots(tmp_path):
     assert bad.returncode == 2 and "invalid choice" in bad.stderr
     bad = run_exotools("gait", "stability", str(out), "--perturbations", "1e-3,1e-2")
     assert bad.returncode != 0 and "largest first" in bad.stderr
+
+
+def _store_records(library_file: str, regulator: str, count: int) -> None:
+    """A `gait stability` process's stores: `count` records of one loop, one per gait."""
+    from exotools.cli.gait_stability_cmd import _store
+    from exotools.gait.library import GaitLibrary
+
+    library = GaitLibrary.load(library_file)
+    for k in range(count):
+        velocity = library.velocities[k % len(library.velocities)]
+        loop = {**_record()["loop"], "regulator": regulator}
+        _store(library, Path(library_file), velocity, _record(loop=loop, commit=f"c{k}"))
+
+
+def test_two_stability_runs_on_one_library_keep_both_records(library_file, tmp_path):
+    """Two `gait stability` runs on one library (regulators none and lateral): each saved the
+    copy it read at its start, so the second's records were lost. A store now re-reads the
+    file under its lock."""
+    import multiprocessing as mp
+    import shutil
+
+    from exotools.gait.library import GaitLibrary
+
+    path = tmp_path / "lib.json"
+    shutil.copy(library_file, path)
+    context = mp.get_context("spawn")
+    workers = [
+        context.Process(target=_store_records, args=(str(path), regulator, 6))
+        for regulator in ("none", "lateral")
+    ]
+    for w in workers:
+        w.start()
+    for w in workers:
+        w.join(120)
+        assert w.exitcode == 0
+    library = GaitLibrary.load(path)
+    stored = {(g.velocity, r["loop"]["regulator"]) for g in library.gaits for r in g.stability}
+    expected = {
+        (library.velocities[k % len(library.velocities)], regulator)
+        for k in range(6)
+        for regulator in ("none", "lateral")
+    }
+    assert stored == expected

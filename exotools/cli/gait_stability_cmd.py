@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from exotools.cli.common import add_executor_options, executor_choice_from
 from exotools.errors import ExotoolsError
@@ -78,6 +79,26 @@ def _perturbations(text: str) -> tuple[float, ...]:
     return sizes
 
 
+def _store(library, output: Path, velocity: float, record: dict) -> None:
+    """Add `record` to the gait at `velocity` of the library file `output`, under its lock and
+    re-read there: a second `gait stability` on the same file keeps its records too. After
+    every gait, so an interruption loses one gait at most."""
+    from exotools.atomic_folder import locked
+    from exotools.gait.library import GaitLibrary
+    from exotools.gait.stability_record import same_loop
+
+    with locked(output, "the library", wait=True):
+        current = GaitLibrary.load(output) if output.exists() else library
+        if current.content_sha256() != library.content_sha256():
+            raise ExotoolsError(
+                f"{output} changed while its stability was computed (another library was "
+                "written there): its records are not stored"
+            )
+        gait = current.gait(velocity)
+        gait.stability = [r for r in gait.stability if not same_loop(r, record)] + [record]
+        current.save(output)
+
+
 def _overrides(text: str | None) -> dict:
     if text is None:
         return {}
@@ -132,7 +153,7 @@ def run_stability(args: argparse.Namespace) -> int:
 
     from exotools.atomic import check_writable
     from exotools.gait.library import GaitLibrary
-    from exotools.gait.stability_record import check_record, same_loop
+    from exotools.gait.stability_record import check_record
     from exotools.stability.analysis import StabilityOptions, linearize_gait
 
     output = check_writable(args.output or args.library)
@@ -165,8 +186,7 @@ def run_stability(args: argparse.Namespace) -> int:
         for v in velocities:
             record, result = linearize_gait(args.library, v, options, choice)
             check_record(record)
-            gait = library.gait(v)
-            gait.stability = [r for r in gait.stability if not same_loop(r, record)] + [record]
+            _store(library, output, v, record)
             bar.write(record_line(v, record))
             if result is not None:
                 for c in result.checks:
@@ -177,7 +197,6 @@ def run_stability(args: argparse.Namespace) -> int:
                         f"{c.largest_modulus:.5f}{change}{kept}"
                     )
             falls += record["status"] == "falls"
-            library.save(output)  # after every gait: an interruption loses one gait at most
             bar.update(1)
     finally:
         bar.close()
