@@ -172,6 +172,11 @@ def test_landing_command_rejects_bad_input_before_any_walk(tmp_path, library_fil
     out = tmp_path / "landing"
     not_landing = tmp_path / "other.json"
     not_landing.write_text('{"format": "exotools.gait_library"}')
+    landing_lookalike = tmp_path / "lookalike.json"
+    landing_lookalike.write_text(
+        '{"format": "exotools.landing", "library": "x", "walks": [{"velocity": 0.15, '
+        '"trace": {"t": [0, 1], "domain": [0]}}]}'
+    )
     for flags, says in (
         (["--velocities", "0.3"], "0.3"),
         (["--duration", "nan"], "--duration"),
@@ -179,6 +184,13 @@ def test_landing_command_rejects_bad_input_before_any_walk(tmp_path, library_fil
         (["--pelvis-mass-delta", "nan"], "pelvis_mass_delta_kg must be finite"),
         (["--push", "30:0.1"], "malformed push"),
         (["--push", "99:0.1:400"], "starts at or after the run's end"),
+        # the inputs a careless user gave: each exited 0, or with a traceback, or named
+        # another flag
+        (["--seeds", "-1"], "--seeds must be integers in [0, 2^32)"),
+        (["--seeds", str(2**40)], "--seeds must be integers in [0, 2^32)"),
+        (["--jobs", "0"], "--jobs must be in [1, 64]"),
+        (["--velocities", "0.15", "--figure-velocity", "0.33"], "--figure-velocity 0.33"),
+        (["--beside", str(landing_lookalike)], "not a landing results file"),
     ):
         bad = run_exotools("gait", "landing", str(library_file), *flags, "--out", str(out))
         assert bad.returncode == 2 and says in bad.stderr, bad.stderr

@@ -31,6 +31,38 @@ def _written_by_landing(entry: Path) -> bool:
     return head.startswith(b"\x89PNG")
 
 
+def _is_landing_record(record) -> bool:
+    """Whether `record` is a `gait landing` results.json as loads.png reads it."""
+
+    def numbers(values) -> bool:
+        return isinstance(values, list) and all(
+            isinstance(x, int | float) and not isinstance(x, bool) for x in values
+        )
+
+    if not (
+        isinstance(record, dict)
+        and record.get("format") == "exotools.landing"
+        and isinstance(record.get("library"), str)
+        and isinstance(record.get("walks"), list)
+    ):
+        return False
+    for walk in record["walks"]:
+        if not isinstance(walk, dict) or not numbers([walk.get("velocity")]):
+            return False
+        trace = walk.get("trace")
+        if trace is None:
+            continue
+        if not (
+            isinstance(trace, dict)
+            and all(numbers(trace.get(k)) for k in ("t", "domain", "left", "right"))
+            and len({len(trace[k]) for k in ("t", "domain", "left", "right")}) == 1
+            and numbers([walk.get("planned_double_support_s")])
+            and (walk.get("fell_at_s") is None or numbers([walk.get("fell_at_s")]))
+        ):
+            return False
+    return True
+
+
 def register(sub) -> None:
     """Add `gait landing` to the `gait` sub-commands."""
     landing = sub.add_parser(
@@ -61,7 +93,10 @@ def register(sub) -> None:
         help="another library's landing results, drawn beside these in loads.png",
     )
     landing.add_argument(
-        "--figure-velocity", type=float, default=0.15, metavar="V", help="loads.png's gait"
+        "--figure-velocity",
+        type=float,
+        metavar="V",
+        help="loads.png's gait, one of those probed (default 0.15 when probed, else the first)",
     )
     landing.add_argument("--out", required=True, metavar="DIR")
     landing.set_defaults(run=run_landing)
@@ -149,8 +184,21 @@ def _run_landing(args: argparse.Namespace) -> int:
         for v in velocities:
             library.gait(v)
         seeds = _numbers(args.seeds, int, "--seeds")
-        if not 0 < args.duration <= 600 or not 1 <= args.jobs <= 64:  # NaN fails too
-            raise ExotoolsError("--duration in (0, 600] s, --jobs in [1, 64]")
+        if not all(0 <= seed < 2**32 for seed in seeds):
+            raise ExotoolsError(f"--seeds must be integers in [0, 2^32), not {args.seeds!r}")
+        if not 0 < args.duration <= 600:  # NaN fails too
+            raise ExotoolsError(f"--duration must be in (0, 600] s, not {args.duration!r}")
+        if not 1 <= args.jobs <= 64:
+            raise ExotoolsError(f"--jobs must be in [1, 64], not {args.jobs!r}")
+        if args.figure_velocity is None:
+            args.figure_velocity = (
+                0.15 if any(abs(v - 0.15) < 1e-9 for v in velocities) else (velocities[0])
+            )
+        if not any(abs(args.figure_velocity - v) < 1e-9 for v in velocities):
+            raise ExotoolsError(
+                f"--figure-velocity {args.figure_velocity!r} is not one of the gaits probed "
+                f"({', '.join(f'{v:g}' for v in velocities)} m/s)"
+            )
         plant = load_plant(args.plant)
         variant = _variant(args, velocities[0])
         beside = None
@@ -161,7 +209,7 @@ def _run_landing(args: argparse.Namespace) -> int:
                 beside = json.loads(read_regular(args.beside, 64 << 20, "--beside"))
             except (ValueError, RecursionError):
                 beside = None
-            if not isinstance(beside, dict) or beside.get("format") != "exotools.landing":
+            if not _is_landing_record(beside):
                 raise ExotoolsError(f"--beside {args.beside}: not a landing results file")
         out = Path(args.out)
         check_writable_folder(out)
