@@ -107,10 +107,12 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
             os.fsync(f.fileno())
         os.chmod(tmp, _mode_for(path))
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as e:
         if tmp is not None:
             Path(tmp).unlink(missing_ok=True)
         _remove_empty(created)
+        if isinstance(e, OSError) and not e.filename:  # a write on a descriptor names no file
+            raise OSError(e.errno, e.strerror, str(path)) from None
         raise
     return path
 

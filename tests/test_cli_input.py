@@ -193,3 +193,30 @@ def test_bare_exotools_prints_the_usage_to_stderr(capsys):
     assert captured.err.startswith("usage: exotools")
     for command in ("model", "gait", "simulate", "study"):
         assert command in captured.err
+
+
+def test_an_output_past_the_file_size_limit_names_its_file(tmp_path):
+    """A write that hit the file-size limit said "File too large" and named no file."""
+    import resource
+    import subprocess
+    import sys
+
+    out = tmp_path / "model.urdf"
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (1024, 1024))
+
+    done = subprocess.run(
+        [sys.executable, "-m", "exotools.cli.main", "model", "build", "-o", str(out)],
+        capture_output=True, text=True, preexec_fn=limit, timeout=300,
+    )  # fmt: skip
+    assert done.returncode == 2 and f"{out}: File too large" in done.stderr, done.stderr
+    assert not out.exists()
+
+
+def test_a_report_of_a_file_says_it_is_not_a_folder(capsys, tmp_path):
+    """`study report afile` said "no study folder given"."""
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    _refused(capsys, ["study", "report", str(afile), "-o", str(tmp_path / "r.html")],
+             "afile is not a folder")  # fmt: skip

@@ -238,3 +238,12 @@ def test_a_study_runs_on_the_robot(talos_library, tmp_path):
     # recorded relative to the working directory, as the study's other paths
     assert records[0]["case"]["robot"] == os.path.relpath(TALOS_FILE)
     assert not records[0]["summary"]["fell"]
+
+
+def test_a_fifo_urdf_is_named_as_not_a_regular_file(tmp_path):
+    """A FIFO given as the robot's URDF was reported as "no such file"."""
+    fifo = tmp_path / "robot.urdf"
+    os.mkfifo(fifo)
+    text = re.sub(r'(?m)^urdf = ".*"$', f'urdf = "{fifo}"', TALOS_TEXT, count=1)
+    with pytest.raises(ExotoolsError, match="is not a regular file"):
+        load_robot_description(_write(tmp_path, text))

@@ -169,6 +169,13 @@ def resolve_path(text: str, base: Path) -> Path:
     return p if p.is_absolute() else base / p
 
 
+def _not_a_file(path: Path) -> str:
+    """Why `path` is not a file to read: missing, or there but a folder, FIFO or device."""
+    if path.exists():
+        return f"{str(path)!r} is not a regular file"
+    return f"no such file {str(path)!r}"
+
+
 def load_robot_description(path: str | Path) -> RobotDescription:
     """Read and validate a robot description; errors name the file and the offending key."""
     path = Path(path)
@@ -176,12 +183,12 @@ def load_robot_description(path: str | Path) -> RobotDescription:
     base = path.parent
     urdf_path = resolve_path(typed.robot.urdf, base)
     if not urdf_path.is_file():
-        raise _fail(path, "robot.urdf", f"no such file {str(urdf_path)!r}")
+        raise _fail(path, "robot.urdf", _not_a_file(urdf_path))
     gains_file = None
     if typed.robot.gains is not None:
         gains_file = resolve_path(typed.robot.gains, base)
         if not gains_file.is_file():
-            raise _fail(path, "robot.gains", f"no such file {str(gains_file)!r}")
+            raise _fail(path, "robot.gains", _not_a_file(gains_file))
     sole = typed.sole
     return RobotDescription(
         path=path,

@@ -97,7 +97,11 @@ def write_report(folders: list[Path], output: Path) -> int:
     if missing:
         raise ExotoolsError(f"{missing[0]}: no such folder")
     if not studies:
-        raise ExotoolsError("no study folder given")
+        raise ExotoolsError(
+            f"{folders[0]} is not a folder: give study folders (exotools study run --out DIR)"
+            if folders
+            else "no study folder given"
+        )
     check_apart(studies, output, "the report")
     parts = [
         f"<html><head><meta charset='utf-8'><title>exotools studies</title><style>{_STYLE}"
