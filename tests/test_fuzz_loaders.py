@@ -440,6 +440,21 @@ def test_a_damaged_run_log_is_run_again_or_one_line(tmp_path, library_file):
     check()
 
 
+def test_a_log_cut_short_runs_its_case_again(tmp_path, library_file):
+    """A log cut to 3 of its rows still counted as done: its last time must be the run's end."""
+    from exotools.studies.running import finished_case
+    from tests.test_studies import finished_one_case_study
+
+    case, log = finished_one_case_study(library_file, tmp_path, duration_s=0.2)
+    assert finished_case(case, tmp_path / "out") is not None
+    with np.load(log) as whole:
+        arrays = {k: whole[k] for k in whole.files}
+    cut = {k: (v[:3] if k in ("pelvis_t", "pelvis", "phase_t", "phase") else v)
+           for k, v in arrays.items()}  # fmt: skip
+    np.savez(log, **cut)
+    assert finished_case(case, tmp_path / "out") is None
+
+
 # ---------------------------------------------------------------- what a fuzz cannot see
 def _set(table: dict, path: tuple, value) -> dict:
     table = copy.deepcopy(table)

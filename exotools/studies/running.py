@@ -180,8 +180,10 @@ def finished_case(case: dict, out_dir: Path) -> dict | None:
             return None
         log = load_npz(log_file, MAX_LOG_BYTES, "run log")
         series = {k: log[k] for k in ("pelvis_t", "pelvis", "phase_t", "phase")}
-        if not _log_is_whole(series):
-            return None
+        if not _log_is_whole(series) or abs(
+            float(series["pelvis_t"][-1]) - float(summary["duration_s"])
+        ) > 1e-9:  # fmt: skip
+            return None  # a log cut short of the run its summary describes
         v_step, t_step = step_velocities(series["pelvis_t"], series["pelvis"], series["phase"])
     except (
         OSError, ValueError, KeyError, TypeError, IndexError, EOFError, RecursionError,
