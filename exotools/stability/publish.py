@@ -13,6 +13,7 @@ import json
 import sys
 from pathlib import Path
 
+from exotools.errors import ExotoolsError
 from exotools.stability.plot import loop_label, plot_stability
 
 FILES = ("stability.json", "stability.md", "stability.png")
@@ -195,7 +196,11 @@ def main(argv: list[str] | None = None) -> int:
     if len(args) != 2:
         print(__doc__, file=sys.stderr)
         return 2
-    print(f"wrote {publish(args[0], args[1])}")
+    try:
+        print(f"wrote {publish(args[0], args[1])}")
+    except ExotoolsError as e:  # one line, as the exotools command gives it
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     return 0
 
 
