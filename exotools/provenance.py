@@ -62,9 +62,12 @@ def code_sha256() -> str:
 
 
 @functools.cache
+@functools.cache
 def commit_id() -> str:
     """The git commit of the source checkout, with "+dirty" when its files differ from it;
-    "unknown" for an installed copy outside a checkout."""
+    "unknown" for an installed copy outside a checkout. Read once per process, when first
+    asked (the command line asks before any work): what a run writes into the checkout does
+    not make its own record dirty."""
     root = Path(__file__).resolve().parents[1]
     if not (root / ".git").exists():
         return "unknown"

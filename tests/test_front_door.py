@@ -416,3 +416,29 @@ def test_a_recording_asked_for_after_the_run_is_made_on_resume(tmp_path):
     again = run_exotools("study", "run", str(study), "--out", str(out))
     assert again.returncode == 0 and "(resumed)" not in again.stdout + again.stderr
     assert (out / "a" / "recording.html").stat().st_size > 1000
+
+
+def test_a_terminated_study_leaves_no_lock_behind(tmp_path):
+    """A lock file stayed after SIGTERM: the command now unwinds, removing it, and exits 143."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    study = _mini_study(tmp_path)
+    study.write_text(study.read_text().replace("duration_s = 0.05", "duration_s = 30.0"))
+    out = tmp_path / "out"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "exotools.cli.main", "study", "run", str(study), "--out", str(out)],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    lock = tmp_path / ".out.exotools_lock"
+    deadline = time.monotonic() + 120
+    while not lock.exists() and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert lock.exists()
+    time.sleep(1.0)
+    process.send_signal(signal.SIGTERM)
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 143 and "terminated" in err, err
+    assert not lock.exists()

@@ -115,6 +115,11 @@ BAD_FILES = [
         "locked.leg_left_1_joint",
     ),
     (lambda t: t.replace('urdf = "example-robot-data:', 'urdf = "nowhere:'), "robot.urdf"),
+    # a locked angle outside the joint's limits built (6.0 rad, limits about -2.4 to 0)
+    (
+        lambda t: t.replace("arm_left_4_joint = -0.525366", "arm_left_4_joint = 6.0"),
+        "locked.arm_left_4_joint: 6 is outside the joint's limits",
+    ),
     (lambda t: t.replace("min_lateral_gap_m = 0.18", "oops = 1"), "[gait.swing]: unknown"),
     # a sagittal (y) joint cast as the hip's frontal (x) joint
     (

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 import re
 
 import pytest
@@ -155,6 +156,11 @@ def test_a_plot_format_matplotlib_cannot_write_is_refused_before_the_work(tmp_pa
                      str(tmp_path / "plot.xyz"))  # fmt: skip
     assert r.returncode == 2 and "matplotlib writes" in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "plot.xyz").exists()
+    # pgf was offered, and failed after the work, where xelatex is missing
+    if shutil.which("xelatex") is None:
+        r = run_exotools("gait", "plot", str(library_file), "--velocity", "0.15", "-o",
+                         str(tmp_path / "plot.pgf"))  # fmt: skip
+        assert r.returncode == 2 and "not 'pgf'" in r.stderr
 
 
 def test_a_table_shows_a_dash_not_nan_for_a_run_shorter_than_a_step():

@@ -230,6 +230,8 @@ def test_gait_stability_command_stores_check_prints_and_plots(tmp_path):
     assert bad.returncode == 2 and "invalid choice" in bad.stderr
     bad = run_exotools("gait", "stability", str(out), "--perturbations", "1e-3,1e-2")
     assert bad.returncode != 0 and "largest first" in bad.stderr
+    bad = run_exotools("gait", "stability", str(out), "--perturbations", "1e-300")
+    assert bad.returncode == 2 and "--perturbations must be in [1e-08, 1)" in bad.stderr
 
 
 def _store_records(library_file: str, regulator: str, count: int) -> None:

@@ -223,9 +223,13 @@ def run_show(args: argparse.Namespace) -> int:
 
 def _check_figure_format(output: str) -> None:
     """Refuse, before any work, an output whose extension matplotlib cannot write."""
+    import shutil
+
     from matplotlib.figure import Figure
 
     formats = Figure().canvas.get_supported_filetypes()
+    if shutil.which("xelatex") is None:  # matplotlib's pgf backend runs it
+        formats.pop("pgf", None)
     extension = Path(output).suffix.lstrip(".").lower()
     if extension not in formats:
         raise ExotoolsError(

@@ -63,6 +63,11 @@ def register(sub) -> None:
     stability.set_defaults(run=run_stability)
 
 
+#: the smallest finite-difference perturbation: √ε of double precision, where a central
+#: difference's rounding error meets its truncation error
+MIN_PERTURBATION = 1e-8
+
+
 def _perturbations(text: str) -> tuple[float, ...]:
     try:
         sizes = tuple(float(x) for x in text.split(","))
@@ -72,8 +77,11 @@ def _perturbations(text: str) -> tuple[float, ...]:
         ) from None
     if not 1 <= len(sizes) <= MAX_PERTURBATIONS:
         raise ExotoolsError(f"--perturbations takes 1 to {MAX_PERTURBATIONS} sizes")
-    if any(not (0.0 < h < 1.0) for h in sizes):
-        raise ExotoolsError("--perturbations must be in (0, 1)")
+    if any(not (MIN_PERTURBATION <= h < 1.0) for h in sizes):
+        raise ExotoolsError(
+            f"--perturbations must be in [{MIN_PERTURBATION:g}, 1): below it the finite "
+            "differences are rounding error (a state's 1e-16 relative precision)"
+        )
     if list(sizes) != sorted(set(sizes), reverse=True):
         raise ExotoolsError("--perturbations must be distinct and largest first")
     return sizes

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 import sys
 
 from exotools import __version__
@@ -26,6 +27,15 @@ def build_parser() -> Parser:
     return parser
 
 
+class _TerminatedError(BaseException):
+    """SIGTERM, raised where the command is, so that its locks and staging are undone (a
+    BaseException, as KeyboardInterrupt: no `except Exception` of a case swallows it)."""
+
+
+def _terminated(signum, frame) -> None:
+    raise _TerminatedError
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one command; bad input ends with a one-line message and exit status 2, and no
     command at all with the usage and the list of commands on stderr, also status 2."""
@@ -36,13 +46,26 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         args = parser.parse_args(argv)
-        return args.run(args)
+        from exotools.provenance import commit_id
+
+        commit_id()  # the checkout as it is before this command writes anything into it
+        try:
+            previous = signal.signal(signal.SIGTERM, _terminated)
+        except ValueError:  # not the main thread: the caller's signals are its own
+            return args.run(args)
+        try:
+            return args.run(args)
+        finally:
+            signal.signal(signal.SIGTERM, previous)
     except UsageError as e:
         return fail(str(e))
     except ExotoolsError as e:
         return fail(str(e))
     except KeyboardInterrupt:
         return fail("interrupted")
+    except _TerminatedError:
+        fail("terminated")
+        return 128 + signal.SIGTERM
     except OSError as e:  # an output that cannot be written (full disk, read-only, /proc)
         where = f"{e.filename}: " if e.filename else ""
         return fail(f"{where}{e.strerror or e}")

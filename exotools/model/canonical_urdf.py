@@ -131,6 +131,15 @@ def canonical_urdf(desc: RobotDescription) -> str:
             raise RobotDescriptionError(f"{where}: locked.{joint_name}: no such joint in the URDF")
         if joint_name in role_of:
             raise RobotDescriptionError(f"{where}: locked.{joint_name}: it is a leg joint")
+        limit = joints[joint_name].find("limit")
+        angle = desc.locked_positions[joint_name]
+        if limit is not None and joints[joint_name].get("type") != "continuous":
+            low, high = (float(limit.get(k, "nan")) for k in ("lower", "upper"))
+            if low <= high and not low - 1e-9 <= angle <= high + 1e-9:
+                raise RobotDescriptionError(
+                    f"{where}: locked.{joint_name}: {angle:g} is outside the joint's limits "
+                    f"[{low:g}, {high:g}]"
+                )
 
     for name, joint in joints.items():
         kind = joint.get("type")
