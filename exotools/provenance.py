@@ -102,6 +102,35 @@ def versions() -> dict[str, str | None]:
     return found
 
 
+@functools.cache
+def machine() -> dict[str, str | None]:
+    """Where a run ran, beside what it ran: the CPU model, and the targets numba and BLAS
+    compiled their kernels for. Two machines may round the same run differently; a rerun's
+    differences are then the machine's (`study compare` says so)."""
+    model = None
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        model = platform.processor() or None
+    target = None
+    try:
+        import llvmlite.binding as llvm
+        from numba.core.config import CPU_NAME
+
+        target = CPU_NAME or llvm.get_host_cpu_name()
+    except Exception:  # numba missing or its API moved: the CPU model still tells
+        target = None
+    return {
+        "cpu": model,
+        "machine": platform.machine(),
+        "numba_cpu": target,
+        "openblas_coretype": os.environ.get("OPENBLAS_CORETYPE"),
+    }
+
+
 def relative_path(path: str | os.PathLike) -> str:
     """`path` relative to the working directory when it lies inside it (what results record:
     a path that holds in another checkout), else as given."""

@@ -385,3 +385,32 @@ def test_a_small_npz_declaring_a_huge_array_is_refused_before_allocation(tmp_pat
             np.lib.format.write_array(f, np.array(1))
     with pytest.raises(ExotoolsError, match="declares 3200000000 bytes"):
         load_adaptive_weights(str(path), 4)
+
+
+def test_compare_says_how_large_a_difference_is_and_names_the_machine(tmp_path):
+    """A rerun on another CPU agreed to 12 digits, and compare said only "30 differences"
+    and "the code differs"; it now gives the largest difference and names the machine."""
+    import json
+
+    from exotools.studies.compare import compare_sweeps, difference_cause
+
+    def record(error, cpu):
+        ran = {"code_sha256": "c", "versions": {"numpy": "2"}, "machine": {"cpu": cpu}}
+        return {
+            "case": {"name": "a"}, "ok": True, "t_step": [1.0], "v_step": [0.15],
+            "summary": {"fell": False, "fell_at_s": None, "steady_state_error": error,
+                        "ran_with": ran},
+        }  # fmt: skip
+
+    for folder, error, cpu in (("a", -0.004010841812332883, "Intel"),
+                               ("b", -0.004010841812329802, "AMD EPYC")):  # fmt: skip
+        (tmp_path / folder).mkdir()
+        (tmp_path / folder / "results.json").write_text(json.dumps([record(error, cpu)]))
+    _, differences, _ = compare_sweeps(tmp_path / "a", tmp_path / "b")
+    assert differences == [
+        "a: summary differs (steady_state_error); largest: steady_state_error 3.1e-15 abs, "
+        "7.7e-13 rel"
+    ]
+    cause = difference_cause(tmp_path / "a", tmp_path / "b")
+    assert "the machine differs (cpu Intel against AMD EPYC" in cause
+    assert "the code differs" not in cause

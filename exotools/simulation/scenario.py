@@ -413,7 +413,7 @@ def ran_with(resolved: ResolvedScenario) -> dict:
     output keys, the resolved gains, settings and plant, and IDENTITY_HASHES); with `code_sha256` it
     is a run's identity, so a resumed study reruns exactly the cases whose identity changed.
     """
-    from exotools.provenance import code_sha256, commit_id, strict_json, versions
+    from exotools.provenance import code_sha256, commit_id, machine, strict_json, versions
     from exotools.typed_config import as_table as config_table
 
     scenario = as_table(resolved.scenario)
@@ -438,4 +438,5 @@ def ran_with(resolved: ResolvedScenario) -> dict:
         "code_sha256": code_sha256(),
         "commit": commit_id(),
         "versions": versions(),
+        "machine": machine(),
     }

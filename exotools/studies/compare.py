@@ -23,7 +23,7 @@ TIMING_KEYS = {"wall_time_s", "real_time_factor"}
 #: the file hashes two runs must share (the scenario's identity ones, and its own hash)
 COMPARED_HASHES = {*IDENTITY_HASHES, "scenario_sha256"}
 #: what a run records of where it ran, not what it simulated: named as a cause, not compared
-PROVENANCE_KEYS = {"commit", "versions", "library_created_by"}
+PROVENANCE_KEYS = {"commit", "versions", "library_created_by", "machine"}
 RECORD_KEYS = ("case", "ok", "t_step", "v_step")
 
 
@@ -104,13 +104,44 @@ def compare_sweeps(
         sa, sb = _summary(ra), _summary(rb)
         if sa != sb:
             keys = sorted(k for k in sa.keys() | sb.keys() if sa.get(k) != sb.get(k))
-            differences.append(f"{name}: summary differs ({', '.join(keys)})")
+            largest = _largest_difference({k: (sa.get(k), sb.get(k)) for k in keys})
+            differences.append(f"{name}: summary differs ({', '.join(keys)}){largest}")
         logs = [Path(f) / case_folder(name) / "log.npz" for f in (folder_a, folder_b)]
         if all(p.exists() for p in logs):
             logs_compared += 1
             if not _same_logs(*logs):
                 differences.append(f"{name}: log.npz differs (or is unreadable)")
     return Comparison(len(common), differences, logs_compared)
+
+
+def _numbers(value) -> list[float] | None:
+    """A summary value's numbers, flattened, or None when it holds anything else."""
+    if isinstance(value, bool) or value is None:
+        return None
+    if isinstance(value, int | float):
+        return [float(value)]
+    if isinstance(value, list):
+        flat = [_numbers(v) for v in value]
+        return None if any(f is None for f in flat) else [x for f in flat for x in f]
+    return None
+
+
+def _largest_difference(pairs: dict[str, tuple]) -> str:
+    """ "; largest: KEY ABS abs, REL rel" over the differing numeric figures of one case, the
+    size a reader needs to tell rounding from a different run; "" when none is numeric."""
+    worst = None
+    for key, (a, b) in pairs.items():
+        na, nb = _numbers(a), _numbers(b)
+        if na is None or nb is None or len(na) != len(nb):
+            continue
+        for x, y in zip(na, nb, strict=True):
+            absolute = abs(x - y)
+            relative = absolute / max(abs(x), abs(y)) if absolute else 0.0
+            if worst is None or relative > worst[2]:
+                worst = (key, absolute, relative)
+    if worst is None:
+        return ""
+    return f"; largest: {worst[0]} {worst[1]:.2g} abs, {worst[2]:.2g} rel"
 
 
 def _ran_with(record: dict) -> dict:
@@ -175,6 +206,8 @@ def difference_cause(folder_a: str | Path, folder_b: str | Path) -> str:
             note("code", f"commit {_commit(ra)} against {_commit(rb)}")
         if ra.get("versions") != rb.get("versions"):
             note("versions", _versions_text(ra.get("versions"), rb.get("versions")))
+        if ra.get("machine") != rb.get("machine"):
+            note("machine", _versions_text(ra.get("machine"), rb.get("machine")))
         sa, sb = _scenario_of(ra), _scenario_of(rb)
         if sa != sb:
             keys = sorted(k for k in sa if sa[k] != sb[k])
@@ -182,7 +215,7 @@ def difference_cause(folder_a: str | Path, folder_b: str | Path) -> str:
     if not found:
         return "cause: none recorded (the same library, code, versions and scenario in both)"
     parts = []
-    for cause in ("library", "code", "versions", "scenario"):
+    for cause in ("library", "code", "versions", "machine", "scenario"):
         if cause in found:
             count, first = found[cause]
             parts.append(f"the {cause} differs ({first}; {count} of {len(common)} cases)")
