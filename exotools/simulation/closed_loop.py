@@ -10,7 +10,6 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import EventStatus
 
 from exotools.conventions import StateConverter
 from exotools.drake_logging import quiet_drake
@@ -82,8 +81,7 @@ class SimulationDivergedError(RuntimeError):
 
 #: a generalized velocity above this (m/s or rad/s) is a diverging simulator: a free fall from
 #: the pelvis's height reaches 4.4 m/s and the walks stay below 1.5. An assumption, far from
-#: both; a diverging state grows ten-fold a millisecond, so the bound dates a divergence to
-#: about a step whatever its value
+#: both; a diverging state grows ten-fold a millisecond, so its value hardly moves the date
 DIVERGED_SPEED = 50.0
 
 #: the plant steps, as divisions of the control period, at which a run on an explicit ground
@@ -145,21 +143,20 @@ def _simulate(
     sim.plant.SetPositionsAndVelocities(plant_context, sim.converter.x_to_drake(q0, v0))
     z0 = q0[2]
     fell_at: list[float] = []
-    diverged: list[str] = []
 
     def fallen() -> bool:
         return has_fallen(sim.converter.q_from_drake(sim.plant.GetPositions(plant_context)), z0)
 
-    def watch(root) -> EventStatus:
-        """After every step: stop on a diverging state (a cheap check, unlike the fall rule)."""
+    def diverged() -> str | None:
+        """A state gone non-finite or faster than any walk or fall: checked with the fall,
+        it dates a divergence to FALL_CHECK_PERIOD_S (it grows ten-fold a millisecond, so
+        it is past the bound, or SAP has stopped on its NaN, by the next check)."""
         x = sim.plant.GetPositionsAndVelocities(plant_context)
+        if not np.all(np.isfinite(x)):
+            return "a non-finite state"
         speed = np.max(np.abs(x[sim.plant.num_positions() :]))
-        if np.all(np.isfinite(x)) and speed <= DIVERGED_SPEED:
-            return EventStatus.Succeeded()
-        diverged.append("a non-finite state" if not np.isfinite(speed) else f"|v| {speed:.3g}")
-        return EventStatus.ReachedTermination(sim.diagram, diverged[-1])
+        return f"|v| {speed:.3g}" if speed > DIVERGED_SPEED else None
 
-    simulator.set_monitor(watch)
     if sim.visualizer is not None:
         sim.visualizer.StartRecording(set_transforms_while_recording=False)
     simulator.Initialize()
@@ -171,12 +168,13 @@ def _simulate(
         t = min(k * FALL_CHECK_PERIOD_S, scenario.duration_s)
         try:
             simulator.AdvanceTo(t)
+            why = diverged()
         except RuntimeError as e:  # SAP's solver fails on a state gone non-finite
             if "NaN" not in str(e):
                 raise
-            diverged.append("SAP: NaN")
-        if diverged:
-            raise SimulationDivergedError(context.get_time(), plant_step, diverged[-1])
+            why = "SAP: NaN"
+        if why:
+            raise SimulationDivergedError(context.get_time(), plant_step, why)
         if fallen():
             fell_at.append(t)
             break
