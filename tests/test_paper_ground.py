@@ -85,30 +85,8 @@ def test_a_sole_dropped_on_the_paper_ground_settles_as_in_jiminy():
     assert run["load"][-1] == pytest.approx(weight, rel=0.01)
 
 
-def test_the_closed_loop_walks_on_the_paper_ground(library, library_file):
-    """2 s from the orbit with the lateral regulator on the ground truth: no fall, and the sole
-    sensors read the ground's own normal forces (the weight, in sum, through the stride)."""
-    result = run_simulation(
-        user_run(
-            library_file,
-            velocity=0.15,
-            plant="paper-ground",
-            start="orbit",
-            regulator="lateral",
-            estimator="ground-truth",
-            duration_s=2.0,
-        )
-    )
-    assert result.summary["fell_at_s"] is None
-    times, force = result.logs["normal_force"]
-    weight = pin.computeTotalMass(load_pinocchio(library.model["urdf"])) * GRAVITY
-    total = force.sum(axis=1)[times > 0.5]
-    assert np.median(total) == pytest.approx(weight, rel=0.15)
-    _, x = result.logs["plant_state"]
-    assert np.all(np.isfinite(x))
-
-
-def _coarse_walk(library_file, time_step_s: float, duration_s: float = 0.5):
+def _walk(library_file, time_step_s: float, duration_s: float = 0.5):
+    """From the orbit at 0.15 m/s on the paper's ground, lateral regulator, ground truth."""
     return user_run(
         library_file,
         velocity=0.15,
@@ -121,11 +99,24 @@ def _coarse_walk(library_file, time_step_s: float, duration_s: float = 0.5):
     )
 
 
+def test_the_closed_loop_walks_on_the_paper_ground(library, library_file):
+    """2 s from the orbit with the lateral regulator on the ground truth: no fall, and the sole
+    sensors read the ground's own normal forces (the weight, in sum, through the stride)."""
+    result = run_simulation(_walk(library_file, 1e-3, duration_s=2.0))
+    assert result.summary["fell_at_s"] is None
+    times, force = result.logs["normal_force"]
+    weight = pin.computeTotalMass(load_pinocchio(library.model["urdf"])) * GRAVITY
+    total = force.sum(axis=1)[times > 0.5]
+    assert np.median(total) == pytest.approx(weight, rel=0.15)
+    _, x = result.logs["plant_state"]
+    assert np.all(np.isfinite(x))
+
+
 def test_a_diverging_explicit_ground_runs_again_at_a_finer_plant_step(library_file):
     """At a 4 ms control period the explicit law diverges within 0.1 s (its friction slope
     mu F_n dt beyond the foot's mass): the run restarts at 2 ms, diverges again, and walks at
     1 ms; the summary says which steps diverged, and when."""
-    result = run_simulation(_coarse_walk(library_file, 4e-3))
+    result = run_simulation(_walk(library_file, 4e-3))
     s = result.summary
     assert s["fell_at_s"] is None
     assert s["plant_time_step_s"] == pytest.approx(1e-3)
@@ -139,7 +130,7 @@ def test_a_divergence_at_the_finest_step_is_an_error_not_a_fall(library_file):
     """At a 10 ms control period even the finest plant step (2.5 ms) diverges: the run raises
     SimulationDivergedError, dated, instead of reporting a fall of a state gone to infinity."""
     with pytest.raises(SimulationDivergedError, match=r"diverged at .* plant step of 2\.5 ms"):
-        run_simulation(_coarse_walk(library_file, 1e-2))
+        run_simulation(_walk(library_file, 1e-2))
 
 
 @pytest.mark.parametrize(
@@ -185,7 +176,7 @@ def test_a_foot_light_body_rests_on_the_paper_ground_at_the_default_step():
 def test_the_plant_can_step_finer_than_the_control_and_a_bad_count_is_refused(library_file):
     """Four plant steps per 1 ms control period on the paper's ground: the summary gives the
     plant's 0.25 ms; a count that is not a positive integer is one error, before any run."""
-    run = _coarse_walk(library_file, 1e-3, duration_s=0.2)
+    run = _walk(library_file, 1e-3, duration_s=0.2)
     result = run_simulation(run, plant_steps_per_control=4)
     assert result.summary["plant_time_step_s"] == pytest.approx(2.5e-4)
     assert result.summary["diverged_plant_steps"] == []
