@@ -13,6 +13,9 @@ from pathlib import Path
 
 from exotools.errors import ExotoolsError
 
+#: the largest run log (log.npz) or run summary read: a 3600 s run logs about 100 MB
+MAX_RUN_LOG_BYTES = 1 << 30
+
 
 def read_regular(
     path: str | os.PathLike,

@@ -61,11 +61,10 @@ def _record_part(record: dict, key: str):
 def _same_logs(a: Path, b: Path) -> bool:
     """Whether two log.npz files hold the same arrays, bit for bit; False when either is
     truncated or unreadable."""
-    from exotools.safe_read import load_npz
-    from exotools.studies.regulator_error import MAX_LOG_BYTES
+    from exotools.safe_read import MAX_RUN_LOG_BYTES, load_npz
 
     try:
-        la, lb = (load_npz(p, MAX_LOG_BYTES, "run log") for p in (a, b))
+        la, lb = (load_npz(p, MAX_RUN_LOG_BYTES, "run log") for p in (a, b))
     except ExotoolsError:
         return False
     return set(la) == set(lb) and all(np.array_equal(la[k], lb[k]) for k in la)

@@ -17,7 +17,7 @@ import numpy as np
 from exotools.atomic import atomic_write_text
 from exotools.errors import ExotoolsError
 from exotools.provenance import relative_path
-from exotools.safe_read import read_regular
+from exotools.safe_read import MAX_RUN_LOG_BYTES, read_regular
 from exotools.studies.deficit import mean_and_range
 from exotools.studies.running import load_results
 from exotools.studies.study_file import case_folder
@@ -25,7 +25,6 @@ from exotools.studies.study_file import case_folder
 #: steps of the regulator's own error averaged at the end of a run
 LAST_STEPS = 10
 #: the largest log read (bytes)
-MAX_LOG_BYTES = 1 << 30
 
 
 def regulator_view(log_path: Path) -> dict:
@@ -35,7 +34,7 @@ def regulator_view(log_path: Path) -> dict:
 
     from controllers.foot_placement import RegulatorInfo
 
-    data = read_regular(log_path, MAX_LOG_BYTES, "run log", ExotoolsError)
+    data = read_regular(log_path, MAX_RUN_LOG_BYTES, "run log", ExotoolsError)
     with np.load(io.BytesIO(data), allow_pickle=False) as log:
         if "regulator" not in log:
             raise ExotoolsError(f"{log_path}: the run has no regulator log")

@@ -162,9 +162,8 @@ def finished_case(case: dict, out_dir: Path) -> dict | None:
     import zipfile
 
     from exotools.atomic_folder import recover
-    from exotools.safe_read import load_npz, read_regular
+    from exotools.safe_read import MAX_RUN_LOG_BYTES, load_npz, read_regular
     from exotools.simulation.summary import step_velocities
-    from exotools.studies.regulator_error import MAX_LOG_BYTES
 
     folder = Path(out_dir) / case_folder(case["name"])
     recover(folder)
@@ -174,11 +173,11 @@ def finished_case(case: dict, out_dir: Path) -> dict | None:
     if case.get("record_html") and not (folder / "recording.html").is_file():
         return None  # a recording asked for since: the run is done again to make it
     try:
-        summary = json.loads(read_regular(summary_file, MAX_LOG_BYTES, "run summary"))
+        summary = json.loads(read_regular(summary_file, MAX_RUN_LOG_BYTES, "run summary"))
         ran = summary["ran_with"]
         if (ran["scenario_sha256"], ran["code_sha256"], ran.get("versions")) != case_identity(case):
             return None
-        log = load_npz(log_file, MAX_LOG_BYTES, "run log")
+        log = load_npz(log_file, MAX_RUN_LOG_BYTES, "run log")
         series = {k: log[k] for k in ("pelvis_t", "pelvis", "phase_t", "phase")}
         if not _log_is_whole(series) or abs(
             float(series["pelvis_t"][-1]) - float(summary["duration_s"])
