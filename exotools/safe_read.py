@@ -13,7 +13,7 @@ from pathlib import Path
 
 from exotools.errors import ExotoolsError
 
-#: the largest run log (log.npz) or run summary read: a 3600 s run logs about 100 MB
+#: the largest run log (log.npz) or run summary read
 MAX_RUN_LOG_BYTES = 1 << 30
 
 
