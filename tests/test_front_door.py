@@ -442,3 +442,17 @@ def test_a_terminated_study_leaves_no_lock_behind(tmp_path):
     _, err = process.communicate(timeout=120)
     assert process.returncode == 143 and "terminated" in err, err
     assert not lock.exists()
+
+
+def test_an_envelope_studys_own_outputs_are_its_own(tmp_path):
+    """The resume check knows what write_envelope writes, so an envelope study resumes."""
+    from exotools.studies.running import owned_by_study
+
+    path = tmp_path / "env.toml"
+    path.write_text("[study]\nname = 'env'\nduration_s = 5.0\n[random]\ncases = 3\n")
+    study = load_study(path)
+    for name in ("envelope.md", "envelope_push.png", "envelope_patient.svg", "env.png"):
+        (tmp_path / name).write_bytes(b"x")
+        assert owned_by_study(study, tmp_path / name)
+    (tmp_path / "notes.png").write_bytes(b"x")
+    assert not owned_by_study(study, tmp_path / "notes.png")

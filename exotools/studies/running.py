@@ -220,6 +220,11 @@ def owned_by_study(study: Study, entry: Path) -> bool:
         except ExotoolsError:
             return False
         return head.startswith(b"# ") and b"Study file: `" in head
+    if study.envelope and (
+        entry.name == "envelope.md"
+        or (entry.suffix in (".png", ".svg") and entry.stem.startswith("envelope_"))
+    ):
+        return True  # write_envelope's table and figures
     return entry.suffix in (".png", ".svg") and entry.stem.startswith(study.name)
 
 
