@@ -595,16 +595,18 @@ def test_a_study_under_the_clock_keeps_each_case_and_its_other_gains(tmp_path):
     path = tmp_path / "s.toml"
     path.write_text(
         "[study]\nname='speeds'\ntitle='Speeds'\nseeds=[0]\n[[case]]\nvelocity=0.1\n"
-        "regulator='adaptive'\ngains={adaptive={learning_rate=0.5}}\n"
+        "regulator='adaptive'\ngains={adaptive={k_x=4.0}}\n"
     )
     clocked = on_switching(on_plant(load_study(path), "paper-ground"), "clock")
     assert clocked.name == "speeds_paper_ground_clock" and "clock" in clocked.title
     (case,) = clocked.cases
     assert case["gains"] == {
-        "adaptive": {"learning_rate": 0.5},
+        "adaptive": {"k_x": 4.0},
         "scheduling": {"early_touchdown_after_tau": 1.0},
     }
-    assert case_scenario(case).plant == "paper-ground"
+    scenario = case_scenario(case)
+    assert scenario.plant == "paper-ground"
+    assert scenario.gains["scheduling"] == {"early_touchdown_after_tau": 1.0}
     with pytest.raises(ExotoolsError, match="--switching must be one of"):
         on_switching(load_study(path), "touchdown")
     with pytest.raises(ExotoolsError, match="already sets its scheduling"):
