@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import base64
 import dataclasses
 import json
 import subprocess
@@ -381,6 +382,75 @@ def test_render_redraws_a_finished_folder_and_refuses_another_study(tmp_path):
     with pytest.raises(ExotoolsError, match="not in the study"):
         render_study(other, tmp_path)
     assert (tmp_path / "results.md").read_text() == before
+
+
+def test_a_renamed_study_embeds_and_publishes_only_its_own_figures(tmp_path):
+    """After a study's name changed, its folder kept the old name's figures, and `study
+    report`, `study publish` and the page embedded both; results.md now lists its figures,
+    and they are all the three take. A listed figure that is gone is one clear error."""
+    from exotools.provenance import strict_json
+    from exotools.studies.report import write_report
+    from exotools.studies.reproduction import publish
+    from exotools.studies.running import render_study
+    from exotools.studies.study_file import Study
+
+    folder = tmp_path / "out" / "s"
+    folder.mkdir(parents=True)
+    results = [_seeded_record("walks", 0, False, 0.002), _seeded_record("walks", 1, False, 0.004)]
+    for r in results:
+        r["t_step"], r["v_step"] = r["t_step"].tolist(), r["v_step"].tolist()
+    (folder / "results.json").write_text(strict_json(results))
+    cases = tuple(r["case"] for r in results)
+    old = Study("old", "t", ("velocity", "rms"), (), cases, tmp_path / "s.toml")
+    render_study(old, folder)
+    render_study(dataclasses.replace(old, name="new", title="t, renamed"), folder)
+    assert {"old.png", "old_rms.png", "new.png", "new_rms.png"} <= {
+        p.name for p in folder.iterdir()
+    }
+    table = (folder / "results.md").read_text()
+    assert "Figures: ![new](new.png) ![new_rms](new_rms.png)" in table.splitlines()
+    write_report([folder], tmp_path / "report.html")
+    report = (tmp_path / "report.html").read_text()
+    new_png = base64.b64encode((folder / "new.png").read_bytes()).decode()
+    old_png = base64.b64encode((folder / "old.png").read_bytes()).decode()
+    assert report.count("<img ") == 2 and new_png in report and old_png not in report
+    target = publish(folder, tmp_path / "results")
+    assert sorted(p.name for p in target.iterdir()) == [
+        "manifest.json", "new.png", "new.svg", "new_rms.png", "new_rms.svg", "results.json",
+        "results.md",
+    ]  # fmt: skip
+    (folder / "new_rms.png").unlink()
+    for act in (
+        lambda: write_report([folder], tmp_path / "r2.html"),
+        lambda: publish(folder, tmp_path / "results"),
+    ):
+        with pytest.raises(ExotoolsError, match=r"lists the figure new_rms\.png"):
+            act()
+    assert not (tmp_path / "r2.html").exists() and (target / "new_rms.png").exists()
+
+
+@pytest.mark.parametrize(
+    ("line", "stems"),
+    [
+        ("Figures: ![a](a.png) ![a_rms](a_rms.png)", ["a", "a_rms"]),
+        ("Figures: none.", []),
+        ("no such line", None),
+        ("Figures: ![a](b.png)", ValueError),
+        ("Figures: ![../x](../x.png)", ValueError),
+        ("Figures: ![a](a.png) <script>", ValueError),
+    ],
+)
+def test_a_results_table_lists_its_figures_or_is_refused(line, stems):
+    """The figures line is image links to the folder's own PNGs, or none; anything else (a
+    path out of the folder, markup) is refused; a table without the line predates it."""
+    from exotools.studies.tables import listed_figures
+
+    text = f"# t\n\n{line}\n\n| a |\n"
+    if stems is ValueError:
+        with pytest.raises(ValueError, match="not image links"):
+            listed_figures(text)
+    else:
+        assert listed_figures(text) == stems
 
 
 def test_every_committed_study_file_loads():

@@ -6,7 +6,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from exotools.studies.figures import _save, draw_velocity_groups
+from exotools.studies.figures import draw_velocity_groups, save_figure
 from exotools.studies.running import load_results
 from exotools.studies.tables import groups
 
@@ -85,7 +85,7 @@ def write_claim_figures(claims: list, results_dir: Path, suffix: str) -> dict[st
         cases = list(claim.cases) + list(claim.baseline_cases)
         fig = claim_figure(f"{claim.text} — {study}", cases, cache[study])
         stem = slug(claim.text)
-        _save(fig, out_dir, stem)
+        save_figure(fig, out_dir, stem)
         plt.close(fig)
         written[claim.text] = out_dir / f"{stem}.png"
     return written

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from exotools.atomic import atomic_write_text
 from exotools.errors import ExotoolsError
 from exotools.typed_config import number, require
 
@@ -159,12 +160,15 @@ def _panels(plt, n: int):
     )
 
 
-def write_envelope(results: list[dict], out_dir: Path, title: str) -> None:
-    """envelope.md and two figures: survival over push × patient mass, error over mass × height."""
+def write_envelope(results: list[dict], out_dir: Path, title: str) -> list[str]:
+    """envelope.md and two figures: survival over push × patient mass, error over mass × height;
+    returns the figures' stems (none without a regulator's run)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    from exotools.studies.figures import save_figure
 
     stats = aggregate(results)
     lines = [
@@ -177,10 +181,10 @@ def write_envelope(results: list[dict], out_dir: Path, title: str) -> None:
         lines.append(
             f"| {reg} | {e['runs']} | {e['survived']} | {e['survival_rate']:.0%} | {e['mean_abs_error']:.4f} |"
         )
-    (out_dir / "envelope.md").write_text("\n".join(lines) + "\n")
+    atomic_write_text(out_dir / "envelope.md", "\n".join(lines) + "\n")
     regulators = list(stats)
     if not regulators:
-        return
+        return []
     fig, axes = _panels(plt, len(regulators))
     for ax, reg in zip(axes[0], regulators, strict=True):
         rows = [r for r in results if r["ok"] and r["case"]["regulator"] == reg]
@@ -202,8 +206,7 @@ def write_envelope(results: list[dict], out_dir: Path, title: str) -> None:
         )
     axes[0][0].set_ylabel("push magnitude [N]")
     axes[0][0].legend(fontsize=8)
-    for ext in ("png", "svg"):
-        fig.savefig(out_dir / f"envelope_push.{ext}", dpi=110)
+    save_figure(fig, out_dir, "envelope_push")
     plt.close(fig)
     fig, axes = _panels(plt, len(regulators))
     walked = [r for r in results if r["ok"] and not r["summary"]["fell"]]
@@ -239,6 +242,6 @@ def write_envelope(results: list[dict], out_dir: Path, title: str) -> None:
         fig.colorbar(sc, ax=axes[0].tolist(), label="|steady-state error| [m/s]")
     axes[0][0].legend(fontsize=8)
     axes[0][0].set_ylabel("patient height [m]")
-    for ext in ("png", "svg"):
-        fig.savefig(out_dir / f"envelope_patient.{ext}", dpi=110)
+    save_figure(fig, out_dir, "envelope_patient")
     plt.close(fig)
+    return ["envelope_push", "envelope_patient"]

@@ -17,7 +17,7 @@ def _running_rms(target: float, v: np.ndarray) -> np.ndarray:
     return np.sqrt(np.cumsum(errors**2) / np.arange(1, len(errors) + 1))
 
 
-def _save(fig, out_dir: Path, stem: str) -> None:
+def save_figure(fig, out_dir: Path, stem: str) -> None:
     """The figure as `stem`.png and .svg in `out_dir`, each written whole or not at all, and
     the same bytes from the same figure: no date in the SVG, its element ids from a fixed
     salt."""
@@ -34,20 +34,20 @@ def _save(fig, out_dir: Path, stem: str) -> None:
         atomic_write_bytes(out_dir / f"{stem}.{ext}", buffer.getvalue())
 
 
-def write_figures(study: Study, results: list[dict], out_dir: Path) -> None:
+def write_figures(study: Study, results: list[dict], out_dir: Path) -> list[str]:
     """The study's figures, PNG and SVG, with the paper's axes: per case, the mean over its
-    seeds (a line) and their range (a band), each fall marked where it happened."""
+    seeds (a line) and their range (a band), each fall marked where it happened; returns
+    their stems, which results.md lists as the folder's figures."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    for kind in study.figures:
+    for kind, stem in zip(study.figures, study.figure_stems, strict=True):
         if kind in ("estimator", "outcome"):
             draw = _estimator_figure if kind == "estimator" else _outcome_figure
             fig = draw(study, results, plt)
-            stem = study.name if kind == study.figures[0] else f"{study.name}_{kind}"
-            _save(fig, out_dir, stem)
+            save_figure(fig, out_dir, stem)
             plt.close(fig)
             continue
         fig, ax = plt.subplots(figsize=(10, 5.5), constrained_layout=True)
@@ -60,9 +60,9 @@ def write_figures(study: Study, results: list[dict], out_dir: Path) -> None:
         ax.set(xlabel="t [s]", ylabel=ylabel, title=study.title)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=8)
-        stem = study.name if kind == study.figures[0] else f"{study.name}_{kind}"
-        _save(fig, out_dir, stem)
+        save_figure(fig, out_dir, stem)
         plt.close(fig)
+    return list(study.figure_stems)
 
 
 def draw_velocity_groups(ax, grouped: dict[str, list[dict]], kind: str = "velocity") -> None:

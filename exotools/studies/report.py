@@ -54,7 +54,9 @@ def _study_section(folder: Path, out_parent: Path) -> list[str]:
         raise ExotoolsError(f"cannot read {results_md}: {e}") from None
     title = text.splitlines()[0].lstrip("# ") if text else folder.name
     parts = [f"<h2>{html.escape(title)}</h2>"]
-    for png in sorted(folder.glob("*.png")):
+    from exotools.studies.tables import figure_files
+
+    for png in figure_files(folder, text):
         image = read_regular(png, MAX_EMBEDDED_BYTES, "figure", follow_symlinks=False)
         data = base64.b64encode(image).decode()
         parts.append(f"<img src='data:image/png;base64,{data}'>")

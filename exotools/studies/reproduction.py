@@ -42,7 +42,13 @@ from exotools.provenance import strict_json
 from exotools.safe_read import read_regular
 from exotools.studies.claim_figures import write_claim_figures
 from exotools.studies.running import MANIFEST, load_results
-from exotools.studies.tables import groups, settle_time, stride_averages, stride_rms
+from exotools.studies.tables import (
+    figure_files,
+    groups,
+    settle_time,
+    stride_averages,
+    stride_rms,
+)
 from exotools.typed_config import Range, load, require
 
 Expectation = Literal["misses", "brings_to_target", "fails", "keeps_error", "rms_below_baseline"]
@@ -370,7 +376,7 @@ def studies_section(studies: list[str], results_dir: Path, page: Path) -> str:
             raise ExotoolsError(f"cannot read {folder / 'results.md'}: {e}") from None
         title = text.splitlines()[0].lstrip("# ").strip()
         block = [f"### {title}", ""]
-        for png in sorted(folder.glob("*.png")):
+        for png in figure_files(folder, text):
             rel = Path("..") / png.relative_to(page.parent.parent.resolve())
             block += [f"![{png.stem}]({rel.as_posix()})", ""]
         block += [
@@ -453,15 +459,11 @@ def publish(folder: Path, results_dir: Path) -> Path:
     published_at = commit_id()  # before the staging folder, which would make the tree dirty
     staging = staging_folder(target)
     try:
-        for pattern in PUBLISHED:
-            for path in sorted(folder.glob(pattern)):
-                if path.name == "results.json":
-                    atomic_write_text(staging / path.name, strict_json(clean))
-                else:  # the folder's own regular files: never a symlink's target or a FIFO
-                    data = read_regular(
-                        path, MAX_PUBLISHED_BYTES, "a study's file", follow_symlinks=False
-                    )
-                    (staging / path.name).write_bytes(data)
+        atomic_write_text(staging / "results.json", strict_json(clean))
+        for path in _published_files(folder):
+            # the folder's own regular files: never a symlink's target or a FIFO
+            data = read_regular(path, MAX_PUBLISHED_BYTES, "a study's file", follow_symlinks=False)
+            (staging / path.name).write_bytes(data)
         manifest = {
             "format": MANIFEST_FORMAT,
             "version": 1,
@@ -474,6 +476,21 @@ def publish(folder: Path, results_dir: Path) -> Path:
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     return target
+
+
+def _published_files(folder: Path) -> list[Path]:
+    """What a publish copies from a run's folder besides its records: results.md and the
+    figures it lists, each as PNG and, where drawn, SVG."""
+    table = folder / "results.md"
+    if not table.is_file():
+        raise ExotoolsError(f"{folder}: no results.md (`exotools study render` writes it)")
+    text = read_regular(table, MAX_PAGE_BYTES, "results table", follow_symlinks=False)
+    try:
+        pngs = figure_files(folder, text.decode())
+    except UnicodeDecodeError as e:
+        raise ExotoolsError(f"cannot read {table}: {e}") from None
+    svgs = [png.with_suffix(".svg") for png in pngs]
+    return [table, *pngs, *(svg for svg in svgs if svg.exists() or svg.is_symlink())]
 
 
 def _published_names(folder: Path) -> set[str]:

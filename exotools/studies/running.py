@@ -222,7 +222,7 @@ def owned_by_study(study: Study, entry: Path) -> bool:
         return head.startswith(b"# ") and b"Study file: `" in head
     if study.envelope and (
         entry.name == "envelope.md"
-        or (entry.suffix in (".png", ".svg") and entry.stem.startswith("envelope_"))
+        or (entry.suffix in (".png", ".svg") and entry.stem in study.figure_stems)
     ):
         return True  # write_envelope's table and figures
     return entry.suffix in (".png", ".svg") and entry.stem.startswith(study.name)
@@ -267,10 +267,10 @@ def _run_study_locked(study: Study, out_dir: Path, jobs: int, on_result, executo
 def write_outputs(study: Study, results: list[dict], out_dir: Path) -> None:
     """A study folder's figures (or envelope) and results.md, from its run records."""
     if study.envelope:
-        write_envelope(results, out_dir, study.title)
+        stems = write_envelope(results, out_dir, study.title)
     else:
-        write_figures(study, results, out_dir)
-    write_results_table(study, results, out_dir)
+        stems = write_figures(study, results, out_dir)
+    write_results_table(study, results, out_dir, stems)
 
 
 def render_study(study: Study, out_dir: Path) -> list[dict]:

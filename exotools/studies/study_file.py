@@ -62,6 +62,15 @@ class Study:
     source: Path
     envelope: bool = False
 
+    @property
+    def figure_stems(self) -> tuple[str, ...]:
+        """The file names, without .png or .svg, of the figures the study draws."""
+        if self.envelope:
+            return ("envelope_push", "envelope_patient")
+        return tuple(
+            self.name if i == 0 else f"{self.name}_{kind}" for i, kind in enumerate(self.figures)
+        )
+
 
 def _case_name(case: dict, own_seed: bool = False) -> str:
     speed = (
@@ -233,11 +242,7 @@ def load_study(path: str | Path) -> Study:
     if not isinstance(title, str):
         _fail(path, f"title must be a string, not {title!r}")
     _check_text(path, "title", title)
-    for figure_name in [name] + [f"{name}_{kind}" for kind in figures]:
-        for case in out:
-            if case_folder(case["name"]) in (figure_name + ".png", figure_name + ".svg"):
-                _fail(path, f"case name {case['name']!r} is the name of the study's figure")
-    return Study(
+    parsed = Study(
         name=name,
         title=title,
         figures=figures,
@@ -246,6 +251,11 @@ def load_study(path: str | Path) -> Study:
         source=path,
         envelope="random" in raw,
     )
+    for stem in parsed.figure_stems:
+        for case in out:
+            if case_folder(case["name"]) in (stem + ".png", stem + ".svg"):
+                _fail(path, f"case name {case['name']!r} is the name of the study's figure")
+    return parsed
 
 
 #: the plants a whole study can be moved to (`study run --plant`), and the suffix of its name

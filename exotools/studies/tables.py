@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import re
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
 from exotools.atomic import atomic_write_text
+from exotools.errors import ExotoolsError
 from exotools.provenance import relative_path
 from exotools.studies.study_file import Study
 
@@ -167,8 +170,55 @@ def _servo_table(results: list[dict]) -> list[str]:
     return lines
 
 
-def write_results_table(study: Study, results: list[dict], out_dir: Path) -> None:
-    """results.md: one row per run, and one per case over its seeds."""
+#: the line of results.md that lists its folder's figures, which a report, a publish and the
+#: reproduction page embed (and no other image a folder holds: one left by an older name)
+FIGURES_LINE = "Figures: "
+_FIGURE_LINK = re.compile(r"!\[([A-Za-z0-9][A-Za-z0-9._-]*)\]\(\1\.png\)")
+
+
+def figures_line(stems: Sequence[str]) -> str:
+    """The figures line for `stems`: an image link to each one's PNG, or "none"."""
+    return FIGURES_LINE + (" ".join(f"![{s}]({s}.png)" for s in stems) or "none.")
+
+
+def listed_figures(text: str) -> list[str] | None:
+    """The figure stems a results.md lists, in order; None for a table written before the
+    list (every figure of its folder is its own)."""
+    for line in text.splitlines():
+        if line.startswith(FIGURES_LINE):
+            rest = line[len(FIGURES_LINE) :].strip()
+            if rest == "none.":
+                return []
+            links = rest.split(" ")
+            stems = [m.group(1) for m in map(_FIGURE_LINK.fullmatch, links) if m]
+            if len(stems) != len(links):
+                raise ValueError(f"a figures line that is not image links: {line[:200]!r}")
+            return stems
+    return None
+
+
+def figure_files(folder: Path, text: str) -> list[Path]:
+    """The PNGs of a study folder whose results.md is `text`: the ones it lists (each must be
+    there), or, for a table written before the list, every PNG of the folder."""
+    try:
+        stems = listed_figures(text)
+    except ValueError as e:
+        raise ExotoolsError(f"{folder / 'results.md'}: {e}") from None
+    if stems is None:
+        return sorted(folder.glob("*.png"))
+    missing = [s for s in stems if not (folder / f"{s}.png").is_file()]
+    if missing:
+        raise ExotoolsError(
+            f"{folder / 'results.md'} lists the figure {missing[0]}.png, which {folder} lacks: "
+            "`exotools study render` draws it again from results.json"
+        )
+    return [folder / f"{s}.png" for s in stems]
+
+
+def write_results_table(
+    study: Study, results: list[dict], out_dir: Path, figures: Sequence[str] = ()
+) -> None:
+    """results.md: its figures, one row per run, and one per case over its seeds."""
     lines = [
         f"# {study.title}",
         "",
@@ -177,6 +227,8 @@ def write_results_table(study: Study, results: list[dict], out_dir: Path) -> Non
         "regulator switches on. Settle: seconds after it switches on until every later stride "
         "average stays within 0.01 m/s. "
         "Runs that fell, and runs without a forward regulator, show no such figures (–).",
+        "",
+        figures_line(figures),
         "",
         "| case | fell | fell at [s] | steady-state error [m/s] | RMS error after on [m/s] | settle [s] |",
         "|---|---|---|---|---|---|",
