@@ -205,6 +205,36 @@ def test_a_library_naming_a_file_as_a_mesh_is_refused(tmp_path):
         GaitLibrary.load(path)
 
 
+@pytest.mark.parametrize(
+    ("mesh", "message"),
+    [
+        ("/tmp/elsewhere.stl", "is not package://example-robot-data/<path inside it>"),
+        ("file:///tmp/elsewhere.stl", "is not package://example-robot-data/<path inside it>"),
+        ("package://other/robots/x.stl", "is not package://example-robot-data/<path inside it>"),
+        ("package://example-robot-data/../../x.stl", "is not package://example-robot-data/"),
+        ("package://example-robot-data/robots/none.stl", "is not in the installed"),
+    ],
+)
+def test_a_library_mesh_outside_its_package_fails_the_check_not_the_simulation(
+    tmp_path, mesh, message
+):
+    """An absolute .stl path passed `gait check`, and Drake then refused the embedded URDF at
+    the simulation's start; every mesh is now its package's own file, checked on load."""
+    import json
+
+    from tests.test_fuzz_loaders import ROOT
+
+    raw = json.loads((ROOT / "results" / "library.json").read_text())
+    raw["gaits"] = raw["gaits"][:1]
+    urdf = raw["model"]["urdf"]
+    start = urdf.index('filename="') + len('filename="')
+    raw["model"]["urdf"] = urdf[:start] + mesh + urdf[urdf.index('"', start) :]
+    path = tmp_path / "library.json"
+    path.write_text(json.dumps(raw))
+    with pytest.raises(GaitLibraryError, match=re.escape(message)):
+        GaitLibrary.load(path)
+
+
 def test_compare_names_the_cases_of_two_different_studies(tmp_path, capsys):
     from exotools.cli.main import main
 

@@ -443,12 +443,33 @@ def _embedded_model(urdf: str):
     except ET.ParseError as e:
         raise GaitLibraryError(f"field 'model.urdf': URDF is not valid XML ({e})") from None
     for mesh in root.iter("mesh"):
-        name = mesh.get("filename", "")
-        if not name.lower().endswith(MESH_EXTENSIONS) or ".." in name.split("/"):
-            raise GaitLibraryError(
-                f"field 'model.urdf': mesh {name!r} is not a mesh file ({', '.join(MESH_EXTENSIONS)})"
-            )
+        _check_mesh(mesh.get("filename", ""))
     return model
+
+
+def _check_mesh(name: str) -> None:
+    """A library's mesh is a mesh file of the installed example-robot-data, named by its
+    package URI: a path of the writer's machine is a file of the reader's (Drake refuses it in
+    an embedded URDF, after the checks would have passed)."""
+    from exotools import paths
+    from exotools.model.loaders import ROBOT_DATA_PACKAGE
+
+    prefix = f"package://{ROBOT_DATA_PACKAGE}/"
+    if not name.lower().endswith(MESH_EXTENSIONS):
+        raise GaitLibraryError(
+            f"field 'model.urdf': mesh {name!r} is not a mesh file ({', '.join(MESH_EXTENSIONS)})"
+        )
+    parts = name[len(prefix) :].split("/")
+    if not name.startswith(prefix) or any(part in ("", ".", "..") for part in parts):
+        raise GaitLibraryError(
+            f"field 'model.urdf': mesh {name!r} is not {prefix}<path inside it>: a library "
+            "names its meshes by package, never by a path of the machine that wrote it"
+        )
+    if not paths.example_robot_data_dir().joinpath(*parts).is_file():
+        raise GaitLibraryError(
+            f"field 'model.urdf': mesh {name!r} is not in the installed {ROBOT_DATA_PACKAGE} "
+            f"({paths.example_robot_data_dir()})"
+        )
 
 
 def _pelvis_roll_pitch(domain: Domain) -> np.ndarray:

@@ -11,8 +11,10 @@ from pydrake.multibody.plant import MultibodyPlant
 from exotools import paths
 from exotools.model.meshes import obj_copy
 
+#: the package the robots' meshes come from, and the one of their OBJ copies for Meshcat
+ROBOT_DATA_PACKAGE = "example-robot-data"
 MESH_CACHE_PACKAGE = "exotools_mesh_cache"
-_STL_URI = re.compile(r'package://example-robot-data/([^"]+?\.stl)"', re.IGNORECASE)
+_STL_URI = re.compile(rf'package://{ROBOT_DATA_PACKAGE}/([^"]+?\.stl)"', re.IGNORECASE)
 
 
 def drake_urdf(urdf: str) -> str:
@@ -32,7 +34,7 @@ def add_to_plant(plant: MultibodyPlant, urdf: str):
     """
     parser = Parser(plant)
     package_map = parser.package_map()
-    package_map.Add("example-robot-data", str(paths.example_robot_data_dir()))
+    package_map.Add(ROBOT_DATA_PACKAGE, str(paths.example_robot_data_dir()))
     cache = paths.cache_dir() / "meshes"
     cache.mkdir(parents=True, exist_ok=True)
     package_map.Add(MESH_CACHE_PACKAGE, str(cache))

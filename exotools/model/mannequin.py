@@ -16,6 +16,7 @@ import pinocchio as pin
 
 from exotools import paths
 from exotools.constants import SIDES
+from exotools.model.loaders import ROBOT_DATA_PACKAGE
 from exotools.model.meshes import read_stl
 
 # human frame -> our frame: a rotation of +90 degrees about x (y up becomes z up)
@@ -26,7 +27,6 @@ _LEG_SEGMENTS = {
     "knee_Z": ("shin", "knee_Z"),
     "ankle_X": ("foot", "ankle_Z"),
 }
-MESH_PACKAGE = "example-robot-data"
 REFERENCE_HEIGHT_M = 1.75  # height of the human_description subject at scale 1
 
 
@@ -60,7 +60,7 @@ def _posed_visuals():
     joints = {name: data.oMi[model.getJointId(name)].copy() for name in model.names}
     posed = []
     for i, g in enumerate(visual.geometryObjects):
-        rel = Path(g.meshPath).resolve().relative_to(share.resolve() / MESH_PACKAGE)
+        rel = Path(g.meshPath).resolve().relative_to(share.resolve() / ROBOT_DATA_PACKAGE)
         posed.append((model.names[g.parentJoint], rel.as_posix(), vdata.oMg[i].copy(), g.meshScale))
     return joints, posed
 
@@ -111,7 +111,7 @@ def mannequin_visuals(
             MannequinVisual(
                 role,
                 side,
-                f"package://{MESH_PACKAGE}/{rel}",
+                f"package://{ROBOT_DATA_PACKAGE}/{rel}",
                 tuple(float(x) for x in xyz),
                 tuple(float(x) for x in pin.rpy.matrixToRpy(rot)),
                 tuple(float(x) for x in s * np.asarray(mesh_scale)),
