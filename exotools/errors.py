@@ -7,3 +7,9 @@ class ExotoolsError(Exception):
 
 class ModelError(ExotoolsError):
     """The model parameters are invalid or outside what the device supports."""
+
+
+def shown(text: str) -> str:
+    """A user's text inside a message: as given, or as a Python literal when it holds a
+    character that is not printable (a newline would break the message's one line)."""
+    return text if text.isprintable() else repr(text)

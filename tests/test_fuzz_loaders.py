@@ -211,6 +211,22 @@ STUDY = {
 }
 
 
+#: an envelope study: its [random] table, as studies/envelope_quick.toml writes one
+ENVELOPE = {
+    "study": {"name": "fuzz", "library": str(ROOT / "results" / "library.json"), "duration_s": 5.0},
+    "random": {
+        "cases": 4,
+        "seed": 7,
+        "regulators": ["none", "adaptive"],
+        "velocity": 0.15,
+        "patient_mass_kg": [50.0, 90.0],
+        "push_force_n": [0.0, 300.0],
+        "push_start_s": [1.0, 2.0],
+        "push_duration_s": 0.1,
+    },
+}
+
+
 @pytest.mark.parametrize(
     "name, load, base",
     [
@@ -222,6 +238,7 @@ STUDY = {
         ("talos.toml", _robot, _robot_base),
         ("scenario.toml", _scenario, lambda: SCENARIO),
         ("study.toml", _study, lambda: STUDY),
+        ("envelope.toml", _study, lambda: ENVELOPE),
     ],
     ids=lambda x: x if isinstance(x, str) else "",
 )
@@ -489,3 +506,49 @@ def test_a_value_out_of_any_bound_or_an_unknown_key_is_refused(
 ):
     with pytest.raises(ExotoolsError, match=re.escape(says)):
         load(_toml_case(tmp_path, name, to_toml(_set(base(), path, value))))
+
+
+#: `gait landing`'s flags and values that break them: junk, signs, extremes, NaN, lists
+LANDING_FLAGS = {
+    "--velocities": st.one_of(st.sampled_from(["0.15", "0.15,0.15", "", ",", "0.33", "nan"]), TEXT),
+    "--seeds": st.one_of(st.sampled_from(["0", "-1", "0,1", "4294967296", "1e3", " "]), TEXT),
+    "--duration": st.sampled_from(["1", "0", "-1", "nan", "inf", "601", "1e-300"]),
+    "--jobs": st.sampled_from(["1", "0", "-3", "65", "2"]),
+    "--figure-velocity": st.sampled_from(["0.15", "0.33", "nan", "-inf"]),
+    "--plant": st.one_of(st.sampled_from(["device", "rigid", "paper-ground", "/dev/zero"]), TEXT),
+    "--patient-mass": st.sampled_from(["70", "0", "-5", "nan", "1e308"]),
+    "--pelvis-com-offset": st.sampled_from(["0.01", "0.5", "nan"]),
+    "--push": st.one_of(st.sampled_from(["1:0.1:100", "1:0.1:nan", "x", "1:0:1e308"]), TEXT),
+    "--beside": st.sampled_from(["/dev/zero", "/nonexistent.json", str(ROOT / "pyproject.toml")]),
+}
+
+
+def test_the_landing_flags_give_inputs_or_one_line(tmp_path, small_library):
+    """Every `gait landing` flag, fuzzed, ends in its checked inputs or one line, before any
+    walk: argparse's usage error for a flag's type, else one ExotoolsError."""
+    from exotools.cli.gait_landing_cmd import checked_inputs
+    from exotools.cli.main import build_parser
+
+    library = tmp_path / "library.json"
+    library.write_text(json.dumps(small_library))
+    parser = build_parser()
+
+    @FUZZ
+    @given(
+        st.dictionaries(st.sampled_from(sorted(LANDING_FLAGS)), st.just(None), max_size=4).flatmap(
+            lambda flags: st.fixed_dictionaries({f: LANDING_FLAGS[f] for f in flags})
+        )
+    )
+    def check(flags):
+        argv = ["gait", "landing", str(library), "--out", str(tmp_path / "out")]
+        for flag, value in flags.items():
+            argv += [f"{flag}={value}"]
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as e:
+            assert e.code == 2
+            return
+        _outcome(checked_inputs, args)
+        assert not (tmp_path / "out").exists()
+
+    check()

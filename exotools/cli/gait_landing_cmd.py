@@ -7,8 +7,9 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import NamedTuple
 
-from exotools.errors import ExotoolsError
+from exotools.errors import ExotoolsError, shown
 
 #: the files `gait landing` writes into its --out folder
 LANDING_FILES = frozenset({"results.json", "results.md", "loads.png"})
@@ -163,57 +164,76 @@ def run_landing(args: argparse.Namespace) -> int:
         return _run_landing(args)
 
 
+class _Inputs(NamedTuple):
+    """A landing run's inputs, every one checked before any walk."""
+
+    library: object  # GaitLibrary
+    velocities: list[float]
+    seeds: list[int]
+    plant: object  # PlantConfig
+    variant: dict
+    beside: dict | None
+    out: Path
+
+
+def checked_inputs(args: argparse.Namespace) -> _Inputs:
+    """The run's inputs from its flags, or one ExotoolsError naming the flag; nothing is walked
+    or written. Fills in `args.figure_velocity` when it was not given."""
+    from exotools.atomic import check_own_folder, check_writable_folder
+    from exotools.gait.library import GaitLibrary
+    from exotools.simulation.plant_config import load_plant
+
+    library = GaitLibrary.load(args.library)
+    velocities = (
+        _numbers(args.velocities, float, "--velocities") if args.velocities else library.velocities
+    )
+    for v in velocities:
+        library.gait(v)
+    seeds = _numbers(args.seeds, int, "--seeds")
+    if not all(0 <= seed < 2**32 for seed in seeds):
+        raise ExotoolsError(f"--seeds must be integers in [0, 2^32), not {args.seeds!r}")
+    if not 0 < args.duration <= 600:  # NaN fails too
+        raise ExotoolsError(f"--duration must be in (0, 600] s, not {args.duration!r}")
+    if not 1 <= args.jobs <= 64:
+        raise ExotoolsError(f"--jobs must be in [1, 64], not {args.jobs!r}")
+    if args.figure_velocity is None:
+        args.figure_velocity = (
+            0.15 if any(abs(v - 0.15) < 1e-9 for v in velocities) else (velocities[0])
+        )
+    if not any(abs(args.figure_velocity - v) < 1e-9 for v in velocities):
+        raise ExotoolsError(
+            f"--figure-velocity {args.figure_velocity!r} is not one of the gaits probed "
+            f"({', '.join(f'{v:g}' for v in velocities)} m/s)"
+        )
+    plant = load_plant(args.plant)
+    variant = _variant(args, velocities[0])
+    beside = None
+    if args.beside:
+        from exotools.safe_read import read_regular
+
+        try:
+            beside = json.loads(read_regular(args.beside, 64 << 20, "--beside"))
+        except (ValueError, RecursionError):
+            beside = None
+        if not _is_landing_record(beside):
+            raise ExotoolsError(f"--beside {shown(args.beside)}: not a landing results file")
+    out = Path(args.out)
+    check_writable_folder(out)
+    check_own_folder(out, _written_by_landing)
+    return _Inputs(library, velocities, seeds, plant, variant, beside, out)
+
+
 def _run_landing(args: argparse.Namespace) -> int:
     import pinocchio as pin
     from tqdm import tqdm
 
-    from exotools.atomic import atomic_write_text, check_own_folder, check_writable_folder
+    from exotools.atomic import atomic_write_text
     from exotools.constants import GRAVITY
-    from exotools.gait.library import GaitLibrary
     from exotools.provenance import commit_id, relative_path, strict_json, versions
     from exotools.simulation.landing_probe import ground_landing, plot_loads
-    from exotools.simulation.plant_config import load_plant
 
     try:
-        library = GaitLibrary.load(args.library)
-        velocities = (
-            _numbers(args.velocities, float, "--velocities")
-            if args.velocities
-            else library.velocities
-        )
-        for v in velocities:
-            library.gait(v)
-        seeds = _numbers(args.seeds, int, "--seeds")
-        if not all(0 <= seed < 2**32 for seed in seeds):
-            raise ExotoolsError(f"--seeds must be integers in [0, 2^32), not {args.seeds!r}")
-        if not 0 < args.duration <= 600:  # NaN fails too
-            raise ExotoolsError(f"--duration must be in (0, 600] s, not {args.duration!r}")
-        if not 1 <= args.jobs <= 64:
-            raise ExotoolsError(f"--jobs must be in [1, 64], not {args.jobs!r}")
-        if args.figure_velocity is None:
-            args.figure_velocity = (
-                0.15 if any(abs(v - 0.15) < 1e-9 for v in velocities) else (velocities[0])
-            )
-        if not any(abs(args.figure_velocity - v) < 1e-9 for v in velocities):
-            raise ExotoolsError(
-                f"--figure-velocity {args.figure_velocity!r} is not one of the gaits probed "
-                f"({', '.join(f'{v:g}' for v in velocities)} m/s)"
-            )
-        plant = load_plant(args.plant)
-        variant = _variant(args, velocities[0])
-        beside = None
-        if args.beside:
-            from exotools.safe_read import read_regular
-
-            try:
-                beside = json.loads(read_regular(args.beside, 64 << 20, "--beside"))
-            except (ValueError, RecursionError):
-                beside = None
-            if not _is_landing_record(beside):
-                raise ExotoolsError(f"--beside {args.beside}: not a landing results file")
-        out = Path(args.out)
-        check_writable_folder(out)
-        check_own_folder(out, _written_by_landing)
+        library, velocities, seeds, plant, variant, beside, out = checked_inputs(args)
     except ExotoolsError as e:
         print(f"exotools gait landing: {e}", file=sys.stderr)
         return 2

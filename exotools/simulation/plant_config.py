@@ -17,7 +17,7 @@ from typing import Literal
 
 from controllers.config import JointGains
 from exotools import paths
-from exotools.errors import ExotoolsError
+from exotools.errors import ExotoolsError, shown
 from exotools.simulation.paper_ground_law import SpringDamperLaw
 from exotools.typed_config import as_table, build, merge, read_toml, require
 
@@ -177,4 +177,4 @@ def load_plant(plant: str = "device", overrides: dict | None = None) -> PlantCon
             raw = merge(raw, overrides, spread=JOINT_ROLES)
         return build(PlantConfig, raw)
     except ExotoolsError as e:
-        raise ExotoolsError(f"plant {source}: {e}") from None
+        raise ExotoolsError(f"plant {shown(source)}: {e}") from None
