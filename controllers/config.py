@@ -9,14 +9,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import typing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
 from exotools.constants import JOINT_ROLES
 from exotools.errors import ExotoolsError
-from exotools.joint_roles import PerJointRole
+from exotools.joint_roles import NonNegativePerRole
 from exotools.typed_config import build, merge, read_toml, require
 
 GAINS_FILE = Path(__file__).with_name("gains.toml")
@@ -24,15 +23,8 @@ ESTIMATOR_FILE = Path(__file__).with_name("estimator.toml")
 
 
 @dataclass(frozen=True)
-class JointGains(PerJointRole):
+class JointGains(NonNegativePerRole):
     """One gain per joint role, the same on both legs (one number in a file: every role)."""
-
-    SCALAR_FILLS_ALL: typing.ClassVar[bool] = True
-
-    def check(self, where: str) -> None:
-        """Gains are non-negative."""
-        for role in JOINT_ROLES:
-            require(getattr(self, role) >= 0.0, f"{where}.{role} must be >= 0")
 
 
 @dataclass(frozen=True)

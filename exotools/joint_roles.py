@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import typing
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,3 +33,17 @@ class PerJointRole:
         if role not in JOINT_ROLES:
             raise ExotoolsError(f"joint {joint_name!r} has no role (one of {JOINT_ROLES})")
         return float(getattr(self, role))
+
+
+@dataclass(frozen=True)
+class NonNegativePerRole(PerJointRole):
+    """A non-negative value per joint role (a gain, a loss, an inertia); one number in a file
+    fills every role."""
+
+    SCALAR_FILLS_ALL: typing.ClassVar[bool] = True
+
+    def check(self, where: str) -> None:
+        """Each value is >= 0."""
+        for role in JOINT_ROLES:
+            if not getattr(self, role) >= 0.0:  # NaN fails too
+                raise ExotoolsError(f"{where}.{role} must be >= 0")

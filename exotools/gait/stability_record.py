@@ -35,7 +35,6 @@ from typing import Annotated, Literal
 from exotools.errors import ExotoolsError
 from exotools.typed_config import Range, build, require
 
-STATUSES = ("periodic", "falls")
 MAX_COORDINATES = 1000
 #: a "periodic" record whose |P(z) − z| exceeds this (scaled ∞-norm) did not settle on a
 #: period-one orbit: a tenth of the smallest default perturbation size (1e-3), below which a

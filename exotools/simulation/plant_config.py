@@ -10,14 +10,13 @@ coefficient, Drake's default near-rigid, inelastic point contact).
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
-from controllers.config import JointGains
 from exotools import paths
 from exotools.errors import ExotoolsError, shown
+from exotools.joint_roles import NonNegativePerRole
 from exotools.simulation.paper_ground_law import SpringDamperLaw
 from exotools.typed_config import as_table, build, merge, read_toml, require
 
@@ -28,24 +27,17 @@ PAPER_GROUND_FILE = paths.MODELS_DIR / "paper_ground.toml"
 PLANTS = ("device", "rigid", "paper-ground")
 
 
-def _non_negative_gains(gains: JointGains, where: str) -> None:
-    for f in dataclasses.fields(gains):
-        require(getattr(gains, f.name) >= 0.0, f"{where}.{f.name} must be >= 0")
-
-
 @dataclass(frozen=True)
 class JointLosses:
     """Each drive's viscous damping (N·m·s/rad) and Coulomb friction (N·m), per joint role; the
     friction is a saturated ramp of the joint rate, proportional below `coulomb_velocity_rad_s`."""
 
-    viscous_damping: JointGains
-    coulomb_friction: JointGains
+    viscous_damping: NonNegativePerRole
+    coulomb_friction: NonNegativePerRole
     coulomb_velocity_rad_s: float
 
     def check(self, where: str) -> None:
-        """Losses are non-negative; the ramp has a width."""
-        _non_negative_gains(self.viscous_damping, f"{where}.viscous_damping")
-        _non_negative_gains(self.coulomb_friction, f"{where}.coulomb_friction")
+        """The ramp has a width (each loss is non-negative by its type)."""
         require(
             1e-4 <= self.coulomb_velocity_rad_s <= 10.0,
             f"{where}.coulomb_velocity_rad_s must be in [1e-4, 10]",
@@ -56,11 +48,7 @@ class JointLosses:
 class DriveInertia:
     """Each drive's rotor inertia reflected through its gear (kg·m²), per joint role."""
 
-    reflected_inertia: JointGains
-
-    def check(self, where: str) -> None:
-        """Inertias are non-negative."""
-        _non_negative_gains(self.reflected_inertia, f"{where}.reflected_inertia")
+    reflected_inertia: NonNegativePerRole
 
 
 @dataclass(frozen=True)
@@ -141,8 +129,8 @@ class PlantConfig:
 
 #: the optimizer's own model
 RIGID = PlantConfig(
-    joints=JointLosses(JointGains(*[0.0] * 6), JointGains(*[0.0] * 6), 0.05),
-    drives=DriveInertia(JointGains(*[0.0] * 6)),
+    joints=JointLosses(NonNegativePerRole(*[0.0] * 6), NonNegativePerRole(*[0.0] * 6), 0.05),
+    drives=DriveInertia(NonNegativePerRole(*[0.0] * 6)),
     contact=GroundContact("rigid", 1e6, 0.0, 0.0),
 )
 
