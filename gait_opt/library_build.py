@@ -22,6 +22,7 @@ from exotools.gait.library import (
     check_contact,
     gait_from_json,
 )
+from exotools.gait.library_model import library_model
 from exotools.model.loaders import load_pinocchio
 from exotools.model.selection import ModelSelection
 from exotools.provenance import commit_id
@@ -106,7 +107,7 @@ def _solve_chunk(library_json: dict, velocities: list[float], seeds: dict, queue
     solved neighbour (the middle one from the nearest stored gait, if any: a middle speed
     converges from the kinematic guess in fewer iterations than the slowest one)."""
     library = GaitLibrary.from_json(library_json)
-    model = load_pinocchio(library.model["urdf"])
+    model = library_model(library).model
     seeds = {float(v): gait_from_json(g, 0, len(library.joint_names)) for v, g in seeds.items()}
     middle = len(velocities) // 2
     start = None

@@ -358,3 +358,28 @@ def test_content_hash_covers_what_a_run_reads_and_not_wall_times(library, tmp_pa
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert GaitLibrary.load(path).content_sha256() == base
+
+
+def test_the_library_model_maps_the_files_joints_and_weighs_the_embedded_model():
+    """One loader gives every caller the embedded model: each library column lands on its own
+    joint in q and v, the sole frames are the contact's, and the weight is the model's."""
+    import pinocchio as pin
+
+    from exotools.constants import GRAVITY
+    from exotools.gait.library_model import library_model
+
+    root = Path(__file__).resolve().parents[1]
+    library = GaitLibrary.load(root / "results" / "library.json")
+    own = library_model(library)
+    m = own.model
+    for column, name in enumerate(library.joint_names):
+        joint = m.joints[m.getJointId(name)]
+        assert (own.q_index[column], own.v_index[column]) == (joint.idx_q, joint.idx_v)
+    assert sorted(own.q_index) == list(range(7, m.nq)) and sorted(own.v_index) == list(
+        range(6, m.nv)
+    )
+    for side, frame in own.sole_frames.items():
+        assert m.frames[frame].name == library.contact["frames"][side]
+    assert own.weight_n == pin.computeTotalMass(m) * GRAVITY and 1000 < own.weight_n < 2000
+    corners = own.sole_corners
+    assert np.allclose(np.abs(corners[:, :2]), [own.sole_half_length, own.sole_half_width])

@@ -224,11 +224,10 @@ def checked_inputs(args: argparse.Namespace) -> _Inputs:
 
 
 def _run_landing(args: argparse.Namespace) -> int:
-    import pinocchio as pin
     from tqdm import tqdm
 
     from exotools.atomic import atomic_write_text
-    from exotools.constants import GRAVITY
+    from exotools.gait.library_model import library_model
     from exotools.provenance import commit_id, relative_path, strict_json, versions
     from exotools.simulation.landing_probe import ground_landing, plot_loads
 
@@ -237,12 +236,10 @@ def _run_landing(args: argparse.Namespace) -> int:
     except ExotoolsError as e:
         print(f"exotools gait landing: {e}", file=sys.stderr)
         return 2
-    model = pin.buildModelFromXML(library.model["urdf"], pin.JointModelFreeFlyer())
-    mass = pin.computeTotalMass(model)
-    c = library.contact
+    own = library_model(library)
     speed = float(library.options["swing"]["max_impact_speed_m_s"])
     ground = ground_landing(
-        plant, mass, c["sole_half_length"], c["sole_half_width"], c["friction"], speed
+        plant, own.mass_kg, own.sole_half_length, own.sole_half_width, own.friction, speed
     )
     tasks = [
         (args.library, v, s, args.duration, args.start, args.plant, variant)
@@ -272,7 +269,7 @@ def _run_landing(args: argparse.Namespace) -> int:
         "start": args.start,
         "duration_s": args.duration,
         "variant": {k: list(v) if isinstance(v, tuple) else v for k, v in variant.items()},
-        "weight_n": mass * GRAVITY,
+        "weight_n": own.weight_n,
         "ground": ground,
         "walks": walks,
     }

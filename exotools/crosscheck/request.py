@@ -86,13 +86,11 @@ def walk_scenario(
 def build_request(library, velocities: list[float], terms: CrossCheckTerms, plant) -> dict:
     """The Jiminy worker's request: the library's model and gaits, the device's ground and drive
     losses, the terms."""
-    import pinocchio as pin
-
+    from exotools.gait.library_model import library_model
     from exotools.simulation.closed_loop import initial_state
 
     urdf = library.model["urdf"]
     names = list(library.joint_names)
-    nominal = pin.buildModelFromXML(urdf, pin.JointModelFreeFlyer())
     gaits = []
     for v in velocities:
         gait = library.gait(v)
@@ -126,7 +124,7 @@ def build_request(library, velocities: list[float], terms: CrossCheckTerms, plan
         "max_step_s": terms.stepper.jiminy_max_step_s,
         "block": as_table(terms.block),
         "landing": {
-            "mass_kg": float(pin.computeTotalMass(nominal)),
+            "mass_kg": library_model(library).mass_kg,
             "half_length_m": float(library.contact["sole_half_length"]),
             "half_width_m": float(library.contact["sole_half_width"]),
             "speed_m_s": float(library.options["swing"]["max_impact_speed_m_s"]),

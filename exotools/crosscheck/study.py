@@ -86,7 +86,6 @@ def run_crosscheck(
 ) -> dict:
     """Both sides on `velocities` of the library, each run's arrays into `raw`; returns the
     record it writes to `out`/results.json."""
-    import pinocchio as pin
     from tqdm import tqdm
 
     from exotools.atomic import atomic_write_bytes, atomic_write_text
@@ -95,6 +94,7 @@ def run_crosscheck(
     from exotools.crosscheck.jiminy_worker import save_arrays
     from exotools.crosscheck.request import paper_ground_terms
     from exotools.gait.library import GaitLibrary
+    from exotools.gait.library_model import library_model
     from exotools.provenance import commit_id, relative_path, strict_json, versions
     from exotools.simulation.plant_config import load_plant
     from exotools.typed_config import as_table
@@ -146,8 +146,7 @@ def run_crosscheck(
         pool.join()
 
     # one set of measures for both
-    nominal = pin.buildModelFromXML(library.model["urdf"], pin.JointModelFreeFlyer())
-    weight = pin.computeTotalMass(nominal) * GRAVITY
+    weight = library_model(library).weight_n
     block_weight = terms.block.mass_kg * GRAVITY
     for r in runs:
         arrays = _load_npz(raw / r["file"])

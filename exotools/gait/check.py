@@ -15,11 +15,12 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from exotools.constants import GRAVITY, SIDES
+from exotools.constants import SIDES
 from exotools.gait.bezier import derivative_coefficients
 from exotools.gait.bezier import evaluate as bezier_evaluate
 from exotools.gait.cone import cone_violation
 from exotools.gait.library import Gait, GaitLibrary
+from exotools.gait.library_model import library_model
 
 #: phases at which the curves are followed between the knots (as the independent checker does)
 CURVE_SAMPLES = 60
@@ -89,19 +90,13 @@ class LibraryChecker:
     """Checks the gaits of one library against its own embedded model."""
 
     def __init__(self, library: GaitLibrary):
-        """Rebuild the model from the embedded URDF and map the file's joint order onto it."""
-        self.model = pin.buildModelFromXML(library.model["urdf"], pin.JointModelFreeFlyer())
-        self.data = self.model.createData()
-        ids = [self.model.getJointId(n) for n in library.joint_names]
-        self.qi = np.array([self.model.joints[j].idx_q for j in ids])
-        self.vi = np.array([self.model.joints[j].idx_v for j in ids])
-        c = library.contact
-        self.frames = {s: self.model.getFrameId(c["frames"][s]) for s in SIDES}
-        self.mu, self.X, self.Y = c["friction"], c["sole_half_length"], c["sole_half_width"]
-        self.weight = pin.computeTotalMass(self.model) * GRAVITY
-        self.corners = np.array(
-            [[sx * self.X, sy * self.Y, 0.0] for sx in (-1, 1) for sy in (-1, 1)]
-        )
+        """The embedded model, with the file's joint order mapped onto it."""
+        own = library_model(library)
+        self.model, self.data = own.model, own.model.createData()
+        self.qi, self.vi, self.frames = own.q_index, own.v_index, own.sole_frames
+        self.mu, self.X, self.Y = own.friction, own.sole_half_length, own.sole_half_width
+        self.weight = own.weight_n
+        self.corners = own.sole_corners
         # the sole's rectangle, its corners in order around it
         self.outline = self.corners[[0, 2, 3, 1]]
 

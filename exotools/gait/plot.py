@@ -11,10 +11,9 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
-import pinocchio as pin
 
 from exotools.atomic import atomic_write_bytes
-from exotools.constants import GRAVITY, JOINT_ROLES, SIDES
+from exotools.constants import JOINT_ROLES, SIDES
 from exotools.gait.bezier import evaluate
 from exotools.gait.check import LibraryChecker
 from exotools.gait.library import Gait, GaitLibrary
@@ -90,8 +89,7 @@ def plot_gait(library: GaitLibrary, gait: Gait, path: Path) -> None:
                     d.knots["t"], np.asarray(d.knots["wrench"][side])[:, 2], "-o", ms=3, color=color
                 )
         ax.plot([], [], color=color, label=f"{side} sole")
-    weight = pin.computeTotalMass(checker.model) * GRAVITY
-    ax.axhline(weight, color="k", lw=0.8, ls=":", label="body weight")
+    ax.axhline(checker.weight, color="k", lw=0.8, ls=":", label="body weight")
     ax.set(title="normal force of each sole", xlabel="t [s]", ylabel="fz [N]")
     ax.legend(fontsize=8)
     ax = axes[1, 1]
@@ -101,7 +99,7 @@ def plot_gait(library: GaitLibrary, gait: Gait, path: Path) -> None:
         for d in gait.domains:
             if side in d.stance:
                 w = np.asarray(d.knots["wrench"][side])
-                loaded = w[:, 2] > 1e-3 * weight
+                loaded = w[:, 2] > 1e-3 * checker.weight
                 cop += list(
                     np.column_stack([-w[loaded, 4] / w[loaded, 2], w[loaded, 3] / w[loaded, 2]])
                 )

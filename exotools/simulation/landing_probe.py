@@ -18,6 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 from exotools.constants import GRAVITY, SIDES
+from exotools.gait.library_model import library_model
 from exotools.gait.retiming import Retimer
 from exotools.simulation.contact_block import block_run
 from exotools.simulation.landing import (
@@ -70,8 +71,7 @@ def probe_walk(scenario, warmup_steps: int = 2) -> dict:
     logs = result.logs
     times, phase = logs["phase"]
     force = logs["normal_force"][1]
-    nominal = pin.buildModelFromXML(resolved.library.model["urdf"], pin.JointModelFreeFlyer())
-    weight = pin.computeTotalMass(nominal) * GRAVITY
+    weight = library_model(resolved.library).weight_n
     every = landings(times, phase, force, weight)
     # a run that falls sooner is measured from its second landing
     warmup_steps = warmup_steps if len(every) > warmup_steps else min(1, len(every) - 1)
