@@ -140,7 +140,7 @@ def test_simulate_push_out_of_bounds(capsys, tmp_path, push, needle):
 
 
 def test_study_run_refuses_a_bad_scheduler_address_first(capsys, tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)  # the study's library (out/library.json) is missing here too
+    monkeypatch.chdir(tmp_path)  # the study's library (results/library.json) is missing here too
     study = Path(paths.REPO_ROOT) / "studies" / "speeds.toml"
     argv = ["study", "run", str(study), "--scheduler", "nonsense://", "--out", "runs"]
     _refused(capsys, argv, "--scheduler 'nonsense://' is not a Dask scheduler address")

@@ -9,8 +9,9 @@ holds Scenario keys plus `name`, `group` and `push_magnitude_n`. Every case is c
 Scenario at load, naming the file, the case and the key.
 
 Paths in a study (`library`, `robot`, `gains_file`, `estimator_file`) are taken from the working
-directory, not from the study file's folder: the shipped studies name `out/library.json` and
-run from the checkout's root (`exotools study run --library` replaces it).
+directory, not from the study file's folder. A study that names no library walks
+DEFAULT_LIBRARY, the committed one the published results ran on, from the checkout's root
+(`exotools study run --library` replaces it).
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ FILE_TABLES = {"study", "case", "grid", "random"}
 #: the most cases one study may hold (seeds included)
 MAX_CASES = 10_000
 #: the library a study runs on when it names none
-DEFAULT_LIBRARY = "out/library.json"
+DEFAULT_LIBRARY = "results/library.json"
 #: the figures a study can draw: step-averaged forward velocity, its running RMS error, the
 #: estimator's errors per case, or each case's outcome per seed (error, settle time, falls)
 FIGURES = {"velocity", "rms", "estimator", "outcome"}
