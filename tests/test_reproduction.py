@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -9,9 +10,9 @@ import numpy as np
 import pytest
 
 from exotools.errors import ExotoolsError
+from exotools.studies.criteria import paper_criteria
 from exotools.studies.reproduction import (
     Claim,
-    Criteria,
     check_published,
     judge,
     load_claims,
@@ -96,7 +97,7 @@ def test_converging_late_is_not_converging():
     late["v_step"] = np.where(t >= 45.0, 0.149, late["v_step"]).tolist()
     late["summary"]["steady_state_error"] = 0.001
     assert judge(claim("brings_to_target"), [late, *baselines(0.13)])[1].startswith("not")
-    lenient = Criteria(settle_within_s=30.0)
+    lenient = dataclasses.replace(paper_criteria(), settle_within_s=30.0)
     assert judge(claim("brings_to_target"), [late, *baselines(0.13)], lenient)[1].startswith(
         "reproduced"
     )
@@ -130,27 +131,41 @@ def test_the_committed_claims_name_real_cases_of_their_studies():
             assert case in groups[c.study], (c.text, case)
 
 
+#: a claims file's [criteria], whole
+CRITERIA = "[criteria]\nband_m_s = 0.01\nsettle_within_s = 20.0\nimprovement = 0.5\n"
+
+
 @pytest.mark.parametrize(
     "text, message",
     [
-        ('studies = ["s"]\n[[claim]]\ntext="t"\nstudy="s"\ncases=["c"]\nexpect="wins"\n', "expect"),
-        ('studies = ["s"]\n[[claim]]\ntext="t"\nstudy="s"\ncases=[]\nexpect="fails"\n', "cases"),
         (
-            'studies = ["x"]\n[[claim]]\ntext="t"\nstudy="s"\ncases=["c"]\nexpect="fails"\n',
+            f'studies = ["s"]\n{CRITERIA}[[claim]]\ntext="t"\nstudy="s"\ncases=["c"]\nexpect="wins"\n',
+            "expect",
+        ),
+        (
+            f'studies = ["s"]\n{CRITERIA}[[claim]]\ntext="t"\nstudy="s"\ncases=[]\nexpect="fails"\n',
+            "cases",
+        ),
+        (
+            f'studies = ["x"]\n{CRITERIA}[[claim]]\ntext="t"\nstudy="s"\ncases=["c"]\nexpect="fails"\n',
             "not listed",
         ),
         (
-            'studies = ["s"]\n[criteria]\nband_m_s = nan\n[[claim]]\ntext="t"\nstudy="s"\n'
-            'cases=["c"]\nexpect="fails"\n',
+            'studies = ["s"]\n[criteria]\nband_m_s = nan\nsettle_within_s = 20.0\nimprovement = 0.5\n'
+            '[[claim]]\ntext="t"\nstudy="s"\ncases=["c"]\nexpect="fails"\n',
             "band_m_s",
         ),
         (
-            'studies = ["s"]\n[[claim]]\ntext="t"\nstudy="s"\ncases=["c"]\n'
+            f'studies = ["s"]\n{CRITERIA}[[claim]]\ntext="t"\nstudy="s"\ncases=["c"]\n'
             'expect="brings_to_target"\n',
             "one baseline case per case",
         ),
         ('studies = ["s"]\n[criteria]\nbandwidth = 1\n', "unknown key 'criteria.bandwidth'"),
-        ('studies = ["s"]\n[[clam]]\n', "unknown key 'clam'"),
+        (f'studies = ["s"]\n{CRITERIA}[[clam]]\n', "unknown key 'clam'"),
+        (
+            'studies = ["s"]\n[[claim]]\ntext="t"\nstudy="s"\ncases=["c"]\nexpect="fails"\n',
+            "missing key 'criteria'",
+        ),
     ],
 )
 def test_bad_claims_files_fail_naming_the_key(tmp_path, text, message):

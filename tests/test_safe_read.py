@@ -267,6 +267,7 @@ def test_worker_counts_are_bounded(capsys):
 def test_a_study_whose_runs_all_failed_draws_its_figure_without_warnings(tmp_path):
     import warnings
 
+    from exotools.studies.criteria import paper_criteria
     from exotools.studies.figures import write_figures
     from exotools.studies.study_file import load_study
 
@@ -277,7 +278,7 @@ def test_a_study_whose_runs_all_failed_draws_its_figure_without_warnings(tmp_pat
     study = load_study(tmp_path / "s.toml")
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # "No artists with labels found to put in legend"
-        write_figures(study, [{"case": study.cases[0], "ok": False}], tmp_path)
+        write_figures(study, [{"case": study.cases[0], "ok": False}], tmp_path, paper_criteria())
     assert (tmp_path / "s.png").is_file()
 
 

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from exotools.errors import ExotoolsError
+from exotools.studies.criteria import paper_criteria
 from exotools.studies.running import run_study
 from exotools.studies.study_file import load_study
 from exotools.studies.tables import settle_time
@@ -21,8 +22,10 @@ from exotools.studies.tables import settle_time
 def test_settle_time():
     t = [1, 2, 3, 4, 5, 6]
     v = [0.10, 0.12, 0.145, 0.13, 0.142, 0.148]
-    assert settle_time(t, v, 0.15, after=2.0) == pytest.approx(3.0)  # inside from t = 5 on
-    assert settle_time(t, [0.1] * 6, 0.15, after=0.0) is None
+    assert settle_time(t, v, 0.15, after=2.0, band=0.01) == pytest.approx(
+        3.0
+    )  # inside from t = 5 on
+    assert settle_time(t, [0.1] * 6, 0.15, after=0.0, band=0.01) is None
 
 
 def test_bad_study_files_name_the_problem(tmp_path):
@@ -312,12 +315,35 @@ def test_seeds_table_counts_falls_and_reports_only_walking_runs(tmp_path):
         _seeded_record("x", 2, False, 0.004),
     ]
     study = Study("s", "t", ("velocity",), (), tuple(r["case"] for r in results), tmp_path / "s")
-    write_results_table(study, results, tmp_path)
+    write_results_table(study, results, tmp_path, paper_criteria())
     row = [x for x in (tmp_path / "results.md").read_text().splitlines() if x.startswith("| x |")]
     # settled at the first stride average, dated at its second step (22 s)
     assert row == ["| x | 3 | 1 | +0.0030 ± 0.0010 | 0.0030 ± 0.0010 | 2.0 ± 0.0 (2/2) |"]
     fell_row = next(x for x in (tmp_path / "results.md").read_text().splitlines() if "seed 1" in x)
     assert "0.5" not in fell_row  # a fall shows no steady-state error
+
+
+def test_the_tables_band_and_settling_are_the_claims_files(tmp_path):
+    """The band a results table settles in is studies/claims.toml's, passed in (it was a
+    literal in the table, the figures and the verdicts): a wider band settles a run the
+    claims' band does not, and the table says which band it used."""
+    import tomllib
+
+    from exotools.studies.study_file import Study
+    from exotools.studies.tables import write_results_table
+
+    raw = tomllib.loads((Path(__file__).resolve().parents[1] / "studies/claims.toml").read_text())
+    assert dataclasses.asdict(paper_criteria()) == raw["criteria"]
+    results = [_seeded_record("x", 0, False, 0.015)]  # 0.015 m/s slow from 21 s on
+    study = Study("s", "t", ("velocity",), (), tuple(r["case"] for r in results), tmp_path / "s")
+    rows = {}
+    for band in (paper_criteria().band_m_s, 0.02):
+        criteria = dataclasses.replace(paper_criteria(), band_m_s=band)
+        write_results_table(study, results, tmp_path, criteria)
+        text = (tmp_path / "results.md").read_text()
+        assert f"stays within {band:g} m/s" in text
+        rows[band] = next(x for x in text.splitlines() if x.startswith("| x |"))
+    assert rows[0.01].endswith("| – (0/1) |") and rows[0.02].endswith("(1/1) |")
 
 
 def test_the_estimator_table_and_figure_report_each_case_over_its_seeds(tmp_path):
@@ -346,11 +372,11 @@ def test_the_estimator_table_and_figure_report_each_case_over_its_seeds(tmp_path
     study = Study(
         "sweep", "t", ("estimator", "velocity"), (), tuple(r["case"] for r in results), tmp_path
     )
-    write_results_table(study, results, tmp_path)
+    write_results_table(study, results, tmp_path, paper_criteria())
     lines = (tmp_path / "results.md").read_text().splitlines()
     assert "| nominal | 0.0020 ± 0.0010 | 0.0060 ± 0.0010 | 0.0030 ± 0.0010 |" in lines
     assert "| noisy | 0.0300 ± 0.0100 | 0.0700 ± 0.0200 | 0.0200 |" in lines
-    write_figures(study, results, tmp_path)
+    write_figures(study, results, tmp_path, paper_criteria())
     for name in ("sweep.png", "sweep.svg", "sweep_velocity.png"):
         assert (tmp_path / name).stat().st_size > 1000
 

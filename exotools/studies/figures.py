@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from exotools.studies.criteria import Criteria
 from exotools.studies.study_file import Study
 from exotools.studies.tables import case_figures, estimator_figures, groups
 
@@ -34,7 +35,9 @@ def save_figure(fig, out_dir: Path, stem: str) -> None:
         atomic_write_bytes(out_dir / f"{stem}.{ext}", buffer.getvalue())
 
 
-def write_figures(study: Study, results: list[dict], out_dir: Path) -> list[str]:
+def write_figures(
+    study: Study, results: list[dict], out_dir: Path, criteria: Criteria
+) -> list[str]:
     """The study's figures, PNG and SVG, with the paper's axes: per case, the mean over its
     seeds (a line) and their range (a band), each fall marked where it happened; returns
     their stems, which results.md lists as the folder's figures."""
@@ -46,7 +49,7 @@ def write_figures(study: Study, results: list[dict], out_dir: Path) -> list[str]
     for kind, stem in zip(study.figures, study.figure_stems, strict=True):
         if kind in ("estimator", "outcome"):
             draw = _estimator_figure if kind == "estimator" else _outcome_figure
-            fig = draw(study, results, plt)
+            fig = draw(study, results, criteria, plt)
             save_figure(fig, out_dir, stem)
             plt.close(fig)
             continue
@@ -114,7 +117,7 @@ def draw_velocity_groups(ax, grouped: dict[str, list[dict]], kind: str = "veloci
         ax.plot([], [], "kx", ms=9, mew=2, label="a fall")
 
 
-def _estimator_figure(study: Study, results: list[dict], plt):
+def _estimator_figure(study: Study, results: list[dict], criteria: Criteria, plt):
     """Per case (x axis): the estimator's forward-velocity errors and the regulated speed's
     |steady-state error|, each seed a point, falls counted: where estimation stops being good
     enough for the regulators."""
@@ -156,7 +159,7 @@ def _estimator_figure(study: Study, results: list[dict], plt):
             )
     for ax, band, text in (
         (top, 0.005, "0.005 (step-averaged bound)"),
-        (bottom, 0.01, "0.01 band"),
+        (bottom, criteria.band_m_s, f"{criteria.band_m_s:g} band"),
     ):
         ax.axhline(band, color="k", ls="--", lw=0.8, label=text)
         ax.set_yscale("log")  # errors are magnitudes; a zero would sit at the axis' floor
@@ -187,9 +190,9 @@ def _row_note(ax, y: float, text: str, color: str) -> None:
     )
 
 
-def _outcome_figure(study: Study, results: list[dict], plt):
-    """Per case (a row): each seed's steady-state error and settle time against the 0.01 m/s
-    band and the 20 s of the paper's claims, and its falls: many cases over seeds at a glance,
+def _outcome_figure(study: Study, results: list[dict], criteria: Criteria, plt):
+    """Per case (a row): each seed's steady-state error and settle time against the claims'
+    band and settling time, and its falls: many cases over seeds at a glance,
     where their velocity traces would overlap."""
     by_case = groups([r for r in results if r["ok"]])
     fig, (left, right) = plt.subplots(
@@ -202,7 +205,7 @@ def _outcome_figure(study: Study, results: list[dict], plt):
     )
     widest = 0.012
     for y, runs in enumerate(by_case.values()):
-        figures = [case_figures(r) for r in runs]
+        figures = [case_figures(r, criteria) for r in runs]
         walked = [f for f in figures if not f["fell"]]
         errors = [f["error"] for f in walked]
         widest = max([widest, *(abs(e) for e in errors)])
@@ -218,16 +221,20 @@ def _outcome_figure(study: Study, results: list[dict], plt):
         never = len(walked) - len(settles)
         if never:
             _row_note(right, y, f"{never} never settled", "tab:orange")
-    left.axvspan(-0.01, 0.01, color="tab:green", alpha=0.1, lw=0)
+    band = criteria.band_m_s
+    left.axvspan(-band, band, color="tab:green", alpha=0.1, lw=0)
     left.annotate(
-        "±0.01 m/s", (-0.01, 0.99), xycoords=("data", "axes fraction"), va="top", fontsize=8
+        f"±{band:g} m/s", (-band, 0.99), xycoords=("data", "axes fraction"), va="top", fontsize=8
     )
     left.axvline(0.0, color="k", lw=0.6)
     left.set_xlim(-2.2 * widest, 2.2 * widest)  # room on the right for the falls' text
     left.set_ylim(len(by_case) - 0.5, -0.7)  # top to bottom in the study's order
     left.set(xlabel="steady-state error, each seed that walked [m/s]", title=study.title)
-    right.axvline(20.0, color="k", ls="--", lw=0.8)
-    right.annotate(" 20 s", (20.0, 0.99), xycoords=("data", "axes fraction"), va="top", fontsize=8)
+    within = criteria.settle_within_s
+    right.axvline(within, color="k", ls="--", lw=0.8)
+    right.annotate(
+        f" {within:g} s", (within, 0.99), xycoords=("data", "axes fraction"), va="top", fontsize=8
+    )
     right.set(xlabel="settle time after switch-on, each seed [s]")
     right.set_xlim(left=0.0)
     left.set_yticks(range(len(by_case)), list(by_case), fontsize=8)

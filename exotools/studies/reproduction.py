@@ -41,6 +41,7 @@ from exotools.errors import ExotoolsError
 from exotools.provenance import strict_json
 from exotools.safe_read import read_regular
 from exotools.studies.claim_figures import write_claim_figures
+from exotools.studies.criteria import Criteria, paper_criteria
 from exotools.studies.running import MANIFEST, load_results
 from exotools.studies.tables import (
     figure_files,
@@ -61,15 +62,6 @@ MANIFEST_FORMAT = "exotools.published_study"
 
 
 _Positive = Annotated[float, Range(0.0, None, open_low=True)]
-
-
-@dataclass(frozen=True)
-class Criteria:
-    """What the claims are judged by, fixed before the runs ([criteria])."""
-
-    band_m_s: _Positive = 0.01
-    settle_within_s: _Positive = 20.0
-    improvement: _Positive = 0.5
 
 
 @dataclass(frozen=True)
@@ -100,8 +92,8 @@ class ClaimsFile:
     """A claims file, typed: the studies in page order, the criteria, the claims."""
 
     studies: tuple[str, ...]
+    criteria: Criteria
     claim: tuple[Claim, ...] = ()
-    criteria: Criteria = Criteria()
 
     def check(self, where: str) -> None:
         """At least one claim, each of a listed study."""
@@ -238,7 +230,7 @@ def _case_figures(runs: list[dict], rms: bool = False) -> str:
 
 def judge(claim: Claim, records: list[dict], criteria: Criteria | None = None) -> tuple[str, str]:
     """(our figures, verdict) of one claim on its study's records."""
-    criteria = criteria or Criteria()
+    criteria = criteria or paper_criteria()
     parts, met, total = [], 0, 0
     for i, case in enumerate(claim.cases):
         runs = _runs_of(records, case)
@@ -289,7 +281,7 @@ def verdict_table(
     """The Markdown verdict table: the claim and the paper's words, the criterion, our figures
     over seeds, the verdict with its count, the measured reason; on the ground of the studies
     named with `suffix`, with the claims' `reason_field`."""
-    criteria = criteria or Criteria()
+    criteria = criteria or paper_criteria()
     cache: dict[str, list[dict]] = {}
     lines = [
         "| claim | the paper's words | criterion, per run | ours, over seeds | verdict | measured reason |",

@@ -266,11 +266,14 @@ def _run_study_locked(study: Study, out_dir: Path, jobs: int, on_result, executo
 
 def write_outputs(study: Study, results: list[dict], out_dir: Path) -> None:
     """A study folder's figures (or envelope) and results.md, from its run records."""
+    from exotools.studies.criteria import paper_criteria
+
+    criteria = paper_criteria()
     if study.envelope:
         stems = write_envelope(results, out_dir, study.title)
     else:
-        stems = write_figures(study, results, out_dir)
-    write_results_table(study, results, out_dir, stems)
+        stems = write_figures(study, results, out_dir, criteria)
+    write_results_table(study, results, out_dir, criteria, stems)
 
 
 def render_study(study: Study, out_dir: Path) -> list[dict]:

@@ -11,6 +11,7 @@ import numpy as np
 from exotools.atomic import atomic_write_text
 from exotools.errors import ExotoolsError
 from exotools.provenance import relative_path
+from exotools.studies.criteria import Criteria
 from exotools.studies.study_file import Study
 
 
@@ -23,7 +24,7 @@ def groups(results: list[dict]) -> dict[str, list[dict]]:
 
 
 def settle_time(
-    t_step: np.ndarray, v_step: np.ndarray, target: float, after: float, band: float = 0.01
+    t_step: np.ndarray, v_step: np.ndarray, target: float, after: float, band: float
 ) -> float | None:
     """Seconds after `after` until every later step velocity stays within `band` of target."""
     t_step, v_step = np.asarray(t_step), np.asarray(v_step)
@@ -54,8 +55,9 @@ def stride_rms(t_step, v_step, target: float, after: float) -> float | None:
     return float(np.sqrt(np.mean(errors**2))) if len(errors) else None
 
 
-def case_figures(r: dict) -> dict:
-    """What a results row shows for one run; None where the figure does not apply."""
+def case_figures(r: dict, criteria: Criteria) -> dict:
+    """What a results row shows for one run (settled: within the criteria's band); None where
+    the figure does not apply."""
     s = r["summary"]
     on = s.get("regulator_on_at_s")  # None: no forward regulator in this case
     out = {"fell": s["fell"], "fell_at": s.get("fell_at_s"), "error": None, "rms": None}
@@ -66,7 +68,7 @@ def case_figures(r: dict) -> dict:
     if on is not None:  # on stride averages, as the claims are judged
         out["rms"] = stride_rms(r["t_step"], r["v_step"], r["case"]["velocity"], on)
         out["settle"] = settle_time(
-            *stride_averages(r["t_step"], r["v_step"]), r["case"]["velocity"], on
+            *stride_averages(r["t_step"], r["v_step"]), r["case"]["velocity"], on, criteria.band_m_s
         )
     return out
 
@@ -103,7 +105,7 @@ def _spread(values: list[float], fmt: str) -> str:
     return f"{mean:{fmt}} ± {half:{fmt.lstrip('+')}}" if len(values) > 1 else f"{mean:{fmt}}"
 
 
-def _seeds_table(results: list[dict]) -> list[str]:
+def _seeds_table(results: list[dict], criteria: Criteria) -> list[str]:
     """One row per case over its seeds: falls, and mean ± half-range of each figure over the
     runs that walked (never settled counts as a miss)."""
     groups: dict[str, list[dict]] = {}
@@ -123,7 +125,7 @@ def _seeds_table(results: list[dict]) -> list[str]:
         "|---|---|---|---|---|---|",
     ]
     for name, runs in groups.items():
-        done = [case_figures(r) for r in runs if r["ok"]]
+        done = [case_figures(r, criteria) for r in runs if r["ok"]]
         failed = len(runs) - len(done)
         walked = [f for f in done if not f["fell"]]
         fell = sum(f["fell"] for f in done)
@@ -216,16 +218,21 @@ def figure_files(folder: Path, text: str) -> list[Path]:
 
 
 def write_results_table(
-    study: Study, results: list[dict], out_dir: Path, figures: Sequence[str] = ()
+    study: Study,
+    results: list[dict],
+    out_dir: Path,
+    criteria: Criteria,
+    figures: Sequence[str] = (),
 ) -> None:
-    """results.md: its figures, one row per run, and one per case over its seeds."""
+    """results.md: its figures, one row per run, and one per case over its seeds (settled:
+    within the criteria's band)."""
     lines = [
         f"# {study.title}",
         "",
         f"Study file: `{relative_path(study.source)}`. Steady-state error: target minus the mean velocity over the "
         "last 10 steps. RMS error: of the stride averages (two consecutive steps) after the forward "
         "regulator switches on. Settle: seconds after it switches on until every later stride "
-        "average stays within 0.01 m/s. "
+        f"average stays within {criteria.band_m_s:g} m/s. "
         "Runs that fell, and runs without a forward regulator, show no such figures (–).",
         "",
         figures_line(figures),
@@ -238,13 +245,13 @@ def write_results_table(
         if not r["ok"]:
             lines.append(f"| {name} | run failed: {r['error']} | | | | |")
             continue
-        f = case_figures(r)
+        f = case_figures(r, criteria)
         lines.append(
             f"| {name} | {'yes' if f['fell'] else 'no'} | "
             f"{_number(f['fell_at'], '.1f')} | {_number(f['error'], '+.4f')} | "
             f"{_number(f['rms'], '.4f')} | {_number(f['settle'], '.1f')} |"
         )
-    lines += _seeds_table(results)
+    lines += _seeds_table(results, criteria)
     lines += _servo_table(results)
     if "estimator" in study.figures:
         lines += [
