@@ -709,6 +709,51 @@ def test_a_study_under_the_clock_keeps_each_case_and_its_other_gains(tmp_path):
         on_switching(clocked, "clock")
 
 
+def test_a_study_moved_to_a_setup_runs_the_signs_measured_there(tmp_path):
+    """The regulators' signs were measured on the device; on the paper's ground the frontal
+    offset's effect reverses, and under the clock the sagittal one's too (signs.toml). A moved
+    study carries the gains file's magnitudes with those signs; a case whose own gain or gains
+    file would be flipped unmeasured is refused, and so is the clock on the device."""
+    import tomllib
+
+    from exotools.simulation.scenario import resolve
+    from exotools.studies.study_file import (
+        case_scenario,
+        on_plant,
+        on_switching,
+        setup_of,
+        with_setup_signs,
+    )
+
+    gains = tomllib.loads(
+        (Path(__file__).resolve().parents[1] / "controllers/gains.toml").read_text()
+    )
+    path = tmp_path / "s.toml"
+    path.write_text("[study]\nname='s'\nseeds=[0]\n[[case]]\nvelocity=0.15\nregulator='adaptive'\n")
+    study = load_study(path)
+    moved = with_setup_signs(on_plant(study, "paper-ground"), setup_of("paper-ground", None))
+    clocked = with_setup_signs(
+        on_switching(on_plant(study, "paper-ground"), "clock"), setup_of("paper-ground", "clock")
+    )
+    fp, ad = gains["foot_placement"], gains["adaptive"]
+    for s, flipped in ((moved, ("y",)), (clocked, ("x", "y"))):
+        resolved = resolve(case_scenario(s.cases[0]))
+        for axis in ("x", "y"):
+            sign = -1.0 if axis in flipped else 1.0
+            assert getattr(resolved.gains.foot_placement, f"kp_{axis}") == sign * fp[f"kp_{axis}"]
+            assert getattr(resolved.gains.foot_placement, f"kd_{axis}") == sign * fp[f"kd_{axis}"]
+            assert getattr(resolved.gains.adaptive, f"k_{axis}") == sign * ad[f"k_{axis}"]
+    assert setup_of(None, None) is None
+    with pytest.raises(ExotoolsError, match="give --plant paper-ground"):
+        setup_of(None, "clock")
+    path.write_text(
+        "[study]\nname='s'\nseeds=[0]\n[[case]]\nvelocity=0.15\nregulator='adaptive'\n"
+        "gains={adaptive={k_y=2.0}}\n"
+    )
+    with pytest.raises(ExotoolsError, match=r"sets adaptive\.k_y, whose sign on the paper_ground"):
+        with_setup_signs(on_plant(load_study(path), "paper-ground"), "paper_ground")
+
+
 def test_the_premise_table_reads_each_setup_and_speed_from_the_case_names():
     from exotools.studies.premise import markdown, rows
 

@@ -27,14 +27,16 @@ def register(subparsers) -> None:
     run.add_argument(
         "--plant",
         metavar="PLANT",
-        help="run every case on this plant (\"paper-ground\": the paper's simulator's ground); "
-        "the study's name gains its suffix (speeds_paper_ground)",
+        help="run every case on this plant (\"paper-ground\": the paper's simulator's ground), "
+        "with the regulators' signs measured there (controllers/signs.toml); the study's name "
+        "gains its suffix (speeds_paper_ground)",
     )
     run.add_argument(
         "--switching",
         choices=["clock"],
         help="run every case under this switching rule (clock: each single support ends at "
-        "tau = 1, whatever the contact); the study's name gains its suffix (speeds_clock)",
+        "tau = 1, whatever the contact), with --plant paper-ground, where its signs were "
+        "measured; the study's name gains its suffix (speeds_paper_ground_clock)",
     )
     run.add_argument("--out", required=True, metavar="DIR")
     run.set_defaults(run=run_study_cmd)
@@ -86,14 +88,24 @@ def run_study_cmd(args: argparse.Namespace) -> int:
     from exotools.provenance import relative_path
     from exotools.simulation.scenario import resolve
     from exotools.studies.running import owned_by_study, run_study
-    from exotools.studies.study_file import case_scenario, load_study, on_plant, on_switching
+    from exotools.studies.study_file import (
+        case_scenario,
+        load_study,
+        on_plant,
+        on_switching,
+        setup_of,
+        with_setup_signs,
+    )
 
     choice = executor_choice_from(args)
     study = load_study(args.study)
+    setup = setup_of(args.plant, args.switching)
     if args.plant:
         study = on_plant(study, args.plant)
     if args.switching:
         study = on_switching(study, args.switching)
+    if setup is not None:  # the regulators' signs as measured on that setup
+        study = with_setup_signs(study, setup)
     check_writable_folder(args.out)
     check_own_folder(args.out, lambda entry: owned_by_study(study, entry))
     # recorded relative to the working directory when inside it, so results name no machine

@@ -24,6 +24,7 @@ from collections import Counter
 from dataclasses import dataclass, fields
 from pathlib import Path
 
+from exotools import paths
 from exotools.errors import ExotoolsError
 from exotools.simulation.scenario import (
     Scenario,
@@ -306,6 +307,57 @@ def on_switching(study: Study, switching: str) -> Study:
         name=study.name + suffix,
         title=f"{study.title} (switched by the {switching})",
         cases=tuple({**c, "gains": _overlay(c.get("gains", {}), gains)} for c in study.cases),
+    )
+
+
+#: the regulators' gain signs re-taken on each setup other than the device
+SIGNS_FILE = paths.REPO_ROOT / "controllers" / "signs.toml"
+
+
+def setup_of(plant: str | None, switching: str | None) -> str | None:
+    """The setup a study moved by `--plant` and `--switching` runs on, as SIGNS_FILE names it
+    (None: the device under the touchdown rule, the gains file's own signs)."""
+    if plant is None and switching is None:
+        return None
+    if plant is None:
+        raise ExotoolsError(
+            f"--switching {switching} runs on a plant whose signs were measured under it: give "
+            "--plant paper-ground (the device's regulator signs are not measured under it)"
+        )
+    return plant.replace("-", "_") + ("" if switching is None else f"_{switching}")
+
+
+def with_setup_signs(study: Study, setup: str) -> Study:
+    """`study` with each gain SIGNS_FILE lists for `setup` at the gains file's magnitude and
+    the opposite sign, in every case's gains. A case that sets one of them, or its own gains
+    file, is refused: its sign was not measured."""
+    from controllers.config import GAINS_FILE
+
+    signs = read_toml(SIGNS_FILE, "the setups' signs")
+    entry = signs.get(setup) if isinstance(signs, dict) else None
+    if not isinstance(entry, dict) or set(entry) != {"flip"}:
+        raise ExotoolsError(f"{SIGNS_FILE.name}: no [{setup}] table holding only `flip`")
+    gains, overlay = read_toml(GAINS_FILE, "gains"), {}
+    for name in entry["flip"]:
+        table, _, key = str(name).partition(".")
+        value = gains.get(table, {}).get(key) if isinstance(gains.get(table), dict) else None
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ExotoolsError(
+                f"{SIGNS_FILE.name} [{setup}]: {name!r} is no gain of {GAINS_FILE.name}"
+            )
+        overlay.setdefault(table, {})[key] = -float(value)
+    for case in study.cases:
+        own = case.get("gains", {})
+        clash = [f"{t}.{k}" for t, keys in overlay.items() for k in keys if k in own.get(t, {})]
+        if clash or case.get("gains_file") or case.get("robot"):
+            what = f"sets {clash[0]}" if clash else "names its own gains file or robot"
+            raise ExotoolsError(
+                f"{study.source.name}: case {case['name']!r} {what}, whose sign on the {setup} "
+                f"setup was not measured; {SIGNS_FILE.name} flips the gains file's"
+            )
+    return dataclasses.replace(
+        study,
+        cases=tuple({**c, "gains": _overlay(c.get("gains", {}), overlay)} for c in study.cases),
     )
 
 
