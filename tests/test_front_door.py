@@ -199,7 +199,7 @@ def test_publish_and_report_refuse_a_target_that_overlaps_their_source(
 
 
 def test_a_publish_never_mixes_old_and_new_files(tmp_path):
-    from exotools.studies.reproduction import publish
+    from exotools.studies.publishing import publish
 
     run_folder = tmp_path / "out" / "speeds"
     run_folder.mkdir(parents=True)

@@ -11,14 +11,8 @@ import pytest
 
 from exotools.errors import ExotoolsError
 from exotools.studies.criteria import paper_criteria
-from exotools.studies.reproduction import (
-    Claim,
-    check_published,
-    judge,
-    load_claims,
-    publish,
-    replace_block,
-)
+from exotools.studies.publishing import check_published, publish
+from exotools.studies.reproduction import Claim, judge, load_claims, replace_block
 from exotools.studies.study_file import load_study
 
 ROOT = Path(__file__).resolve().parents[1]

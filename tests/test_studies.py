@@ -415,8 +415,8 @@ def test_a_renamed_study_embeds_and_publishes_only_its_own_figures(tmp_path):
     report`, `study publish` and the page embedded both; results.md now lists its figures,
     and they are all the three take. A listed figure that is gone is one clear error."""
     from exotools.provenance import strict_json
+    from exotools.studies.publishing import publish
     from exotools.studies.report import write_report
-    from exotools.studies.reproduction import publish
     from exotools.studies.running import render_study
     from exotools.studies.study_file import Study
 

@@ -214,7 +214,7 @@ def run_render(args: argparse.Namespace) -> int:
 
 def run_publish(args: argparse.Namespace) -> int:
     """Copy each study folder's small files into the results folder."""
-    from exotools.studies.reproduction import publish
+    from exotools.studies.publishing import publish
 
     for folder in map(Path, args.folders):
         print(f"{folder} -> {publish(folder, Path(args.results))}")
