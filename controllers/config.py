@@ -188,14 +188,18 @@ class ControllerGains:
         return build(ControllerGains, sections)
 
 
-def load_gains(path: str | Path | None = None, overrides: dict | None = None) -> ControllerGains:
+def load_gains(
+    path: str | Path | None = None, overrides: dict | None = None, table: dict | None = None
+) -> ControllerGains:
     """The default gains, with those of `path` and then `overrides` laid over them (same
-    layout, any subset)."""
+    layout, any subset). `table` is `path`'s content when the caller has read it already (one
+    read: the file cannot change between the two)."""
     source = str(path or GAINS_FILE) + (" with overrides" if overrides else "")
     try:
         raw = read_toml(GAINS_FILE, "gains")
         if path is not None:
-            raw = merge(raw, read_toml(path, "gains"), spread=JOINT_ROLES)
+            own = table if table is not None else read_toml(path, "gains")
+            raw = merge(raw, own, spread=JOINT_ROLES)
         if overrides:
             raw = merge(raw, overrides, spread=JOINT_ROLES)
         return build(ControllerGains, raw)

@@ -259,11 +259,9 @@ def resolve(scenario: Scenario) -> ResolvedScenario:
     s = scenario
     library = GaitLibrary.load(s.library)
     gains_file = run_gains(library, s.robot, s.gains_file)
+    own = read_toml(gains_file, "gains") if gains_file else None  # read once, for both
     gains = with_profile(
-        load_gains(gains_file, overrides=s.gains or None),
-        s.profile,
-        read_toml(gains_file, "gains") if gains_file else None,
-        s.gains,
+        load_gains(gains_file, overrides=s.gains or None, table=own), s.profile, own, s.gains
     )
     if s.velocity_schedule is not None:
         schedule = VelocitySchedule.parse(s.velocity_schedule)
