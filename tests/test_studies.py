@@ -752,6 +752,21 @@ def test_a_study_moved_to_a_setup_runs_the_signs_measured_there(tmp_path):
     )
     with pytest.raises(ExotoolsError, match=r"sets adaptive\.k_y, whose sign on the paper_ground"):
         with_setup_signs(on_plant(load_study(path), "paper-ground"), "paper_ground")
+    # a study file's own paper-ground case names its setup's signs
+    path.write_text(
+        "[study]\nname='s'\nseeds=[0]\n[[case]]\nvelocity=0.15\nregulator='lateral'\n"
+        "plant='paper-ground'\nsigns='paper_ground_clock'\n"
+        "gains={scheduling={early_touchdown_after_tau=1.0}}\n"
+    )
+    (case,) = load_study(path).cases
+    assert case["signs"] == "paper_ground_clock"
+    assert case["gains"]["foot_placement"]["kp_x"] == -fp["kp_x"]
+    assert case["gains"]["scheduling"] == {"early_touchdown_after_tau": 1.0}
+    with pytest.raises(ExotoolsError, match="already runs the signs"):
+        with_setup_signs(load_study(path), "paper_ground")
+    path.write_text(path.read_text().replace("plant='paper-ground'\n", ""))
+    with pytest.raises(ExotoolsError, match="not measured on plant 'device'"):
+        load_study(path)
 
 
 def test_the_premise_table_reads_each_setup_and_speed_from_the_case_names():

@@ -25,7 +25,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 
 from exotools import paths
-from exotools.errors import ExotoolsError
+from exotools.errors import ExotoolsError, shown
 from exotools.simulation.scenario import (
     Scenario,
     as_table,
@@ -38,7 +38,7 @@ from exotools.typed_config import read_toml
 SCENARIO_KEYS = frozenset(f.name for f in fields(Scenario))
 DEFAULT_TIME_STEP_S = next(f.default for f in fields(Scenario) if f.name == "time_step_s")
 #: a case's keys besides its scenario's
-CASE_ONLY_KEYS = frozenset({"name", "group", "push_magnitude_n"})
+CASE_ONLY_KEYS = frozenset({"name", "group", "push_magnitude_n", "signs"})
 #: the [study] table's keys besides the Scenario keys every case takes
 STUDY_ONLY_KEYS = frozenset({"name", "title", "seeds", "figure", "recordings"})
 #: the tables a study file can hold
@@ -202,6 +202,13 @@ def load_study(path: str | Path) -> Study:
             if not isinstance(case["gains"], dict):
                 _fail(path, f"{where}: gains must be a table in the gains file's layout")
             table["gains"] = _overlay(defaults.get("gains", {}), case["gains"])
+        if "signs" in case:  # the regulators' signs measured on that setup (SIGNS_FILE)
+            if not isinstance(case["signs"], str):
+                _fail(path, f"{where}: signs must name a setup of {SIGNS_FILE.name}")
+            plant = str(table.get("plant", "device")).replace("-", "_")
+            if not case["signs"].startswith(plant):
+                _fail(path, f"{where}: signs {case['signs']!r} are not measured on plant {plant!r}")
+            table["gains"] = signed_gains(table, case["signs"], f"{path.name}: {where}")
         scenario = scenario_from_table(table, f"{path.name}: {where}")
         full = {k: case[k] for k in CASE_ONLY_KEYS if k in case} | as_table(scenario)
         full["name"] = case.get("name") or _case_name(full, own_seed="seed" in case)
@@ -327,17 +334,19 @@ def setup_of(plant: str | None, switching: str | None) -> str | None:
     return plant.replace("-", "_") + ("" if switching is None else f"_{switching}")
 
 
-def with_setup_signs(study: Study, setup: str) -> Study:
-    """`study` with each gain SIGNS_FILE lists for `setup` at the gains file's magnitude and
-    the opposite sign, in every case's gains. A case that sets one of them, or its own gains
-    file, is refused: its sign was not measured."""
+def setup_flips(setup: str) -> dict:
+    """The gains SIGNS_FILE lists for `setup`, each at the gains file's magnitude and the
+    opposite sign, as a table in the gains file's layout."""
     from controllers.config import GAINS_FILE
 
     signs = read_toml(SIGNS_FILE, "the setups' signs")
     entry = signs.get(setup) if isinstance(signs, dict) else None
     if not isinstance(entry, dict) or set(entry) != {"flip"}:
-        raise ExotoolsError(f"{SIGNS_FILE.name}: no [{setup}] table holding only `flip`")
-    gains, overlay = read_toml(GAINS_FILE, "gains"), {}
+        raise ExotoolsError(
+            f"{SIGNS_FILE.name}: no [{shown(str(setup))}] table holding only `flip` (setups: "
+            f"{', '.join(sorted(signs)) if isinstance(signs, dict) else 'none'})"
+        )
+    gains, flips = read_toml(GAINS_FILE, "gains"), {}
     for name in entry["flip"]:
         table, _, key = str(name).partition(".")
         value = gains.get(table, {}).get(key) if isinstance(gains.get(table), dict) else None
@@ -345,19 +354,39 @@ def with_setup_signs(study: Study, setup: str) -> Study:
             raise ExotoolsError(
                 f"{SIGNS_FILE.name} [{setup}]: {name!r} is no gain of {GAINS_FILE.name}"
             )
-        overlay.setdefault(table, {})[key] = -float(value)
-    for case in study.cases:
-        own = case.get("gains", {})
-        clash = [f"{t}.{k}" for t, keys in overlay.items() for k in keys if k in own.get(t, {})]
-        if clash or case.get("gains_file") or case.get("robot"):
-            what = f"sets {clash[0]}" if clash else "names its own gains file or robot"
-            raise ExotoolsError(
-                f"{study.source.name}: case {case['name']!r} {what}, whose sign on the {setup} "
-                f"setup was not measured; {SIGNS_FILE.name} flips the gains file's"
-            )
+        flips.setdefault(table, {})[key] = -float(value)
+    return flips
+
+
+def signed_gains(case: dict, setup: str, source: str) -> dict:
+    """The gains of `case` (its own table) with `setup`'s flips laid over them. A case that
+    sets one of the flipped gains itself, names its own gains file or a robot is refused: its
+    sign there was not measured."""
+    flips, own = setup_flips(setup), case.get("gains", {})
+    clash = [f"{t}.{k}" for t, keys in flips.items() for k in keys if k in own.get(t, {})]
+    if clash or case.get("gains_file") or case.get("robot"):
+        what = f"sets {clash[0]}" if clash else "names its own gains file or robot"
+        raise ExotoolsError(
+            f"{source}: case {case.get('name', '')!r} {what}, whose sign on the {setup} setup "
+            f"was not measured; {SIGNS_FILE.name} flips the gains file's"
+        )
+    return _overlay(own, flips)
+
+
+def with_setup_signs(study: Study, setup: str) -> Study:
+    """`study` with `setup`'s signs (SIGNS_FILE) in every case's gains, and `signs` naming it."""
+    signed = [c for c in study.cases if "signs" in c]
+    if signed:
+        raise ExotoolsError(
+            f"{study.source.name}: case {signed[0]['name']!r} already runs the signs of "
+            f"{signed[0]['signs']!r}; --plant and --switching move a study of the device's cases"
+        )
     return dataclasses.replace(
         study,
-        cases=tuple({**c, "gains": _overlay(c.get("gains", {}), overlay)} for c in study.cases),
+        cases=tuple(
+            {**c, "gains": signed_gains(c, setup, study.source.name), "signs": setup}
+            for c in study.cases
+        ),
     )
 
 
