@@ -6,7 +6,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from exotools.studies.figures import draw_velocity_groups, save_figure
+from exotools.figure_files import save_figure
+from exotools.studies.figures import draw_velocity_groups
 from exotools.studies.running import load_results
 from exotools.studies.tables import groups
 

@@ -8,7 +8,7 @@ from functools import lru_cache
 from typing import Annotated
 
 from exotools import paths
-from exotools.typed_config import Range
+from exotools.typed_config import Range, build, read_toml, require
 
 #: the paper's claims and the criteria they are judged by, fixed before the runs
 CLAIMS_FILE = paths.REPO_ROOT / "studies" / "claims.toml"
@@ -28,7 +28,9 @@ class Criteria:
 
 @lru_cache(maxsize=1)
 def paper_criteria() -> Criteria:
-    """The criteria of CLAIMS_FILE."""
-    from exotools.studies.reproduction import load_claims
-
-    return load_claims(CLAIMS_FILE)[2]
+    """The [criteria] of CLAIMS_FILE (the whole file is checked where its claims are judged,
+    exotools.studies.reproduction.load_claims)."""
+    raw = read_toml(CLAIMS_FILE, "claims file")
+    table = raw.get("criteria") if isinstance(raw, dict) else None
+    require(isinstance(table, dict), f"{CLAIMS_FILE.name}: no [criteria] table")
+    return build(Criteria, table, "criteria")

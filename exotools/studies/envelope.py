@@ -10,6 +10,7 @@ import numpy as np
 
 from exotools.atomic import atomic_write_text
 from exotools.errors import ExotoolsError
+from exotools.figure_files import save_figure
 from exotools.typed_config import number, require
 
 RANDOM_KEYS = {
@@ -167,8 +168,6 @@ def write_envelope(results: list[dict], out_dir: Path, title: str) -> list[str]:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from exotools.studies.figures import save_figure
 
     stats = aggregate(results)
     lines = [

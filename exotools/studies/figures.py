@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from exotools.figure_files import save_figure
 from exotools.studies.criteria import Criteria
 from exotools.studies.study_file import Study
 from exotools.studies.tables import case_figures, estimator_figures, groups
@@ -16,23 +17,6 @@ from exotools.studies.tables import case_figures, estimator_figures, groups
 def _running_rms(target: float, v: np.ndarray) -> np.ndarray:
     errors = target - v
     return np.sqrt(np.cumsum(errors**2) / np.arange(1, len(errors) + 1))
-
-
-def save_figure(fig, out_dir: Path, stem: str) -> None:
-    """The figure as `stem`.png and .svg in `out_dir`, each written whole or not at all, and
-    the same bytes from the same figure: no date in the SVG, its element ids from a fixed
-    salt."""
-    import io
-
-    import matplotlib
-
-    from exotools.atomic import atomic_write_bytes
-
-    for ext in ("png", "svg"):
-        buffer = io.BytesIO()
-        with matplotlib.rc_context({"svg.hashsalt": "exotools"}):
-            fig.savefig(buffer, format=ext, dpi=120, metadata={"Date": None})
-        atomic_write_bytes(out_dir / f"{stem}.{ext}", buffer.getvalue())
 
 
 def write_figures(
