@@ -62,7 +62,6 @@ def code_sha256() -> str:
 
 
 @functools.cache
-@functools.cache
 def commit_id() -> str:
     """The git commit of the source checkout, with "+dirty" when its files differ from it;
     "unknown" for an installed copy outside a checkout. Read once per process, when first

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+from pathlib import Path
 
 from exotools.provenance import code_sha256, file_sha256, strict_json
 
@@ -41,3 +43,23 @@ def test_an_output_folder_is_probed_before_any_work(tmp_path):
         check_writable_folder(tmp_path / "file")
     with pytest.raises(ExotoolsError, match="cannot write in '/proc'"):
         check_writable_folder("/proc/exotools/run")
+
+
+def test_what_a_command_writes_into_the_checkout_does_not_dirty_its_own_record(tmp_path):
+    """The cross-check wrote into tracked results/ and then read the tree: every row it wrote
+    said "+dirty". The commit is read once per process, before the work, so a file the
+    process writes afterwards is not in its record."""
+    from exotools.provenance import commit_id
+
+    root = Path(__file__).resolve().parents[1]
+    commit_id.cache_clear()
+    before = commit_id()
+    written = root / f".provenance_probe_{os.getpid()}"
+    try:
+        written.write_text("a file this process wrote")
+        assert commit_id() == before
+    finally:
+        written.unlink()
+        commit_id.cache_clear()
+    if before != "unknown":  # a checkout: a fresh process reads the tree as it is now
+        assert commit_id().removesuffix("+dirty") == before.removesuffix("+dirty")
