@@ -135,6 +135,11 @@ def _walk(task: tuple) -> dict:
         return {"velocity": velocity, "seed": seed, "error": str(e)}
 
 
+def _lost_walk(task: tuple) -> dict:
+    """The record of a walk whose worker process died (killed, out of memory)."""
+    return {"velocity": task[1], "seed": task[2], "error": "its worker process died"}
+
+
 def _variant(args: argparse.Namespace, velocity: float) -> dict:
     """The scenario keys of the model and push flags given, checked as `exotools simulate`
     checks them: a scenario of the first walk, resolved (its model built)."""
@@ -246,16 +251,14 @@ def _run_landing(args: argparse.Namespace) -> int:
         for v in velocities
         for s in seeds
     ]
-    walks = []
-    if args.jobs == 1:
-        walks = [_walk(t) for t in tqdm(tasks, desc="walks", unit="walk")]
-    else:
-        from multiprocessing import get_context
+    from exotools.executor import ExecutorChoice, run_all
 
-        from exotools.executor import die_with_parent
-
-        with get_context("spawn").Pool(args.jobs, initializer=die_with_parent) as pool:
-            walks = list(tqdm(pool.imap(_walk, tasks), total=len(tasks), desc="walks"))
+    done = run_all(ExecutorChoice(jobs=args.jobs), _walk, [(t,) for t in tasks], on_lost=_lost_walk)
+    order = {(t[1], t[2]): i for i, t in enumerate(tasks)}  # as they complete, then in order
+    walks = sorted(
+        tqdm(done, total=len(tasks), desc="walks", unit="walk"),
+        key=lambda w: order[(w["velocity"], w["seed"])],
+    )
     for walk in walks:  # one stride's loads per speed is enough for the figure
         if walk.get("seed") != seeds[0]:
             walk.pop("trace", None)
