@@ -10,7 +10,6 @@ import json
 import os
 import subprocess
 import sys
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +18,7 @@ from exotools.crosscheck import metrics
 from exotools.crosscheck.request import SAME_FRICTION, build_request, walk_scenario
 from exotools.crosscheck.terms import CrossCheckTerms
 from exotools.errors import ExotoolsError
-from exotools.executor import die_with_parent
+from exotools.executor import ExecutorChoice, run_all
 
 FORMAT = "exotools.crosscheck"
 VERSION = 1
@@ -132,18 +131,16 @@ def run_crosscheck(
         for sim in simulators
         for v in velocities
     ]
-    if jobs == 1:
-        done = map(_drake_walk, tasks)
-    else:
-        pool = get_context("spawn").Pool(jobs, initializer=die_with_parent)
-        done = pool.imap(_drake_walk, tasks)
+    # through the one worker pool, as they complete; recorded in the tasks' order
+    done = run_all(ExecutorChoice(jobs=jobs), _drake_walk, [(t,) for t in tasks])
+    walked = {}
     for v, simulator, arrays in tqdm(done, total=len(tasks), desc="drake walks", unit="walk"):
-        name = f"{simulator}_walk_{v:g}.npz"
-        save_arrays(raw / name, arrays)
-        runs.append({"simulator": simulator, "kind": "walk", "value": v, "file": name})
-    if jobs != 1:
-        pool.close()
-        pool.join()
+        walked[(simulator, v)] = f"{simulator}_walk_{v:g}.npz"
+        save_arrays(raw / walked[(simulator, v)], arrays)
+    for _, v, _, _, simulator, _ in tasks:
+        runs.append(
+            {"simulator": simulator, "kind": "walk", "value": v, "file": walked[(simulator, v)]}
+        )
 
     # one set of measures for both
     weight = library_model(library).weight_n
