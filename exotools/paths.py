@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 import sysconfig
 from pathlib import Path
 
@@ -27,10 +28,14 @@ PATIENT_FILE = MODELS_DIR / "patient.toml"
 
 
 def example_robot_data_dir() -> Path:
-    """The `share/example-robot-data` folder of the installed example-robot-data wheel."""
+    """The `share/example-robot-data` folder of the installed example-robot-data wheel: in
+    this environment's site-packages, or in any site folder on the path (a system or user
+    site, a `--system-site-packages` venv)."""
+    sites = [sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"], *sys.path]
     candidates = [
-        Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix" / "share" / "example-robot-data",
-        Path(sysconfig.get_paths()["platlib"]) / "cmeel.prefix" / "share" / "example-robot-data",
+        Path(site) / "cmeel.prefix" / "share" / "example-robot-data"
+        for site in sites
+        if site and Path(site).is_absolute()  # never the working folder's
     ]
     for path in candidates:
         if path.is_dir():
