@@ -341,9 +341,9 @@ def setup_flips(setup: str) -> dict:
 
     signs = read_toml(SIGNS_FILE, "the setups' signs")
     entry = signs.get(setup) if isinstance(signs, dict) else None
-    if not isinstance(entry, dict) or set(entry) != {"flip"}:
+    if not isinstance(entry, dict) or set(entry) != {"flip"} or not isinstance(entry["flip"], list):
         raise ExotoolsError(
-            f"{SIGNS_FILE.name}: no [{shown(str(setup))}] table holding only `flip` (setups: "
+            f"{SIGNS_FILE.name}: no [{shown(str(setup))}] table holding only a `flip` list (setups: "
             f"{', '.join(sorted(signs)) if isinstance(signs, dict) else 'none'})"
         )
     gains, flips = read_toml(GAINS_FILE, "gains"), {}
