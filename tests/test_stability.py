@@ -275,3 +275,18 @@ def test_two_stability_runs_on_one_library_keep_both_records(library_file, tmp_p
         for regulator in ("none", "lateral")
     }
     assert stored == expected
+
+
+def test_the_stability_publish_step_fails_in_one_line(tmp_path):
+    """`python -m exotools.stability.publish`, the last step of `make stability`, printed a
+    traceback ending in the one-line error; it is now the line alone, exit status 2."""
+    import subprocess
+    import sys
+
+    result = subprocess.run(
+        [sys.executable, "-m", "exotools.stability.publish", str(tmp_path / "none.json"),
+         str(tmp_path / "out")],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
+    assert result.stderr.strip().count("\n") == 0 and "does not exist" in result.stderr
