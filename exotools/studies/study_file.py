@@ -185,7 +185,7 @@ def load_study(path: str | Path) -> Study:
     recordings = study.get("recordings", [])
     if not isinstance(recordings, list) or not all(isinstance(r, str) for r in recordings):
         _fail(path, "recordings must be a list of case names")
-    out = []
+    out, flips_of = [], {}
     for i, case in enumerate(_cases(raw, path, seeds)):
         where = f"case {i + 1}"
         unknown = set(case) - SCENARIO_KEYS - CASE_ONLY_KEYS
@@ -208,7 +208,11 @@ def load_study(path: str | Path) -> Study:
             plant = str(table.get("plant", "device")).replace("-", "_")
             if not case["signs"].startswith(plant):
                 _fail(path, f"{where}: signs {case['signs']!r} are not measured on plant {plant!r}")
-            table["gains"] = signed_gains(table, case["signs"], f"{path.name}: {where}")
+            if case["signs"] not in flips_of:  # each setup's two files read once per study
+                flips_of[case["signs"]] = setup_flips(case["signs"])
+            table["gains"] = signed_gains(
+                table, case["signs"], flips_of[case["signs"]], f"{path.name}: {where}"
+            )
         scenario = scenario_from_table(table, f"{path.name}: {where}")
         full = {k: case[k] for k in CASE_ONLY_KEYS if k in case} | as_table(scenario)
         full["name"] = case.get("name") or _case_name(full, own_seed="seed" in case)
@@ -358,11 +362,11 @@ def setup_flips(setup: str) -> dict:
     return flips
 
 
-def signed_gains(case: dict, setup: str, source: str) -> dict:
-    """The gains of `case` (its own table) with `setup`'s flips laid over them. A case that
-    sets one of the flipped gains itself, names its own gains file or a robot is refused: its
-    sign there was not measured."""
-    flips, own = setup_flips(setup), case.get("gains", {})
+def signed_gains(case: dict, setup: str, flips: dict, source: str) -> dict:
+    """The gains of `case` (its own table) with `setup`'s `flips` (setup_flips) laid over them.
+    A case that sets one of the flipped gains itself, names its own gains file or a robot is
+    refused: its sign there was not measured."""
+    own = case.get("gains", {})
     clash = [f"{t}.{k}" for t, keys in flips.items() for k in keys if k in own.get(t, {})]
     if clash or case.get("gains_file") or case.get("robot"):
         what = f"sets {clash[0]}" if clash else "names its own gains file or robot"
@@ -381,10 +385,11 @@ def with_setup_signs(study: Study, setup: str) -> Study:
             f"{study.source.name}: case {signed[0]['name']!r} already runs the signs of "
             f"{signed[0]['signs']!r}; --plant and --switching move a study of the device's cases"
         )
+    flips = setup_flips(setup)  # the two files read once for the study
     return dataclasses.replace(
         study,
         cases=tuple(
-            {**c, "gains": signed_gains(c, setup, study.source.name), "signs": setup}
+            {**c, "gains": signed_gains(c, setup, flips, study.source.name), "signs": setup}
             for c in study.cases
         ),
     )
