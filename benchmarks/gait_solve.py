@@ -37,6 +37,7 @@ from pydrake.autodiffutils import ExtractValue, InitializeAutoDiff
 from pydrake.solvers import MathematicalProgram
 
 from exotools.constants import SIDES
+from exotools.executor import ExecutorChoice
 from exotools.gait.library import GaitLibrary
 from exotools.model.loaders import load_pinocchio
 from exotools.model.params import nominal_spec
@@ -201,7 +202,9 @@ def library_build() -> None:
     velocities = parse_velocities("0.05:0.25:0.025")
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
-        results = build_library(library, velocities, Path(tmp) / "library.json", jobs=2)
+        results = build_library(
+            library, velocities, Path(tmp) / "library.json", ExecutorChoice(jobs=2)
+        )
         elapsed = time.perf_counter() - start
     solved = sum(r["status"] == "solved" for r in results)
     print(

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from urllib.parse import urlsplit
 
@@ -76,20 +76,35 @@ def run_all(
     fn: Callable,
     calls: Iterable[tuple],
     on_lost: Callable[[tuple], object] | None = None,
+    on_message: Callable[[object], None] | None = None,
 ) -> Iterator:
     """Yield fn(*args) for every args in `calls`, as they complete.
 
     A worker process that dies (killed, out of memory, crashed) takes no other call with it:
     the calls it may have held run again, each alone, and a call whose lone worker dies too
-    yields `on_lost(*args)` (or, without `on_lost`, raises ExotoolsError)."""
+    yields `on_lost(*args)` (or, without `on_lost`, raises ExotoolsError).
+
+    With `on_message`, each call is fn(*args, emit): `emit(message)` hands a picklable
+    message to `on_message` in this process while the call runs (a long call's partial
+    results, saved as they come). Locally they arrive as they are sent, and always before
+    the call's own result; on Dask they arrive together with it."""
     calls = list(calls)
     if choice.scheduler or choice.dask_local:
-        yield from _run_dask(choice, fn, calls, on_lost)
+        yield from _run_dask(choice, fn, calls, on_lost, on_message)
     elif choice.jobs <= 1:
         for args in calls:
-            yield fn(*args)
+            yield fn(*args, on_message) if on_message is not None else fn(*args)
+    elif on_message is None:
+        yield from _run_pool(choice.jobs, fn, calls, on_lost, None)
     else:
-        yield from _run_pool(choice.jobs, fn, calls, on_lost)
+        from multiprocessing.managers import SyncManager
+
+        manager = SyncManager(ctx=mp.get_context("spawn"))
+        manager.start(die_with_parent)  # the queue's server process, gone with this one
+        try:
+            yield from _run_pool(choice.jobs, fn, calls, on_lost, (manager.Queue(), on_message))
+        finally:
+            manager.shutdown()
 
 
 def _lost(on_lost, args: tuple, why: str):
@@ -98,11 +113,33 @@ def _lost(on_lost, args: tuple, why: str):
     return on_lost(*args)
 
 
-def _run_pool(jobs: int, fn: Callable, calls: list[tuple], on_lost) -> Iterator:
+class _QueueEmit:
+    """A worker's `emit`: puts each message on a manager queue that the parent drains."""
+
+    def __init__(self, queue) -> None:
+        self._queue = queue
+
+    def __call__(self, message: object) -> None:
+        """Send one message to the parent."""
+        self._queue.put(message)
+
+
+def _run_pool(jobs: int, fn: Callable, calls: list[tuple], on_lost, channel) -> Iterator:
     """`run_all` on local processes. After a pool breaks, the first `jobs` + 1 unfinished
     calls (the ones its workers and call queue held) run one pool each; the rest go on in a
-    fresh pool of `jobs`."""
+    fresh pool of `jobs`. `channel` is None or (a manager queue, on_message)."""
+    import queue as queue_module
     from concurrent.futures.process import BrokenProcessPool
+
+    extra = () if channel is None else (_QueueEmit(channel[0]),)
+
+    def drain() -> None:
+        while channel is not None:
+            try:
+                message = channel[0].get_nowait()
+            except queue_module.Empty:
+                return
+            channel[1](message)
 
     pending, suspects = list(calls), []
     while pending or suspects:
@@ -113,16 +150,20 @@ def _run_pool(jobs: int, fn: Callable, calls: list[tuple], on_lost) -> Iterator:
             mp_context=mp.get_context("spawn"),
             initializer=die_with_parent,
         ) as pool:
-            futures = {pool.submit(fn, *args): k for k, args in enumerate(batch)}
-            done, broken = set(), False
-            for future in as_completed(futures):
-                try:
-                    result = future.result()
-                except BrokenProcessPool:
-                    broken = True
-                    continue
-                done.add(futures[future])
-                yield result
+            futures = {pool.submit(fn, *args, *extra): k for k, args in enumerate(batch)}
+            remaining, done, broken = set(futures), set(), False
+            while remaining:
+                # a call's messages are on the queue before its future completes
+                finished, remaining = wait(remaining, timeout=0.5, return_when=FIRST_COMPLETED)
+                drain()
+                for future in finished:
+                    try:
+                        result = future.result()
+                    except BrokenProcessPool:
+                        broken = True
+                        continue
+                    done.add(futures[future])
+                    yield result
         unfinished = [args for k, args in enumerate(batch) if k not in done]
         if alone:
             if broken:
@@ -132,7 +173,22 @@ def _run_pool(jobs: int, fn: Callable, calls: list[tuple], on_lost) -> Iterator:
         suspects = unfinished[: jobs + 1]
 
 
-def _run_dask(choice: ExecutorChoice, fn: Callable, calls: list[tuple], on_lost=None) -> Iterator:
+class _Collecting:
+    """`fn` run with a list for its `emit`: returns (result, messages), for Dask workers that
+    share no queue with the parent."""
+
+    def __init__(self, fn: Callable) -> None:
+        self._fn = fn
+
+    def __call__(self, *args):
+        """fn(*args, emit), and the messages it emitted."""
+        messages: list = []
+        return self._fn(*args, messages.append), messages
+
+
+def _run_dask(
+    choice: ExecutorChoice, fn: Callable, calls: list[tuple], on_lost=None, on_message=None
+) -> Iterator:
     try:
         from distributed import Client, LocalCluster
         from distributed import as_completed as dask_completed
@@ -163,10 +219,15 @@ def _run_dask(choice: ExecutorChoice, fn: Callable, calls: list[tuple], on_lost=
     try:
         from distributed import KilledWorker
 
-        futures = {client.submit(fn, *args, pure=False): args for args in calls}
+        task = fn if on_message is None else _Collecting(fn)
+        futures = {client.submit(task, *args, pure=False): args for args in calls}
         for future in dask_completed(list(futures)):
             try:
                 result = future.result()
+                if on_message is not None:
+                    result, messages = result
+                    for message in messages:
+                        on_message(message)
             except KilledWorker as e:  # Dask already ran it again on other workers
                 result = _lost(on_lost, futures[future], str(e))
             # Let the cluster forget a collected result: otherwise the loss of the worker that

@@ -4,17 +4,14 @@ a save after every finished gait, and resumption of an interrupted run."""
 from __future__ import annotations
 
 import math
-import multiprocessing as mp
-import queue as queue_module
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 
 import numpy as np
 import pinocchio as pin
 
 from exotools import __version__
-from exotools.executor import die_with_parent
+from exotools.executor import ExecutorChoice, run_all
 from exotools.gait.library import (
     MAX_VELOCITY_M_S,
     GaitLibrary,
@@ -30,6 +27,8 @@ from gait_opt.gait_solve import GaitOutcome, solve_gait, trajectory_of
 
 #: the most gaits one `gait build` solves (a default gait takes about 10 s)
 MAX_GAITS = 200
+#: one worker, in this process
+IN_PROCESS = ExecutorChoice()
 
 
 def new_library(model: ModelSelection, options: dict) -> GaitLibrary:
@@ -102,7 +101,9 @@ def _chunks(values: Sequence[float], jobs: int) -> list[list[float]]:
     return [list(c) for c in np.array_split(np.asarray(values), jobs) if len(c)]
 
 
-def _solve_chunk(library_json: dict, velocities: list[float], seeds: dict, queue) -> None:
+def _solve_chunk(
+    library_json: dict, velocities: list[float], seeds: dict, emit: Callable[[dict], None]
+) -> None:
     """Worker: solve `velocities` from the middle outwards, each warm-started from the last
     solved neighbour (the middle one from the nearest stored gait, if any: a middle speed
     converges from the kinematic guess in fewer iterations than the slowest one)."""
@@ -121,14 +122,7 @@ def _solve_chunk(library_json: dict, velocities: list[float], seeds: dict, queue
             if outcome.gait is not None:
                 warm = outcome.trajectory  # carries the impulses as well
                 start = start or warm
-            queue.put(_outcome_message(outcome))
-
-
-def _solve_chunk_collect(library_json: dict, velocities: list[float], seeds: dict) -> list[dict]:
-    """Like _solve_chunk, returning the messages (for executors without a shared queue)."""
-    messages: list[dict] = []
-    _solve_chunk(library_json, velocities, seeds, _ListQueue(messages.append))
-    return messages
+            emit(_outcome_message(outcome))
 
 
 def _solve_with_fallback(library: GaitLibrary, model: pin.Model, v: float, warm) -> GaitOutcome:
@@ -153,16 +147,15 @@ def build_library(
     library: GaitLibrary,
     velocities: Sequence[float],
     path,
-    jobs: int = 1,
+    executor: ExecutorChoice = IN_PROCESS,
     on_result: Callable[[dict], None] | None = None,
-    executor=None,
 ) -> list[dict]:
     """Solve every velocity not yet in `library`, saving it to `path` after each new gait.
 
-    With jobs > 1 the velocities are split into contiguous chunks solved in parallel, each
-    warm-starting along its own chunk. With a Dask `executor` (ExecutorChoice) the chunks run
-    on the cluster and their gaits are saved as each chunk finishes. Returns one result record
-    per attempted velocity.
+    With more than one worker (`executor`) the velocities are split into contiguous chunks
+    solved in parallel, each warm-starting along its own chunk. On local processes each gait
+    is saved as it is solved; on Dask, as its chunk finishes. Returns one result record per
+    attempted velocity.
     """
     todo = [
         v
@@ -171,62 +164,21 @@ def build_library(
     ]
     seeds = {g.velocity: g.to_json() for g in library.gaits}
     results: list[dict] = []
-    if not todo:
-        return results
     payload = library.to_json()
     payload["gaits"] = []
 
     def handle(message: dict) -> None:
+        if any(math.isclose(r["velocity"], message["velocity"]) for r in results):
+            return  # a chunk run again after its worker died
         if message["gait"] is not None:
-            nj = len(library.joint_names)
-            library.add(gait_from_json(message["gait"], 0, nj))
+            library.add(gait_from_json(message["gait"], 0, len(library.joint_names)))
             library.save(path)
         results.append(message)
         if on_result is not None:
             on_result(message)
 
-    if executor is not None and (executor.scheduler or executor.dask_local):
-        from exotools.executor import run_all
-
-        workers = executor.dask_local or max(jobs, 1)
-        calls = [(payload, chunk, seeds) for chunk in _chunks(todo, workers)]
-        for messages in run_all(executor, _solve_chunk_collect, calls):
-            for message in messages:
-                handle(message)
-        return results
-    if jobs <= 1:
-        queue = _ListQueue(handle)
-        _solve_chunk(payload, todo, seeds, queue)
-        return results
-    context = mp.get_context("spawn")
-    with context.Manager() as manager:
-        queue = manager.Queue()
-        with ProcessPoolExecutor(
-            max_workers=jobs, mp_context=context, initializer=die_with_parent
-        ) as pool:
-            futures = [
-                pool.submit(_solve_chunk, payload, chunk, seeds, queue)
-                for chunk in _chunks(todo, jobs)
-            ]
-            received = 0
-            while received < len(todo):
-                try:
-                    handle(queue.get(timeout=1.0))
-                    received += 1
-                except queue_module.Empty:
-                    if all(f.done() for f in futures):
-                        for f in futures:
-                            f.result()  # a worker's exception surfaces here
-                        break
+    workers = executor.dask_local or executor.jobs
+    calls = [(payload, chunk, seeds) for chunk in _chunks(todo, workers)] if todo else []
+    for _ in run_all(executor, _solve_chunk, calls, on_message=handle):
+        pass
     return results
-
-
-class _ListQueue:
-    """In-process stand-in for a multiprocessing queue: hands each message on at once."""
-
-    def __init__(self, handler: Callable[[dict], None]):
-        self._handler = handler
-
-    def put(self, message: dict) -> None:
-        """Deliver one message."""
-        self._handler(message)

@@ -330,6 +330,36 @@ def test_a_killed_worker_loses_no_other_case_and_its_own_only_if_it_dies_alone(t
         list(run_all(ExecutorChoice(jobs=2), _die_on, [(marker, -1)]))
 
 
+def _count_to(n: int, emit) -> int:
+    """A call that sends its partial results (n, 0) ... (n, n - 1), then returns n."""
+    import time
+
+    for i in range(n):
+        emit((n, i))
+        time.sleep(0.05)
+    return n
+
+
+@pytest.mark.parametrize(
+    "choice", [{"jobs": 1}, {"jobs": 2}, {"dask_local": 1}], ids=["in-process", "pool", "dask"]
+)
+def test_a_calls_messages_all_arrive_and_before_its_result(choice):
+    """What a gait build saves as each gait is solved: every message a call emits reaches the
+    parent, in the order sent, and none after the call's own result."""
+    from exotools.executor import ExecutorChoice, run_all
+
+    log: list = []
+    for result in run_all(
+        ExecutorChoice(**choice), _count_to, [(n,) for n in (3, 1, 4)], on_message=log.append
+    ):
+        log.append(("done", result))
+    for n in (3, 1, 4):
+        sent = [m for m in log if m[0] == n]
+        assert sent == [(n, i) for i in range(n)]
+        assert log.index(("done", n)) > log.index((n, n - 1))
+    assert len(log) == 3 + 3 + 1 + 4
+
+
 @pytest.mark.parametrize(
     "command",
     ["simulate --adaptive-weights", "study compare", "study page --page", "gait landing --beside",

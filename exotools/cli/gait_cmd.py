@@ -114,9 +114,7 @@ def _run_build(args: argparse.Namespace) -> int:
         bar.update(1)
 
     try:
-        results = build_library(
-            library, velocities, output, jobs=args.jobs, on_result=report, executor=choice
-        )
+        results = build_library(library, velocities, output, choice, on_result=report)
     finally:
         bar.close()
     failed = [r for r in results if r["gait"] is None]
