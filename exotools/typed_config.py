@@ -65,6 +65,13 @@ def key_path(where: str, name: str) -> str:
 def read_toml(path: str | Path, what: str, error: type[ExotoolsError] = ExotoolsError) -> dict:
     """A TOML file as a dict; a missing, unreadable, oversized or malformed file is one
     `error` naming `what` and the file."""
+    return read_toml_bytes(path, what, error)[0]
+
+
+def read_toml_bytes(
+    path: str | Path, what: str, error: type[ExotoolsError] = ExotoolsError
+) -> tuple[dict, bytes]:
+    """:func:`read_toml`, and the bytes it read (one read, for a hash of what was parsed)."""
     from exotools.safe_read import read_regular
 
     path = Path(path)
@@ -73,7 +80,7 @@ def read_toml(path: str | Path, what: str, error: type[ExotoolsError] = Exotools
         text = data.decode("utf-8")
     except UnicodeDecodeError as e:
         raise error(f"{what} {str(path)!r} is not valid TOML: {e}") from None
-    return parse_toml(text, f"{what} {str(path)!r}", error)
+    return parse_toml(text, f"{what} {str(path)!r}", error), data
 
 
 def parse_toml(text: str, what: str, error: type[ExotoolsError] = ExotoolsError) -> dict:
@@ -215,9 +222,16 @@ def build(cls, table, where: str = "", defaults: bool = False):
 def load(cls, path: str | Path, what: str, error: type[ExotoolsError] = ExotoolsError):
     """The TOML file at `path` as the dataclass `cls`, every key checked; an error is one
     `error` naming `what`, the file and the key."""
-    table = read_toml(path, what, error)
+    return load_with_bytes(cls, path, what, error)[0]
+
+
+def load_with_bytes(
+    cls, path: str | Path, what: str, error: type[ExotoolsError] = ExotoolsError
+) -> tuple:
+    """:func:`load`, and the bytes it read."""
+    table, data = read_toml_bytes(path, what, error)
     try:
-        return build(cls, table, defaults=True)
+        return build(cls, table, defaults=True), data
     except ExotoolsError as e:
         raise error(f"{what} {str(path)!r}: {e}") from None
 

@@ -225,6 +225,21 @@ def test_a_robot_library_needs_its_description(talos_library, tmp_path, urdf):
     assert not (tmp_path / "run").exists()
 
 
+def test_the_gains_come_from_the_description_whose_hash_the_library_records(talos_library):
+    """Choosing a robot's gains compares the description's hash with the library's record
+    (no URDF is rebuilt); a robot library that records no hash is one error that says to
+    build it again."""
+    from exotools.simulation.scenario import run_gains
+
+    library = GaitLibrary.load(talos_library)
+    desc = load_robot_description(TALOS_FILE)
+    assert library.model["robot_sha256"] == desc.sha256
+    assert run_gains(library, str(TALOS_FILE), None) == desc.gains_file
+    del library.model["robot_sha256"]
+    with pytest.raises(ExotoolsError, match="build it again"):
+        run_gains(library, str(TALOS_FILE), None)
+
+
 def test_a_study_runs_on_the_robot(talos_library, tmp_path):
     """`study run --library --robot` points any study at a robot's library, with its gains."""
     study = tmp_path / "talos.toml"

@@ -86,7 +86,7 @@ def _absolute_mesh_paths(robot: ET.Element, folder: Path) -> None:
 def canonical_urdf(desc: RobotDescription) -> str:
     """The description's robot as a canonical exotools URDF (see the module docstring)."""
     try:
-        robot = ET.parse(desc.urdf_path).getroot()
+        robot = ET.fromstring(desc.urdf_source)
     except ET.ParseError as e:
         raise RobotDescriptionError(f"{desc.urdf_path}: not valid URDF XML: {e}") from None
     where = str(desc.path)

@@ -10,6 +10,7 @@ exotools expects. Every error names the file and the key.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,9 +19,12 @@ from typing import Annotated
 from exotools import paths
 from exotools.constants import JOINT_ROLES, SIDES
 from exotools.errors import ModelError
-from exotools.typed_config import Range, key_path, load, require
+from exotools.safe_read import read_regular
+from exotools.typed_config import Range, key_path, load_with_bytes, require
 
 ERD_PREFIX = "example-robot-data:"
+#: the largest source URDF a description may name
+MAX_URDF_BYTES = 64 << 20
 
 
 class RobotDescriptionError(ModelError):
@@ -44,6 +48,11 @@ class RobotDescription:
     limits: dict[str, dict[str, float]] = field(default_factory=dict)
     gains_file: Path | None = None
     gait_options: dict = field(default_factory=dict)
+    #: the source URDF's bytes, read once with the description
+    urdf_source: bytes = b""
+    #: SHA-256 of the description file's bytes and its source URDF's: a library built from
+    #: it records this, and a run finds the description's gains by comparing it
+    sha256: str = ""
 
     @property
     def contact(self) -> dict:
@@ -179,11 +188,12 @@ def _not_a_file(path: Path) -> str:
 def load_robot_description(path: str | Path) -> RobotDescription:
     """Read and validate a robot description; errors name the file and the offending key."""
     path = Path(path)
-    typed = load(RobotFile, path, "robot description", RobotDescriptionError)
+    typed, data = load_with_bytes(RobotFile, path, "robot description", RobotDescriptionError)
     base = path.parent
     urdf_path = resolve_path(typed.robot.urdf, base)
     if not urdf_path.is_file():
         raise _fail(path, "robot.urdf", _not_a_file(urdf_path))
+    source = read_regular(urdf_path, MAX_URDF_BYTES, "the URDF", RobotDescriptionError)
     gains_file = None
     if typed.robot.gains is not None:
         gains_file = resolve_path(typed.robot.gains, base)
@@ -207,6 +217,8 @@ def load_robot_description(path: str | Path) -> RobotDescription:
         },
         gains_file=gains_file,
         gait_options=typed.gait,
+        urdf_source=source,
+        sha256=hashlib.sha256(hashlib.sha256(data).digest() + source).hexdigest(),
     )
 
 

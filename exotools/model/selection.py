@@ -58,7 +58,7 @@ def robot(path: str | Path) -> ModelSelection:
         name=desc.name,
         urdf=canonical_urdf(desc),
         contact=desc.contact,
-        metadata={"robot": desc.name},
+        metadata={"robot": desc.name, "robot_sha256": desc.sha256},
         gait_options=desc.gait_options,
         gains_file=desc.gains_file,
         source=str(desc.path),

@@ -313,9 +313,9 @@ def run_gains(
     """The gains file a run on `library` uses: `gains_file`, else the robot description's own.
 
     A library built from a robot description needs that description (or explicit gains), and
-    the description must be the one the library was built from.
+    the description must be the one the library was built from: the hash it recorded.
     """
-    from exotools.model.selection import robot
+    from exotools.model.robot_description import load_robot_description
 
     built_for = library.model.get("robot")
     if robot_file is None:
@@ -325,13 +325,19 @@ def run_gains(
                 "give its description (--robot, or `robot` in a study) or its gains"
             )
         return gains_file
-    model = robot(robot_file)
-    if model.urdf != library.model["urdf"]:
+    desc = load_robot_description(robot_file)
+    recorded = library.model.get("robot_sha256")
+    if recorded is None and built_for is not None:
+        raise ExotoolsError(
+            f"the library was built for {built_for!r} before libraries recorded their robot "
+            "description's hash; build it again"
+        )
+    if recorded != desc.sha256:
         raise ExotoolsError(
             f"the library was not built from {robot_file} "
             f"(it holds the model {library.model.get('name')!r}, or an older version of it)"
         )
-    return gains_file or model.gains_file
+    return gains_file or desc.gains_file
 
 
 def device_of(s: Scenario) -> str:
