@@ -25,7 +25,8 @@ from controllers.domain_schedule import (
 )
 from exotools.constants import SIDES, smoothstep
 from exotools.gait.bezier import BezierEvaluator, derivative_coefficients
-from exotools.gait.library import GaitLibrary, GaitReference, VelocityClampedWarning
+from exotools.gait.gait_types import GaitReference
+from exotools.gait.library import GaitLibrary, VelocityClampedWarning
 from exotools.gait.retiming import Retimer
 
 #: The `phase` output: domain index, τ in [0, 1], single supports completed, swing side

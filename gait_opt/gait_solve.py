@@ -11,7 +11,8 @@ import pinocchio as pin
 from exotools.constants import SIDES
 from exotools.errors import ExotoolsError
 from exotools.gait.check import LibraryChecker, bezier_between, tracked_rate_gaps
-from exotools.gait.library import Domain, Gait, GaitLibrary
+from exotools.gait.gait_types import Domain, Gait
+from exotools.gait.library import GaitLibrary
 from gait_opt.initial_guess import StepOutOfReachError, initial_guess
 from gait_opt.options import GaitOptions, gait_options
 from gait_opt.solver import SolveReport, solve

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from exotools.constants import SIDES
-from exotools.gait.library import DOMAIN_NAMES, DOMAIN_STANCE
+from exotools.gait.gait_types import DOMAIN_NAMES, DOMAIN_STANCE
 
 
 @dataclass(frozen=True)

@@ -12,9 +12,9 @@ import pinocchio as pin
 
 from exotools import __version__
 from exotools.executor import ExecutorChoice, run_all
-from exotools.gait.library import (
+from exotools.gait.library import GaitLibrary
+from exotools.gait.library_file import (
     MAX_VELOCITY_M_S,
-    GaitLibrary,
     GaitLibraryError,
     check_contact,
     gait_from_json,

@@ -16,7 +16,7 @@ from typing import Any, Literal
 
 from exotools.constants import JOINT_ROLES
 from exotools.errors import ExotoolsError
-from exotools.gait.library import MAX_DOMAIN_DURATION_S
+from exotools.gait.library_file import MAX_DOMAIN_DURATION_S
 from exotools.joint_roles import PerJointRole
 from exotools.typed_config import as_table, build, key_path, merge, read_toml, require
 

@@ -14,7 +14,8 @@ import pytest
 import gait_opt.library_build as library_build
 from exotools.cli.main import main
 from exotools.errors import ExotoolsError
-from exotools.gait.library import MAX_FILE_BYTES, GaitLibrary, GaitLibraryError
+from exotools.gait.library import GaitLibrary
+from exotools.gait.library_file import MAX_FILE_BYTES, GaitLibraryError
 from exotools.model.selection import exoskeleton
 from gait_opt.gait_solve import GaitOutcome, trajectory_of
 from gait_opt.library_build import MAX_GAITS, new_library

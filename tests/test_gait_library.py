@@ -11,13 +11,9 @@ import numpy as np
 import pytest
 
 from exotools.gait.check import check_library
-from exotools.gait.library import (
-    Domain,
-    Gait,
-    GaitLibrary,
-    GaitLibraryError,
-    VelocityClampedWarning,
-)
+from exotools.gait.gait_types import Domain, Gait
+from exotools.gait.library import GaitLibrary, VelocityClampedWarning
+from exotools.gait.library_file import GaitLibraryError
 from exotools.gait.retiming import Retimer
 from exotools.model.selection import exoskeleton
 from gait_opt.library_build import new_library, parse_velocities
@@ -322,7 +318,7 @@ def test_gait_plot_and_show_on_an_empty_library_say_so(library, tmp_path, comman
 
 def test_the_file_format_name_and_version_stay_what_files_on_disk_carry():
     """Renaming the format (e.g. along with a module move) would orphan every saved library."""
-    from exotools.gait.library import FORMAT, VERSION
+    from exotools.gait.library_file import FORMAT, VERSION
 
     assert (FORMAT, VERSION) == ("exotools.gait_library", 1)
 

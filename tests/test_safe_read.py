@@ -9,7 +9,8 @@ import shutil
 import pytest
 
 from exotools.errors import ExotoolsError
-from exotools.gait.library import GaitLibrary, GaitLibraryError
+from exotools.gait.library import GaitLibrary
+from exotools.gait.library_file import GaitLibraryError
 from exotools.safe_read import read_regular
 from exotools.studies.report import write_report
 from exotools.typed_config import read_toml

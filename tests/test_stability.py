@@ -139,7 +139,8 @@ def _record(**changes) -> dict:
 
 
 def test_stability_records_are_checked_on_read(library_file, tmp_path):
-    from exotools.gait.library import GaitLibrary, GaitLibraryError
+    from exotools.gait.library import GaitLibrary
+    from exotools.gait.library_file import GaitLibraryError
     from exotools.gait.stability_record import check_record
 
     check_record(_record())

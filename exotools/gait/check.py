@@ -19,7 +19,8 @@ from exotools.constants import SIDES
 from exotools.gait.bezier import derivative_coefficients
 from exotools.gait.bezier import evaluate as bezier_evaluate
 from exotools.gait.cone import cone_violation
-from exotools.gait.library import Gait, GaitLibrary
+from exotools.gait.gait_types import Gait
+from exotools.gait.library import GaitLibrary
 from exotools.gait.library_model import library_model
 
 #: phases at which the curves are followed between the knots (as the independent checker does)

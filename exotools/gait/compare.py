@@ -8,7 +8,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from exotools.gait.library import Gait, GaitLibrary
+from exotools.gait.gait_types import Gait
+from exotools.gait.library import GaitLibrary
 
 #: the quantities compared per gait: (name, unit, the arrays of a gait)
 QUANTITIES = (

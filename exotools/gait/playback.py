@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 
 from exotools.gait.bezier import evaluate
-from exotools.gait.library import Gait
+from exotools.gait.gait_types import Gait
 
 
 def sample_gait(model: pin.Model, gait: Gait, cycles: int = 3, rate_hz: float = 30.0):

@@ -16,7 +16,8 @@ from exotools.atomic import atomic_write_bytes
 from exotools.constants import JOINT_ROLES, SIDES
 from exotools.gait.bezier import evaluate
 from exotools.gait.check import LibraryChecker
-from exotools.gait.library import Gait, GaitLibrary
+from exotools.gait.gait_types import Gait
+from exotools.gait.library import GaitLibrary
 from exotools.gait.swing_profile import swing_ceiling, swing_floor
 
 

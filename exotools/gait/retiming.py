@@ -22,7 +22,9 @@ import numpy as np
 import pinocchio as pin
 
 from exotools.gait.check import LibraryChecker
-from exotools.gait.library import Domain, Gait, GaitLibrary, GaitLibraryError, GaitReference
+from exotools.gait.gait_types import Domain, Gait, GaitReference
+from exotools.gait.library import GaitLibrary
+from exotools.gait.library_file import GaitLibraryError
 
 LOCAL = pin.ReferenceFrame.LOCAL
 
