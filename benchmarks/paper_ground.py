@@ -24,8 +24,8 @@ import time
 import numpy as np
 
 from exotools.constants import GRAVITY
+from exotools.landing.contact_block import block_run
 from exotools.simulation.closed_loop import initial_state, run_simulation
-from exotools.simulation.contact_block import block_run
 from exotools.simulation.diagram import build_simulation
 from exotools.simulation.plant_config import load_plant
 from exotools.simulation.scenario import Scenario, resolve

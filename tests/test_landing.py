@@ -1,4 +1,4 @@
-"""The device's landing measured (exotools.simulation.landing, landing_probe), and the gait's
+"""The device's landing measured (exotools.landing.measures, exotools.landing.probe), and the gait's
 weight transfer planned (gait_opt's even transfer)."""
 
 from __future__ import annotations
@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from exotools.simulation.landing import (
+from exotools.landing.measures import (
     EDGE_TILT_RAD,
     edge_share,
     landings,
@@ -16,7 +16,7 @@ from exotools.simulation.landing import (
     stance_edges,
     unloaded_share,
 )
-from exotools.simulation.landing_probe import ground_landing
+from exotools.landing.probe import ground_landing
 from exotools.simulation.plant_config import load_plant
 from gait_opt.options import load_options
 from tests.conftest import run_exotools

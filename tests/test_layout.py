@@ -1,7 +1,7 @@
 """The import rules of the layout.
 
-The stages: model -> gait_opt -> gait library -> controllers/simulation -> stability and studies
--> CLI. A module never imports a stage after its own (`FORBIDDEN`); the base files
+The stages: model -> gait_opt -> gait library -> controllers/simulation -> stability, landing and
+studies -> CLI. A module never imports a stage after its own (`FORBIDDEN`); the base files
 (`exotools/*.py`: errors, typed configuration, paths, atomic writes, conventions) import no
 stage at all; the modules of one package import each other without a circle; and no module
 imports another package's private (`_name`) module or name. Every import counts, at module
@@ -23,6 +23,7 @@ STAGES = (
     "exotools.gait",
     "exotools.simulation",
     "exotools.stability",
+    "exotools.landing",
     "exotools.crosscheck",
     "exotools.studies",
     "exotools.cli",
@@ -35,6 +36,7 @@ FORBIDDEN = {
         "exotools.gait",
         "exotools.simulation",
         "exotools.stability",
+        "exotools.landing",
         "exotools.crosscheck",
         "exotools.studies",
         "exotools.cli",
@@ -44,6 +46,7 @@ FORBIDDEN = {
         "controllers",
         "exotools.simulation",
         "exotools.stability",
+        "exotools.landing",
         "exotools.crosscheck",
         "exotools.studies",
         "exotools.cli",
@@ -52,6 +55,7 @@ FORBIDDEN = {
         "controllers",
         "exotools.simulation",
         "exotools.stability",
+        "exotools.landing",
         "exotools.crosscheck",
         "exotools.studies",
         "exotools.cli",
@@ -60,6 +64,7 @@ FORBIDDEN = {
         "gait_opt",
         "exotools.simulation",
         "exotools.stability",
+        "exotools.landing",
         "exotools.crosscheck",
         "exotools.studies",
         "exotools.cli",
@@ -67,11 +72,25 @@ FORBIDDEN = {
     "exotools/simulation": (
         "gait_opt",
         "exotools.stability",
+        "exotools.landing",
         "exotools.crosscheck",
         "exotools.studies",
         "exotools.cli",
     ),
-    "exotools/stability": ("gait_opt", "exotools.crosscheck", "exotools.studies", "exotools.cli"),
+    "exotools/stability": (
+        "gait_opt",
+        "exotools.landing",
+        "exotools.crosscheck",
+        "exotools.studies",
+        "exotools.cli",
+    ),
+    "exotools/landing": (
+        "gait_opt",
+        "exotools.stability",
+        "exotools.crosscheck",
+        "exotools.studies",
+        "exotools.cli",
+    ),
     "exotools/crosscheck": ("gait_opt", "exotools.cli"),
     "exotools/studies": ("gait_opt", "exotools.cli"),
 }

@@ -156,7 +156,7 @@ def test_a_foot_light_body_rests_on_the_paper_ground_at_the_default_step():
     """The law acts explicitly over a plant step: a 3 kg block on four points (a foot) dropped
     from 1 mm settles on its weight at 1 ms (benchmarks/paper_ground.py measures the steps it
     holds: up to 2 ms)."""
-    from exotools.simulation.contact_block import block_run
+    from exotools.landing.contact_block import block_run
 
     corners = [(sx * 0.1375, sy * 0.0595, 0.0) for sx in (1, -1) for sy in (1, -1)]
     run = block_run(

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from exotools.constants import SIDES
-from exotools.simulation.contact_block import block_run
+from exotools.landing.contact_block import block_run
 from exotools.simulation.plant_config import PlantConfig
 
 

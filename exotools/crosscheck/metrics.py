@@ -8,8 +8,8 @@ import math
 
 import numpy as np
 
+from exotools.landing.measures import TOUCH_SHARE, settle_time
 from exotools.simulation.closed_loop import has_fallen
-from exotools.simulation.landing import TOUCH_SHARE, settle_time
 
 #: a sole is loaded (its slip counts) above this share of the weight
 LOADED_SHARE = 0.2

@@ -20,8 +20,8 @@ import pinocchio as pin
 from exotools.constants import GRAVITY, SIDES
 from exotools.gait.library_model import library_model
 from exotools.gait.retiming import Retimer
-from exotools.simulation.contact_block import block_run
-from exotools.simulation.landing import (
+from exotools.landing.contact_block import block_run
+from exotools.landing.measures import (
     clearance_over_stance,
     edge_share,
     landings,
