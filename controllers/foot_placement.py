@@ -20,7 +20,7 @@ During each single support the swing hip's offsets move from the values they hel
 ones along a smooth step, and in double support they are held, so the desired trajectories
 never jump. The regulator does not compute that blend at every tick: it publishes, per domain,
 an offset plan (the offsets at the domain's start and at its end, see
-`controllers.virtual_constraint.offset_plan`), and the controller blends it with its own
+`controllers.offset_plan`), and the controller blends it with its own
 phase. So the regulator's Python runs only at its sampling period (`sample_period_s`, coarser
 than the control tick): it samples the velocity and, when it sees a new domain, does
 the step's work and publishes the new plan. The stance hip either keeps its offset
@@ -46,13 +46,8 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from controllers import foot_placement_law as law
 from controllers.config import FootPlacementConfig
-from controllers.virtual_constraint import (
-    Phase,
-    constant_plan,
-    offset_plan,
-    plan_applies,
-    plan_offsets,
-)
+from controllers.offset_plan import constant_plan, offset_plan, plan_applies, plan_offsets
+from controllers.virtual_constraint import Phase
 from exotools.constants import SIDES, smoothstep
 
 #: Hip offsets of both legs: sagittal (x) and frontal (y, positive moves the sole to the left).

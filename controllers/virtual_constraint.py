@@ -23,7 +23,8 @@ from controllers.domain_schedule import (
     Mode,
     next_mode,
 )
-from exotools.constants import SIDES, smoothstep
+from controllers.offset_plan import plan_applies, plan_offsets
+from exotools.constants import SIDES
 from exotools.gait.bezier import BezierEvaluator, derivative_coefficients
 from exotools.gait.gait_types import GaitReference
 from exotools.gait.library import GaitLibrary, VelocityClampedWarning
@@ -33,31 +34,6 @@ from exotools.gait.retiming import Retimer
 #: (+1 left, −1 right, 0 none), and the τ at which the previous domain ended (1 on the clock,
 #: less at an early touchdown).
 Phase = namedview("Phase", ["domain", "tau", "steps", "swing", "end_tau"])
-
-
-# An offset plan, what the `offset_plan` input carries: [domain, steps, δq at the domain's
-# start (n), δq at its end (n)]. The controller blends the two along smoothstep(τ) while it is
-# in that domain after that many single supports; domain −1 plans every domain (constant δq).
-def offset_plan(domain: float, steps: float, start, end) -> np.ndarray:
-    """The plan of one domain: δq from `start` to `end` over it."""
-    return np.concatenate([[domain, steps], start, end])
-
-
-def constant_plan(offsets) -> np.ndarray:
-    """A plan that holds `offsets` in every domain."""
-    return offset_plan(-1.0, -1.0, offsets, offsets)
-
-
-def plan_applies(plan: np.ndarray, domain: float, steps: float) -> bool:
-    """Whether `plan` is the plan of that domain after that many single supports."""
-    return plan[0] < 0.0 or (plan[0] == domain and plan[1] == steps)
-
-
-def plan_offsets(plan: np.ndarray, tau: float) -> np.ndarray:
-    """δq of `plan` at phase τ."""
-    n = (len(plan) - 2) // 2
-    start, end = plan[2 : 2 + n], plan[2 + n :]
-    return start + (end - start) * smoothstep(tau)
 
 
 _ZERO3 = np.zeros(3)

@@ -12,8 +12,9 @@ from pydrake.systems.analysis import Simulator
 from controllers.adaptive import AdaptiveRegulator
 from controllers.config import load_gains
 from controllers.foot_placement import FootPlacementRegulator, RegulatorInfo
+from controllers.offset_plan import constant_plan
 from controllers.velocity_command import VelocitySchedule
-from controllers.virtual_constraint import Phase, VirtualConstraintController, constant_plan
+from controllers.virtual_constraint import Phase, VirtualConstraintController
 from exotools.errors import ExotoolsError
 
 DT = 1e-3
@@ -172,7 +173,7 @@ def test_an_offset_plan_is_blended_in_its_domain_and_held_until_the_next_one(lib
     """A plan for domain 0 moves one joint's δq from 0 to 0.1 along the smooth step; in the
     next domain, with no plan for it yet, the controller holds where it got to; a plan for that
     domain (after one single support) then applies at once."""
-    from controllers.virtual_constraint import offset_plan
+    from controllers.offset_plan import offset_plan
 
     names = library.joint_names
     n, joint = len(names), names.index("left_hip_sagittal")

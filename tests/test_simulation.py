@@ -391,7 +391,7 @@ def test_fixed_joint_offsets_reach_the_controller_and_need_no_regulator(library_
         initial_state(library, 0.15),
     )
     context = sim.diagram.CreateDefaultContext()
-    from controllers.virtual_constraint import plan_offsets
+    from controllers.offset_plan import plan_offsets
 
     plan = sim.controller.offset_plan_port.Eval(sim.controller.GetMyContextFromRoot(context))
     assert plan[0] == -1.0  # one plan for every domain
@@ -410,7 +410,7 @@ def test_fixed_joint_offsets_reach_the_controller_and_need_no_regulator(library_
 def test_ramped_joint_offsets_add_to_the_lateral_regulators_plan(library_file, library):
     """Offsets ramped in over [2, 4] s, on top of the lateral regulator: nothing at 1 s, half
     at 3 s, all from 4 s on, in the plan of the domain in progress."""
-    from controllers.virtual_constraint import plan_offsets
+    from controllers.offset_plan import plan_offsets
 
     sim = build_simulation(
         user_run(

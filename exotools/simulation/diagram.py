@@ -26,10 +26,11 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from controllers.config import ControllerGains, SensorSettings, ServoConfig
 from controllers.foot_placement import FootPlacementRegulator
+from controllers.offset_plan import constant_plan
 from controllers.push import pelvis_push_source
 from controllers.sensing import JointEncoders, PelvisTruth, SoleContactSensor, SoleNormalForces
 from controllers.velocity_command import VelocitySchedule
-from controllers.virtual_constraint import VirtualConstraintController, constant_plan
+from controllers.virtual_constraint import VirtualConstraintController
 from exotools.constants import GRAVITY, SIDES
 from exotools.conventions import StateConverter
 from exotools.gait.library import GaitLibrary
