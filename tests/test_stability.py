@@ -179,7 +179,7 @@ def test_stability_records_are_checked_on_read(library_file, tmp_path):
 def test_gait_stability_command_stores_check_prints_and_plots(tmp_path):
     from exotools.gait.library import GaitLibrary
     from exotools.gait.stability_record import SETTLED_RESIDUAL
-    from exotools.stability.publish import publish
+    from exotools.stability.publish import write_stability_folder
 
     out = tmp_path / "library.json"
     # the device does not walk the 0.15 m/s gait of the library before the gaits that carry its
@@ -222,7 +222,7 @@ def test_gait_stability_command_stores_check_prints_and_plots(tmp_path):
     assert check.stdout.count("stability:") == 2
     plot = run_exotools("gait", "plot", str(out), "--stability", "-o", str(tmp_path / "s.png"))
     assert plot.returncode == 0 and (tmp_path / "s.png").stat().st_size > 10_000
-    folder = publish(str(out), tmp_path / "published")
+    folder = write_stability_folder(str(out), tmp_path / "published")
     page = (folder / "stability.md").read_text()
     assert "fallen by" in page and "Not swept: the library has no gait at 0.1 m/s" in page
     assert abs(json.loads((folder / "stability.json").read_text())["validation"]["error"]) < 1e-4

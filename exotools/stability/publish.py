@@ -130,7 +130,7 @@ def stability_table(library) -> str:
     return "\n".join(lines) + "\n"
 
 
-def publish(library_path: str, folder: str | Path) -> Path:
+def write_stability_folder(library_path: str, folder: str | Path) -> Path:
     """Write the records, their table and their figure into `folder`."""
     from exotools.atomic_folder import check_apart, check_replaceable, staging_folder, swap_in
     from exotools.gait.library import GaitLibrary
@@ -197,7 +197,7 @@ def main(argv: list[str] | None = None) -> int:
         print(__doc__, file=sys.stderr)
         return 2
     try:
-        print(f"wrote {publish(args[0], args[1])}")
+        print(f"wrote {write_stability_folder(args[0], args[1])}")
     except ExotoolsError as e:  # one line, as the exotools command gives it
         print(f"error: {e}", file=sys.stderr)
         return 2
