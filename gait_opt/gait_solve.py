@@ -13,6 +13,7 @@ from exotools.errors import ExotoolsError
 from exotools.gait.check import LibraryChecker, bezier_between, tracked_rate_gaps
 from exotools.gait.gait_types import Domain, Gait
 from exotools.gait.library import GaitLibrary
+from exotools.gait.library_file import SoleContact
 from gait_opt.initial_guess import StepOutOfReachError, initial_guess
 from gait_opt.options import GaitOptions, gait_options
 from gait_opt.solver import SolveReport, solve
@@ -43,15 +44,10 @@ class GaitOutcome:
         )
 
 
-def contact_model(model: pin.Model, library_contact: dict) -> ContactModel:
+def contact_model(model: pin.Model, contact: SoleContact) -> ContactModel:
     """The transcription's contact description from a library's `contact` record."""
-    frames = {s: model.getFrameId(library_contact["frames"][s]) for s in SIDES}
-    return ContactModel(
-        frames,
-        float(library_contact["sole_half_length"]),
-        float(library_contact["sole_half_width"]),
-        float(library_contact["friction"]),
-    )
+    frames = {s: model.getFrameId(contact.frames[s]) for s in SIDES}
+    return ContactModel(frames, contact.sole_half_length, contact.sole_half_width, contact.friction)
 
 
 def to_gait(traj: GaitTrajectory, report: SolveReport) -> tuple[Gait, float]:
@@ -80,7 +76,7 @@ def dynamics_backend(library: GaitLibrary, model: pin.Model, options: GaitOption
     if backend == "drake":
         from gait_opt.drake_dynamics import DrakeDynamics
 
-        frames = library.contact["frames"]
+        frames = library.contact.frames
         return DrakeDynamics(library.model["urdf"], model, dict(frames)).dynamics
     raise ExotoolsError(f"unknown dynamics backend {backend!r} (pinocchio or drake)")
 

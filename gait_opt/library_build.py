@@ -39,13 +39,13 @@ def new_library(model: ModelSelection, options: dict) -> GaitLibrary:
     that no build ends in a file that would not load.
     """
     try:
-        check_contact(model.contact)
+        contact = check_contact(model.contact)
     except GaitLibraryError as e:
         raise GaitLibraryError(f"{model.source or 'the model'}: {e}") from None
     return GaitLibrary(
         model=model.library_model,
         joint_names=list(load_pinocchio(model.urdf).names[2:]),
-        contact=model.contact,
+        contact=contact,
         options=options,
         created_by=f"exotools {__version__}, commit {commit_id()}",
     )

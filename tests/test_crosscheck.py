@@ -73,10 +73,10 @@ def test_the_request_carries_the_device_contact_points_and_drive_losses(library)
         assert np.allclose(xyz[:, 2], xyz[0, 2])
         assert len(set(np.round(xyz[:, 0], 6))) == 2
         assert sorted(np.round(xyz[:, 1], 6)) == sorted(np.round(-xyz[:, 1], 6))
-        width = 2 * library.contact["sole_half_width"]
+        width = 2 * library.contact.sole_half_width
         assert 0.8 * width < np.ptp(xyz[:, 1]) <= width  # inside the sole, inset by the spheres
     assert request["contact"]["stiffness_n_m"] == plant.contact.stiffness_n_m
-    assert request["contact"]["friction"] == library.contact["friction"]
+    assert request["contact"]["friction"] == library.contact.friction
     assert request["walk"]["drive"]["viscous_damping"] == [5.0] * 12
     assert "<visual" not in request["walk"]["urdf"]  # Jiminy draws nothing: no meshes
     assert len(request["walk"]["gaits"][0]["domains"]) == 4

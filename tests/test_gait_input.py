@@ -172,6 +172,16 @@ BAD_LIBRARIES = [
         ["'contact.frames.left'", "'left_toe'"],
     ),
     (
+        "contact_unknown_field",
+        lambda r: r["contact"].__setitem__("restitution", 0.5),
+        ["'contact.restitution' is not a contact field"],
+    ),
+    (
+        "contact_third_sole",
+        lambda r: r["contact"]["frames"].__setitem__("middle", "left_sole"),
+        ["'contact.frames' must name exactly left, right"],
+    ),
+    (
         "options_not_object",
         lambda r: r.__setitem__("options", [1]),
         ["'options' must be an object"],

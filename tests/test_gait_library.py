@@ -375,7 +375,7 @@ def test_the_library_model_maps_the_files_joints_and_weighs_the_embedded_model()
         range(6, m.nv)
     )
     for side, frame in own.sole_frames.items():
-        assert m.frames[frame].name == library.contact["frames"][side]
+        assert m.frames[frame].name == library.contact.frames[side]
     assert own.weight_n == pin.computeTotalMass(m) * GRAVITY and 1000 < own.weight_n < 2000
     corners = own.sole_corners
     assert np.allclose(np.abs(corners[:, :2]), [own.sole_half_length, own.sole_half_width])

@@ -66,7 +66,7 @@ def walk(scenario, log_period: float, plant_steps_per_control: int = 1) -> dict:
     model = load_pinocchio(resolved.urdf)
     converter = StateConverter(make_plant(resolved.urdf), model)
     data = model.createData()
-    frames = [model.getFrameId(resolved.library.contact["frames"][s]) for s in SIDES]
+    frames = [model.getFrameId(resolved.library.contact.frames[s]) for s in SIDES]
     base, base_velocity, sole_position, sole_velocity = [], [], [], []
     for row in x:
         q, v = converter.x_from_drake(row)

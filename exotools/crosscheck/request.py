@@ -115,7 +115,7 @@ def build_request(library, velocities: list[float], terms: CrossCheckTerms, plan
             "models": list(terms.contact.models),
             "stiffness_n_m": plant.contact.stiffness_n_m,
             "damping_n_s_m": plant.contact.damping_n_s_m,
-            "friction": float(library.contact["friction"]),
+            "friction": float(library.contact.friction),
             "transition_velocity_m_s": terms.contact.transition_velocity_m_s,
             "transition_eps_m": terms.contact.transition_eps_m,
         },
@@ -125,8 +125,8 @@ def build_request(library, velocities: list[float], terms: CrossCheckTerms, plan
         "block": as_table(terms.block),
         "landing": {
             "mass_kg": library_model(library).mass_kg,
-            "half_length_m": float(library.contact["sole_half_length"]),
-            "half_width_m": float(library.contact["sole_half_width"]),
+            "half_length_m": float(library.contact.sole_half_length),
+            "half_width_m": float(library.contact.sole_half_width),
             "speed_m_s": float(library.options["swing"]["max_impact_speed_m_s"]),
             "tilts_deg": list(terms.landing.tilts_deg),
             "duration_s": terms.landing.duration_s,
@@ -134,7 +134,7 @@ def build_request(library, velocities: list[float], terms: CrossCheckTerms, plan
         "walk": {
             "urdf": without_visuals(urdf),
             "joint_names": names,
-            "sole_frames": dict(library.contact["frames"]),
+            "sole_frames": dict(library.contact.frames),
             "contact_points": sole_contact_points(urdf),
             "drive": {
                 "viscous_damping": plant.joints.viscous_damping.for_joints(names).tolist(),

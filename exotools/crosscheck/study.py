@@ -110,7 +110,7 @@ def run_crosscheck(
 
     # the Drake side: the same block, the same sole, the same gaits
     runs = [dict(r, simulator=f"jiminy_{r['model']}") for r in index["runs"]]
-    friction = float(library.contact["friction"])
+    friction = float(library.contact.friction)
     paper = load_plant("paper-ground", paper_ground_terms(terms, friction))
     for simulator, ground in ((DRAKE, plant), (DRAKE_PAPER, paper)):
         for ratio in terms.block.push_ratios:

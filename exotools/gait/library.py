@@ -20,7 +20,14 @@ from typing import Any
 from exotools import __version__
 from exotools.atomic import atomic_write_text
 from exotools.gait.gait_types import Gait
-from exotools.gait.library_file import FORMAT, VERSION, GaitLibraryError, library_fields, read_json
+from exotools.gait.library_file import (
+    FORMAT,
+    VERSION,
+    GaitLibraryError,
+    SoleContact,
+    library_fields,
+    read_json,
+)
 
 #: the fields of a gait's `solver` record that measure the machine, not the gait: left out of
 #: the library's content hash
@@ -41,7 +48,7 @@ class GaitLibrary:
 
     model: dict
     joint_names: list[str]
-    contact: dict
+    contact: SoleContact
     options: dict
     gaits: list[Gait] = field(default_factory=list)
     created_by: str = f"exotools {__version__}"
@@ -110,7 +117,7 @@ class GaitLibrary:
             "version": VERSION,
             "model": self.model,
             "joint_names": list(self.joint_names),
-            "contact": self.contact,
+            "contact": self.contact.to_json(),
             "options": self.options,
             "gaits": [
                 {
@@ -133,7 +140,7 @@ class GaitLibrary:
             "content_sha256": self.content_sha256(),
             "model": self.model,
             "joint_names": list(self.joint_names),
-            "contact": self.contact,
+            "contact": self.contact.to_json(),
             "options": self.options,
             "gaits": [g.to_json() for g in self.gaits],
         }

@@ -10,6 +10,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -125,13 +126,12 @@ def library_fields(raw: Any) -> dict:
             "the embedded URDF has joints of more than one coordinate (only revolute and "
             "prismatic joints are supported)"
         )
-    contact = _record(raw, "contact")
-    check_contact(contact)
+    contact = check_contact(_record(raw, "contact"))
     for side in SIDES:
-        if not robot.existFrame(contact["frames"][side]):
+        if not robot.existFrame(contact.frames[side]):
             raise GaitLibraryError(
                 f"field 'contact.frames.{side}': the embedded URDF has no frame "
-                f"{contact['frames'][side]!r}"
+                f"{contact.frames[side]!r}"
             )
     options = _record(raw, "options", required=False)
     for name, record in (("model", model), ("options", options)):
@@ -166,17 +166,43 @@ def _non_finite_at(value, where: str) -> str | None:
     return None
 
 
-def check_contact(contact: dict) -> None:
-    """Validate a library's `contact` record: the sole frames and bounded positive sizes.
+@dataclass(frozen=True)
+class SoleContact:
+    """A library's `contact` record: each side's sole frame, the friction coefficient of the
+    gaits' wrench cone, and the flat sole's half length and half width (m)."""
 
-    Also used before a build, so that a library is never built that would not load.
-    """
-    _bounded(contact, "friction", 0.0, MAX_FRICTION, "contact")
-    for key in ("sole_half_length", "sole_half_width"):
+    frames: dict[str, str]  # side -> frame of the embedded URDF
+    friction: float
+    sole_half_length: float
+    sole_half_width: float
+
+    def to_json(self) -> dict:
+        """The record as the file holds it."""
+        return {
+            "frames": dict(self.frames),
+            "friction": self.friction,
+            "sole_half_length": self.sole_half_length,
+            "sole_half_width": self.sole_half_width,
+        }
+
+
+def check_contact(contact: dict) -> SoleContact:
+    """A library's `contact` record, checked: the sole frames and bounded positive sizes, and no
+    other field. Also used before a build, so that a library is never built that would not
+    load."""
+    unknown = sorted(set(contact) - {"frames", "friction", "sole_half_length", "sole_half_width"})
+    if unknown:
+        raise GaitLibraryError(f"field 'contact.{unknown[0]}' is not a contact field")
+    friction = _bounded(contact, "friction", 0.0, MAX_FRICTION, "contact")
+    half_length, half_width = (
         _bounded(contact, key, 0.0, MAX_SOLE_HALF_SIZE_M, "contact")
+        for key in ("sole_half_length", "sole_half_width")
+    )
     frames = _field(contact, "frames", dict, "contact")
-    for side in SIDES:
-        _field(frames, side, str, "contact.frames")
+    names = {side: _field(frames, side, str, "contact.frames") for side in SIDES}
+    if set(frames) != set(SIDES):
+        raise GaitLibraryError(f"field 'contact.frames' must name exactly {', '.join(SIDES)}")
+    return SoleContact(names, friction, half_length, half_width)
 
 
 #: what a URDF's mesh may be

@@ -50,9 +50,9 @@ def library_model(library: GaitLibrary) -> LibraryModel:
         model=model,
         q_index=np.array([model.joints[j].idx_q for j in ids]),
         v_index=np.array([model.joints[j].idx_v for j in ids]),
-        sole_frames={s: model.getFrameId(contact["frames"][s]) for s in SIDES},
-        sole_half_length=float(contact["sole_half_length"]),
-        sole_half_width=float(contact["sole_half_width"]),
-        friction=float(contact["friction"]),
+        sole_frames={s: model.getFrameId(contact.frames[s]) for s in SIDES},
+        sole_half_length=float(contact.sole_half_length),
+        sole_half_width=float(contact.sole_half_width),
+        friction=float(contact.friction),
         mass_kg=float(pin.computeTotalMass(model)),
     )

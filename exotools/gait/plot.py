@@ -42,7 +42,7 @@ def plot_gait(library: GaitLibrary, gait: Gait, path: Path) -> None:
     checker = LibraryChecker(library)  # the embedded model and its column order
     names = library.joint_names
     effort = checker.model.effortLimit[checker.vi]
-    X, Y = library.contact["sole_half_length"], library.contact["sole_half_width"]
+    X, Y = library.contact.sole_half_length, library.contact.sole_half_width
     fig, axes = plt.subplots(2, 3, figsize=(16, 8.5), constrained_layout=True)
     fig.suptitle(
         f"Gait at {gait.velocity:.3f} m/s: period {gait.period:.2f} s, "

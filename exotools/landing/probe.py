@@ -82,7 +82,7 @@ def probe_walk(scenario, warmup_steps: int = 2) -> dict:
     # the simulated model's kinematics, on a stand-alone plant of the same URDF (the same state
     # layout as the run's): no second diagram
     plant = make_plant(resolved.urdf)
-    frames = resolved.library.contact["frames"]
+    frames = resolved.library.contact.frames
     bodies = {s: plant.GetFrameByName(frames[s]).body() for s in SIDES}
     up = sole_up_vectors(plant, bodies, logs["plant_state"][1][start:])
     tilt = sole_tilts(up)

@@ -199,7 +199,7 @@ def add_plant(
     contact (exotools.simulation.device; each sole point's friction drawn from `seed`), and the
     ground. On the paper's ground the ground has no proximity geometry and the robot's lose
     their role: `sole_normal_forces` adds the ground that pushes."""
-    mu = float(library.contact["friction"])
+    mu = float(library.contact.friction)
     plant, scene_graph = AddMultibodyPlant(
         MultibodyPlantConfig(
             time_step=time_step, discrete_contact_approximation="sap", contact_model="point"
