@@ -26,7 +26,7 @@ from exotools.gait.library_file import (
     GaitLibraryError,
     SoleContact,
     library_fields,
-    read_json,
+    read_fields,
 )
 
 #: the fields of a gait's `solver` record that measure the machine, not the gait: left out of
@@ -153,25 +153,24 @@ class GaitLibrary:
     def load(cls, path: str | Path) -> GaitLibrary:
         """Read and validate a library file; any problem is a GaitLibraryError naming it
         (exotools.gait.library_file)."""
-        raw = read_json(path)
-        try:
-            return cls.from_json(raw)
-        except GaitLibraryError as e:
-            raise GaitLibraryError(f"{Path(path).name}: {e}") from None
+        return cls._from_fields(*read_fields(path))
 
     @classmethod
     def from_json(cls, raw: Any) -> GaitLibrary:
         """Validate and convert parsed JSON (exotools.gait.library_file.library_fields)."""
-        library = cls(**library_fields(raw))
+        return cls._from_fields(*library_fields(raw))
+
+    @classmethod
+    def _from_fields(cls, fields: dict, recorded: str | None) -> GaitLibrary:
+        library = cls(**fields)
         # the hash is always computed from the content (older files record none); a recorded
         # one that differs is a file edited after it was written
-        recorded = raw.get("content_sha256")
         if recorded is not None and recorded != library.content_sha256():
             warnings.warn(
                 f"the library records content_sha256 {str(recorded)[:12]}, but its content "
                 f"hashes to {library.content_sha256()[:12]} (edited after it was written?); "
                 "the content's hash is the one used",
                 EditedLibraryWarning,
-                stacklevel=2,
+                stacklevel=3,
             )
         return library

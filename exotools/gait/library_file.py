@@ -86,8 +86,18 @@ def read_json(path: str | Path) -> Any:
         ) from None
 
 
-def library_fields(raw: Any) -> dict:
-    """The checked fields of a parsed library (GaitLibrary's constructor arguments).
+def read_fields(path: str | Path) -> tuple[dict, str | None]:
+    """:func:`library_fields` of the library file at `path`; an error names the file."""
+    raw = read_json(path)
+    try:
+        return library_fields(raw)
+    except GaitLibraryError as e:
+        raise GaitLibraryError(f"{Path(path).name}: {e}") from None
+
+
+def library_fields(raw: Any) -> tuple[dict, str | None]:
+    """The checked fields of a parsed library (GaitLibrary's constructor arguments), and the
+    content hash it records (None in older files).
 
     Besides the format: every number must be finite and within the limits above, the joint
     names must be the embedded URDF's actuated joints (in Pinocchio's order), the sole frames
@@ -142,7 +152,7 @@ def library_fields(raw: Any) -> dict:
     vs = [g.velocity for g in gaits]
     if any(b <= a for a, b in itertools.pairwise(vs)):
         raise GaitLibraryError("gaits must be sorted by velocity, each velocity once")
-    return {
+    fields = {
         "model": model,
         "joint_names": list(joint_names),
         "contact": contact,
@@ -150,6 +160,7 @@ def library_fields(raw: Any) -> dict:
         "gaits": gaits,
         "created_by": str(raw.get("created_by", "")),
     }
+    return fields, raw.get("content_sha256")
 
 
 def _non_finite_at(value, where: str) -> str | None:
