@@ -15,6 +15,7 @@ from exotools.gait.gait_types import Domain, Gait
 from exotools.gait.library import GaitLibrary
 from exotools.gait.library_file import SoleContact
 from gait_opt.initial_guess import StepOutOfReachError, initial_guess
+from gait_opt.knot_functions import SoleGeometry
 from gait_opt.options import GaitOptions, gait_options
 from gait_opt.solver import SolveReport, solve
 from gait_opt.trajectory import DomainTrajectory, GaitTrajectory
@@ -81,6 +82,38 @@ def dynamics_backend(library: GaitLibrary, model: pin.Model, options: GaitOption
     raise ExotoolsError(f"unknown dynamics backend {backend!r} (pinocchio or drake)")
 
 
+def check_robust_model(library: GaitLibrary) -> None:
+    """Refuse a robust build of any model but the default patient's exoskeleton: the variants
+    are its variants, built as the simulation builds them."""
+    from exotools.model.params import nominal_spec
+    from exotools.model.urdf import build_urdf
+
+    if library.model.get("urdf") != build_urdf(nominal_spec()):
+        raise ExotoolsError(
+            "a robust library's variants are the default patient's exoskeleton's (as "
+            "`exotools simulate --pelvis-mass-delta ...` builds them): build it for that model, "
+            "without --robot or patient options"
+        )
+
+
+def ensemble_members(
+    library: GaitLibrary, model: pin.Model, contact: ContactModel, options: GaitOptions, robust
+) -> list:
+    """The robust library's variants (gait_opt.ensemble) of a library's `robust` options, or
+    none. Variants are the default patient's, so the library must be built for it."""
+    if robust is None:
+        return []
+    from gait_opt.ensemble import members, variant_specs
+
+    specs = variant_specs(robust)
+    check_robust_model(library)
+    soles = SoleGeometry(contact.frames, contact.half_length, contact.half_width)
+    return members(
+        model, soles, specs, contact.friction, contact.half_length, contact.half_width,
+        options.contact.zmp_margin_m,
+    )  # fmt: skip
+
+
 def solve_gait(
     library: GaitLibrary,
     model: pin.Model,
@@ -94,7 +127,8 @@ def solve_gait(
     The gait is kept only if the solver converged and the physical check passes.
     """
     start = time.perf_counter()
-    options, ipopt = gait_options(options)
+    robust = options.get("robust")
+    options, ipopt = gait_options({k: v for k, v in options.items() if k != "robust"})
     contact = contact_model(model, library.contact)
     try:
         guess = (
@@ -103,8 +137,15 @@ def solve_gait(
     except StepOutOfReachError as e:
         status = "infeasible" if e.shortest else "failed"
         return GaitOutcome(velocity, status, f"{e}; no gait stored", None, None, None, 0.0)
+    variants = ensemble_members(library, model, contact, options, robust)
     problem = GaitProblem(
-        model, contact, options, velocity, guess, dynamics_backend(library, model, options)
+        model,
+        contact,
+        options,
+        velocity,
+        guess,
+        dynamics_backend(library, model, options),
+        variants,
     )
     report = solve(problem.prog, options.solver, ipopt)
     traj = problem.trajectory(report.x)
@@ -116,6 +157,8 @@ def solve_gait(
         message = f"{report.status}; no gait stored"
         return GaitOutcome(velocity, status, message, report, traj, None, elapsed)
     gait, between = to_gait(traj, report)
+    if problem.ensemble is not None:
+        gait.solver["robust"] = problem.ensemble.report(report.x)
     check = LibraryChecker(library).check(gait)
     if not check.ok:
         message = "solver converged but the physical check fails: " + check.line().split("  ", 1)[1]

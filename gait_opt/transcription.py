@@ -21,6 +21,7 @@ instance to its blocks, and adds the costs and the initial guess.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,6 +35,7 @@ from exotools.gait.cone import wrench_cone_matrix
 from exotools.gait.swing_profile import swing_ceiling, swing_floor
 from gait_opt import constraints as cf
 from gait_opt.drake_glue import block_evaluator, scalar_cost_evaluator
+from gait_opt.ensemble import Ensemble, Member
 from gait_opt.hybrid import CYCLE, transition
 from gait_opt.knot_functions import KnotFunctions, SoleGeometry
 from gait_opt.knot_layout import KnotLayout
@@ -68,8 +70,10 @@ class GaitProblem:
         velocity: float,
         reference: GaitTrajectory,
         dynamics: cf.DynamicsFunction | None = None,
+        variants: Sequence[Member] = (),
     ):
-        """Declare variables, constraints and costs."""
+        """Declare variables, constraints and costs; with `variants`, the robust library's
+        ensemble (gait_opt.ensemble) on the same motion."""
         self.model, self.contact, self.options = model, contact, options
         self.velocity = float(velocity)
         self.kf = KnotFunctions(
@@ -118,6 +122,7 @@ class GaitProblem:
         self._add_swing_and_torso()
         self._add_costs()
         self._set_initial_guess(reference)
+        self.ensemble = Ensemble(self, list(variants)) if variants else None
 
     def _mirror_if_symmetric(self) -> Mirror | None:
         """The left/right mirror, when the options ask for a half cycle and the model is its
@@ -153,7 +158,8 @@ class GaitProblem:
         binding.evaluator().set_description(f"{fn.name}[{index}]")
         binding.evaluator().SetGradientSparsityPattern(self._sparsity(fn, sizes))
 
-    def _bind_equal(self, fn: cf.GaitFunction, size: int, blocks, index) -> None:
+    def bind_equal(self, fn: cf.GaitFunction, size: int, blocks, index) -> None:
+        """Bind `fn`(blocks) = 0, named `fn.name[index]`."""
         self._bind(fn, np.zeros(size), np.zeros(size), blocks, index)
 
     def _sparsity(self, fn, sizes: list[int]) -> list[tuple[int, int]]:
@@ -182,7 +188,7 @@ class GaitProblem:
         )
 
     # ------------------------------------------------------------------ bounds
-    def _effort_reserve(self) -> np.ndarray:
+    def effort_reserve(self) -> np.ndarray:
         """Per actuated joint, the share of its limit `[effort]` keeps out of the plan."""
         return self.options.effort.for_joints(list(self.model.names[2:]))
 
@@ -214,7 +220,7 @@ class GaitProblem:
         vmax = model.velocityLimit[6:]
         for v in self.layout.v:
             prog.AddBoundingBoxConstraint(-vmax, vmax, v[6:])
-        effort = model.effortLimit[6:] * (1.0 - self._effort_reserve()) / self.u_scale
+        effort = model.effortLimit[6:] * (1.0 - self.effort_reserve()) / self.u_scale
         cone = self.cone()
         below = np.full(len(cone), -np.inf)
         for knot in self.layout.all_knots():
@@ -330,7 +336,7 @@ class GaitProblem:
                 self.u_scale,
             )
             blocks = [self.layout.dq[knot.config], self.layout.v[knot.velocity], knot.a, knot.u]
-            self._bind_equal(fn, self.nv, blocks + list(knot.w.values()), f"{knot.domain},{knot.k}")
+            self.bind_equal(fn, self.nv, blocks + list(knot.w.values()), f"{knot.domain},{knot.k}")
 
     # ------------------------------------------------------------------ stance soles
     def _add_stance(self) -> None:
@@ -354,14 +360,12 @@ class GaitProblem:
                     blocks = [dq, self.layout.anchor[ax : ax + 2]] + (
                         [self.layout.T] if shifted else []
                     )
-                    self._bind_equal(fn, 6, blocks, index + side)
+                    self.bind_equal(fn, 6, blocks, index + side)
                 key = (knot.config, knot.velocity, side)
                 if key not in done_vel and not periodic_image:
                     done_vel.add(key)
-                    self._bind_equal(
-                        cf.SoleVelocity(chart, self.kf, side), 6, [dq, v], index + side
-                    )
-                self._bind_equal(
+                    self.bind_equal(cf.SoleVelocity(chart, self.kf, side), 6, [dq, v], index + side)
+                self.bind_equal(
                     cf.SoleAcceleration(chart, self.kf, side), 6, [dq, v, knot.a], index + side
                 )
 
@@ -378,10 +382,10 @@ class GaitProblem:
                     dqs = [self.layout.dq[x.config] for x in (k0, kc, k1)]
                     vs = [self.layout.v[x.velocity] for x in (k0, kc, k1)]
                     fq = cf.HermiteSimpsonConfiguration(*charts, P)
-                    self._bind_equal(fq, 2 * self.nv, [*dqs, *vs, gq, h], f"{d},{k}")
+                    self.bind_equal(fq, 2 * self.nv, [*dqs, *vs, gq, h], f"{d},{k}")
                     fv = cf.HermiteSimpsonVelocity(P)
                     accelerations = [k0.a, kc.a, k1.a]
-                    self._bind_equal(fv, 2 * self.nv, [*vs, *accelerations, gv, h], f"{d},{k}")
+                    self.bind_equal(fv, 2 * self.nv, [*vs, *accelerations, gv, h], f"{d},{k}")
                     continue
                 k0, k1 = self.layout.knots[d][k], self.layout.knots[d][k + 1]
                 v0, v1 = self.layout.v[k0.velocity], self.layout.v[k1.velocity]
@@ -389,9 +393,9 @@ class GaitProblem:
                     self.layout.charts[k0.config], self.layout.charts[k1.config], P
                 )
                 blocks = [self.layout.dq[k0.config], self.layout.dq[k1.config], v0, v1, gq, h]
-                self._bind_equal(fq, self.nv, blocks, f"{d},{k}")
+                self.bind_equal(fq, self.nv, blocks, f"{d},{k}")
                 fv = cf.VelocityCollocation(P)
-                self._bind_equal(fv, self.nv, [v0, v1, k0.a, k1.a, gv, h], f"{d},{k}")
+                self.bind_equal(fv, self.nv, [v0, v1, k0.a, k1.a, gv, h], f"{d},{k}")
 
     # ------------------------------------------------------------------ switches
     def _add_transitions(self) -> None:
@@ -404,7 +408,7 @@ class GaitProblem:
             chart, dq = self.layout.charts[pre.config], self.layout.dq[pre.config]
             vm, vp = self.layout.v[pre.velocity], self.layout.v[post.velocity]
             fn = cf.Impact(chart, self.kf, CYCLE[d + 1].stance, self.mass)
-            self._bind_equal(fn, self.nv, [dq, vm, vp, self.layout.impulse[d]], d)
+            self.bind_equal(fn, self.nv, [dq, vm, vp, self.layout.impulse[d]], d)
             self._bind(
                 cf.TouchdownSpeed(chart, self.kf, side),
                 [-swing.max_impact_speed_m_s],
@@ -416,7 +420,7 @@ class GaitProblem:
     def _add_periodicity(self) -> None:
         first, last = self.layout.knots[0][0].config, self.layout.knots[-1][-1].config
         fn = cf.Periodicity(self.layout.charts[first], self.layout.charts[last], self.velocity)
-        self._bind_equal(
+        self.bind_equal(
             fn, self.nv, [self.layout.dq[first], self.layout.dq[last], self.layout.T], "cycle"
         )
 
@@ -430,7 +434,7 @@ class GaitProblem:
             self.mirror,
         )
         blocks = [self.layout.dq[first.config], self.layout.dq[last.config], self.layout.T]
-        self._bind_equal(fn, self.nv, blocks, "half_cycle")
+        self.bind_equal(fn, self.nv, blocks, "half_cycle")
         A = np.hstack([self.mirror.tangent_matrix(), -np.eye(self.nv)])
         binding = self.prog.AddLinearEqualityConstraint(
             A,

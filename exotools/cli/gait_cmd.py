@@ -33,6 +33,14 @@ def register(subparsers) -> None:
     build.add_argument(
         "--options", metavar="TOML", help="optimization options (see gait_opt/defaults.toml)"
     )
+    build.add_argument(
+        "--robust",
+        nargs="?",
+        const="gait_opt/robust.toml",
+        metavar="TOML",
+        help="keep every gait feasible for each model variant of the file too (default "
+        "gait_opt/robust.toml: the paper's variants)",
+    )
     build.add_argument("-o", "--output", required=True, metavar="LIBRARY.json")
     build.set_defaults(run=run_build)
 
@@ -96,7 +104,16 @@ def _run_build(args: argparse.Namespace) -> int:
     choice = executor_choice_from(args)
     model = model_selection_from(args)
     options = load_options(args.options, base=model.gait_options, base_source=model.source)
+    if args.robust is not None:
+        from gait_opt.ensemble import ROBUST_FILE, load_robust
+
+        default = args.robust == "gait_opt/robust.toml"
+        options["robust"] = load_robust(ROBUST_FILE if default else args.robust)
     library = new_library(model, options)
+    if args.robust is not None:
+        from gait_opt.gait_solve import check_robust_model
+
+        check_robust_model(library)
     if output.exists():
         existing = GaitLibrary.load(output)
         reason = compatible(existing, library)
