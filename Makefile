@@ -23,7 +23,7 @@ ifeq ($(filter gait_opt/library_build.py,$(GAIT_SOURCES)),)
 $(error exotools/build_sources.py listed no gait build sources (is $(PYTHON) Python 3?))
 endif
 
-.PHONY: demo talos reproduce deficit beside stability falls jiminy crosscheck library lock browser test lint format install clean
+.PHONY: demo talos reproduce deficit beside stability falls robust jiminy crosscheck library lock browser test lint format install clean
 
 $(BIN)/.installed: pyproject.toml $(LOCK)
 	$(PYTHON) -c 'import sys; sys.exit("exotools needs Python 3.11 or newer" if sys.version_info < (3, 11) else 0)'
@@ -187,6 +187,19 @@ falls: install $(LIBRARY)
 		--jobs 2 -o $(FALLS)/library_margin.json
 	$(FALL_PROBE) $(FALLS)/library_margin.json --velocities 0.225,0.25 --duration 16 \
 		--out $(FALLS)/fast_speeds_margin
+
+# the robust library (gait_opt/robust.toml: every gait feasible for the paper's model variants
+# too; docs/gait_optimization.md, "The robust library"), then the survival studies on it, judged
+# against the same studies on $(LIBRARY) (results/landing_variants, results/landing_speeds)
+ROBUST_LIBRARY := results/library_robust.json
+robust: install
+	mkdir -p $(OUT)
+	$(BIN)/exotools gait build $(LIBRARY_ARGS) --robust --jobs 2 -o $(OUT)/library_robust.json
+	$(BIN)/exotools gait check $(OUT)/library_robust.json
+	cp $(OUT)/library_robust.json $(ROBUST_LIBRARY)
+	$(BIN)/exotools study run studies/robust_variants.toml --jobs 2 --out $(OUT)/robust_variants
+	$(BIN)/exotools study run studies/robust_speeds.toml --jobs 2 --out $(OUT)/robust_speeds
+	$(BIN)/exotools study publish $(OUT)/robust_variants $(OUT)/robust_speeds --results results
 
 # the browser tests open every HTML export in headless Chromium: as root (CI), install Debian's
 # package when it is missing; otherwise they skip, unless CI=true (then they fail)
