@@ -145,7 +145,10 @@ def test_stability_records_are_checked_on_read(library_file, tmp_path):
 
     check_record(_record())
     check_record({**_record(), "status": "falls", "fell_at_s": 3.6})
+    check_record(_record(status="wanders", residual=0.12, wander=0.3))
     for bad, message in (
+        (_record(status="wanders", residual=0.12), "'wander'"),
+        (_record(status="wanders", residual=1e-9, wander=0.3), "else it settled"),
         (_record(largest_modulus=0.4), "largest multiplier"),
         (_record(multipliers=[[float("nan"), 0.0], [0.1, 0.0]]), "finite"),
         (_record(coordinates=3), "one \\[re, im\\] per coordinate"),
@@ -201,11 +204,13 @@ def test_gait_stability_command_stores_check_prints_and_plots(tmp_path):
     assert done.returncode == 0, done.stderr
     assert "<- kept" in done.stdout  # the convergence check, printed
     records = GaitLibrary.load(out).gaits[0].stability
-    assert [(r["loop"]["plant"], r["status"]) for r in records] == [
-        ("device", "falls"),
-        ("rigid", "periodic"),
-    ]
+    assert [r["loop"]["plant"] for r in records] == ["device", "rigid"]
     periodic = records[1]
+    assert records[0]["status"] == "falls"
+    # "periodic" only when it settled; else "wanders", with the spread of its iterates
+    wanders = periodic["residual"] > SETTLED_RESIDUAL
+    assert periodic["status"] == ("wanders" if wanders else "periodic")
+    assert ("wander" in periodic) == wanders
     # each record names its plant by content too: the device's and the rigid plant's differ
     from exotools.stability.analysis import plant_sha256
 
@@ -217,7 +222,7 @@ def test_gait_stability_command_stores_check_prints_and_plots(tmp_path):
     assert len(periodic["decay"]["deviations"]) == 6  # the kick, then five strides
     # without a warm-up the loop is not yet on its orbit: the record and the line say which
     line = next(x for x in done.stdout.splitlines() if "rigid" in x)
-    assert ("NOT SETTLED" in line) == (periodic["residual"] > SETTLED_RESIDUAL)
+    assert ("WANDERS" in line) == wanders
     check = run_exotools("gait", "check", str(out))
     assert check.stdout.count("stability:") == 2
     plot = run_exotools("gait", "plot", str(out), "--stability", "-o", str(tmp_path / "s.png"))
@@ -245,6 +250,18 @@ def _store_records(library_file: str, regulator: str, count: int) -> None:
         velocity = library.velocities[k % len(library.velocities)]
         loop = {**_record()["loop"], "regulator": regulator}
         _store(library, Path(library_file), velocity, _record(loop=loop, commit=f"c{k}"))
+
+
+def test_an_older_unsettled_periodic_record_reads_as_wandering():
+    """Files written before the "wanders" status call an unsettled loop "periodic": its
+    residual decides how it is shown."""
+    from exotools.gait.stability_record import check_record, orbit_status
+
+    old = _record(residual=0.12)
+    check_record(old)  # still loads
+    assert orbit_status(old) == "wanders"
+    assert orbit_status(_record()) == "periodic"
+    assert orbit_status({**_record(), "status": "falls", "fell_at_s": 3.6}) == "falls"
 
 
 def test_two_stability_runs_on_one_library_keep_both_records(library_file, tmp_path):

@@ -145,7 +145,8 @@ def record_line(velocity: float, record: dict) -> str:
 
     stable = "stable" if record["largest_modulus"] < 1.0 else "UNSTABLE"
     if not settled(record):
-        stable = "NOT SETTLED on a fixed point"
+        wander = f", wander {record['wander']:.1e}" if "wander" in record else ""
+        stable = f"WANDERS, not settled on a fixed point{wander}"
     dropped = record["dropped_perturbations"]
     fell = f", strides fell at h = {', '.join(f'{h:g}' for h in dropped)}" if dropped else ""
     return (

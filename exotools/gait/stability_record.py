@@ -6,13 +6,15 @@
     {"loop": {"plant": "device", "plant_overrides": {}, "profile": "paper",
               "regulator": "none", "estimator": "ground-truth", "time_step_s": 0.001},
      "section": "mid double support after left touchdown",
-     "status": "periodic" | "falls",
+     "status": "periodic" | "wanders" | "falls",
      "fell_at_s": (status "falls") the time from the gait's orbit of the first section crossing
                   at which the loop is seen fallen (or the first that did not come), or the
                   time limit of the stride after the warm-up when that stride fell,
      "why": (status "falls", optional) which return fell,
      "coordinates": n, "multipliers": [[re, im], ...] largest modulus first,
      "largest_modulus": ..., "accuracy": ..., "perturbation": ..., "residual": ...,
+     "wander": (status "wanders") the spread of the return map's iterates from the point
+               the warm-up and Newton reached: max over coordinates of max − min (scaled),
      "dropped_perturbations": [sizes at which a perturbed stride fell, left out of the check],
      "decay": {"coordinate": "pelvis_vx", "kick": 0.05, "deviations": [...]},
      "commit": "...",
@@ -22,8 +24,10 @@
 `decay` follows a kick at the fixed point stride by stride: |z_k − z*| after each stride.
 
 A "falls" record has no multipliers: the loop leaves the orbit's neighbourhood before a
-stride's map can be taken. A "periodic" record whose residual exceeds SETTLED_RESIDUAL walks
-but did not settle on a period-one orbit (`settled`).
+stride's map can be taken. A "periodic" record has settled on a fixed point (residual at most
+SETTLED_RESIDUAL); a loop that walks without settling is "wanders", with the multipliers of the
+point reached and its wander. Files written before that status existed call such a record
+"periodic"; `orbit_status` reads them by their residual.
 """
 
 from __future__ import annotations
@@ -98,7 +102,7 @@ class StabilityRecord:
 
     loop: Loop
     section: str
-    status: Literal["periodic", "falls"]
+    status: Literal["periodic", "wanders", "falls"]
     commit: str
     plant_sha256: str | None = None
     fell_at_s: Annotated[float, Range(0.0, 1e6, unit="s")] | None = None
@@ -111,6 +115,7 @@ class StabilityRecord:
     residual: _Measure | None = None
     dropped_perturbations: tuple[_Size, ...] | None = None
     decay: Decay | None = None
+    wander: _Measure | None = None
 
     def check(self, where: str) -> None:
         """A SHA-256 in hex; a falls record has its time; a periodic one its multipliers, one
@@ -126,6 +131,12 @@ class StabilityRecord:
         for key in ("coordinates", "multipliers", "largest_modulus", "perturbation", "residual",
                     "dropped_perturbations", "decay"):  # fmt: skip
             require(getattr(self, key) is not None, f"missing key {key!r}")
+        if self.status == "wanders":
+            require(self.wander is not None, "missing key 'wander'")
+            require(
+                self.residual > SETTLED_RESIDUAL,
+                f"a 'wanders' record's residual exceeds {SETTLED_RESIDUAL:g} (else it settled)",
+            )
         require(
             1 <= self.coordinates <= MAX_COORDINATES,
             f"coordinates must be in [1, {MAX_COORDINATES}]",
@@ -155,7 +166,15 @@ def same_loop(a: dict, b: dict) -> bool:
     return a["loop"] == b["loop"]
 
 
+def orbit_status(record: dict) -> str:
+    """"periodic" (settled on a fixed point: residual ≤ SETTLED_RESIDUAL), "wanders" (walks
+    without settling: its multipliers are the Jacobian's where the warm-up and Newton left it)
+    or "falls"; an older file's unsettled "periodic" record is "wanders"."""
+    if record["status"] == "periodic" and record["residual"] > SETTLED_RESIDUAL:
+        return "wanders"
+    return record["status"]
+
+
 def settled(record: dict) -> bool:
-    """Whether a periodic record's loop settled on its fixed point (residual ≤ SETTLED_RESIDUAL):
-    otherwise its multipliers are the Jacobian's where the warm-up and Newton left it."""
-    return record["status"] == "periodic" and record["residual"] <= SETTLED_RESIDUAL
+    """Whether a record's loop settled on its fixed point (orbit_status "periodic")."""
+    return orbit_status(record) == "periodic"

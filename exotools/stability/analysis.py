@@ -14,6 +14,7 @@ import numpy as np
 
 from exotools.errors import ExotoolsError
 from exotools.executor import ExecutorChoice, run_all
+from exotools.gait.stability_record import SETTLED_RESIDUAL
 from exotools.stability.return_map import Linearization, ReturnFellError, linearize
 from exotools.stability.walking_map import (
     MAX_PERIODS_PER_STRIDE,
@@ -28,6 +29,8 @@ SECTION = "mid double support after left touchdown"
 #: stride, against the largest multiplier's prediction
 DECAY_KICK_M_S = 0.05
 DECAY_STRIDES = 5
+#: a loop that walks without settling: its wander is the spread of this many iterates
+WANDER_STRIDES = 6
 #: strides per case: enough to amortize building the loop in a worker (about 1 s)
 STRIDES_PER_CASE = 12
 
@@ -142,9 +145,10 @@ def linearize_gait(
         return {**record, "status": "falls", "fell_at_s": at, "why": str(e)}, None
     except ExotoolsError as e:
         raise ExotoolsError(f"{velocity:g} m/s: {e}") from None
+    settled = result.residual <= SETTLED_RESIDUAL
     record.update(
         decay=decay_check(loop, result.fixed_point),
-        status="periodic",
+        status="periodic" if settled else "wanders",
         coordinates=len(result.fixed_point),
         multipliers=[[float(m.real), float(m.imag)] for m in result.multipliers],
         largest_modulus=result.largest_modulus,
@@ -152,8 +156,23 @@ def linearize_gait(
         perturbation=result.perturbation,
         dropped_perturbations=list(result.dropped),
         residual=result.residual,
+        **({} if settled else {"wander": wander(loop, result.fixed_point)}),
     )
     return record, result
+
+
+def wander(loop: WalkingMap, start: np.ndarray) -> float:
+    """The spread of WANDER_STRIDES return-map iterates from `start` (with it): the largest
+    max − min over the coordinates, scaled as the perturbations are. Iterates stop at a
+    fall."""
+    iterates = [start]
+    for _ in range(WANDER_STRIDES):
+        z = loop.stride(iterates[-1])
+        if not np.all(np.isfinite(z)):
+            break
+        iterates.append(z)
+    spread = np.ptp(np.array(iterates), axis=0) / loop.scales
+    return float(np.max(spread))
 
 
 def decay_check(loop: WalkingMap, fixed_point: np.ndarray) -> dict:

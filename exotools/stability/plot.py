@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from exotools.errors import ExotoolsError
-from exotools.gait.stability_record import settled
+from exotools.gait.stability_record import orbit_status, settled
 
 #: where a loop that falls is drawn (above |λ| = 1, on the log axis)
 FALLS_AT = 3.0
@@ -45,7 +45,7 @@ def plot_stability(library, path: Path) -> None:
     for k, (label, rows) in enumerate(sorted(loops.items())):
         marker, color = markers[k % len(markers)], f"C{k}"
         periodic = [(v, r) for v, r in rows if settled(r)]
-        unsettled = [(v, r) for v, r in rows if r["status"] == "periodic" and not settled(r)]
+        unsettled = [(v, r) for v, r in rows if orbit_status(r) == "wanders"]
         falls = [v for v, r in rows if r["status"] == "falls"]
         left.plot([], [], marker=marker, color=color, label=label)
         if periodic:
@@ -98,7 +98,7 @@ def plot_stability(library, path: Path) -> None:
     )
     left.set_xlabel("gait velocity (m/s)")
     left.set_ylabel("largest |multiplier| per stride")
-    left.set_title("Return-map stability (×: falls; hollow: not settled on an orbit)", fontsize=10)
+    left.set_title("Return-map stability (×: falls; hollow: wanders, not settled)", fontsize=10)
     left.legend(fontsize=8)
     right.axhline(1.0, color="0.3", lw=1, ls="--")
     right.set_yscale("log")

@@ -33,8 +33,13 @@ def _cell(record: dict) -> str:
     ratio = f"; kick ratio {decay[1] / decay[0]:.1e}" if len(decay) > 1 else "; kick falls"
     from exotools.gait.stability_record import settled
 
-    unsettled = "" if settled(record) else f" (not settled: residual {record['residual']:.1e})"
-    return f"{record['largest_modulus']:.1e}{pm}{ratio}{unsettled}"
+    if settled(record):
+        return f"{record['largest_modulus']:.1e}{pm}{ratio}"
+    wander = f", wander {record['wander']:.1e}" if "wander" in record else ""
+    return (
+        f"wanders (residual {record['residual']:.1e}{wander}; at the point reached "
+        f"{record['largest_modulus']:.1e}{pm}{ratio})"
+    )
 
 
 #: the perturbation sizes of the validation (the test's)
