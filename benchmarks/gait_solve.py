@@ -12,6 +12,8 @@ Prints, measured in this run, each against its target (docs/gait_optimization.md
 - SNOPT per major iteration on the cold problem (capped);
 - two builds of the 0.15 m/s library, by `exotools gait build` and through the Python API:
   whether they share the content hash (tests/test_build_sources.py's `slow` test);
+- one gait at 0.15 m/s built plain and robust (gait_opt/robust.toml: the paper's five model
+  variants carried as well), alternating, with their ratio of solve time and of cost;
 - one coarse gait solved with either dynamics backend, Pinocchio's and Drake's
   MultibodyPlant<AutoDiffXd>: their differences (period, cost, knots) and wall times (the
   figure of tests/test_drake_dynamics.py's `slow` whole-gait test).
@@ -144,6 +146,34 @@ def solves(quick: bool) -> None:
     )
 
 
+def robust_against_nominal(quick: bool, pairs: int = 2) -> None:
+    """The robust gait's price: the same 0.15 m/s gait solved plain and with the ensemble of
+    gait_opt/robust.toml, alternating (`pairs` of each) so that a drift of the machine falls on
+    both; the ratio of the medians of wall time, and the costs."""
+    from gait_opt.ensemble import ROBUST_FILE, load_robust
+
+    options = load_options()
+    if quick:
+        options["transcription"].update(knots_single_support=6, knots_double_support=4)
+    robust = {**options, "robust": load_robust(ROBUST_FILE)}
+    times = {"plain": [], "robust": []}
+    outcome = {}
+    for _ in range(pairs):
+        for name, opts in (("plain", options), ("robust", robust)):
+            library = new_library(exoskeleton(nominal_spec()), opts)
+            model = load_pinocchio(library.model["urdf"])
+            outcome[name] = solve_gait(library, model, opts, 0.15)
+            times[name].append(outcome[name].wall_time_s)
+    plain, rob = (float(np.median(times[k])) for k in ("plain", "robust"))
+    print(f"plain gait:  {outcome['plain'].line()}")
+    print(f"robust gait: {outcome['robust'].line()}")
+    costs = [outcome[k].report.cost for k in ("plain", "robust")]
+    print(
+        f"robust / plain: wall time {rob / plain:.2f}x (medians {rob:.1f} and {plain:.1f} s over "
+        f"{pairs} each), cost {costs[1]:.4f} against {costs[0]:.4f} (+{costs[1] / costs[0] - 1:.1%})"
+    )
+
+
 def backends_agree() -> None:
     """The same coarse gait with either dynamics backend: both are exact, so IPOPT takes the
     same path up to round-off (what tests/test_drake_dynamics.py's slow test asserts)."""
@@ -234,6 +264,7 @@ def main() -> None:
         print("=== this tree ===", flush=True)
     dynamics_per_knot(200 if args.quick else 1000)
     solves(args.quick)
+    robust_against_nominal(args.quick)
     backends_agree()
     two_builds()
     if not args.no_library:
