@@ -27,27 +27,20 @@ import pinocchio as pin
 from exotools.constants import GRAVITY
 from exotools.errors import ExotoolsError
 from exotools.gait.cone import wrench_cone_matrix
+from exotools.model.variants import (
+    VariantSpec,
+    check_same_kinematics,
+    variant_model,
+    variant_specs,
+)
 from exotools.typed_config import require
 from gait_opt import constraints as cf
 from gait_opt.hybrid import transition
 from gait_opt.knot_functions import KnotFunctions, SoleGeometry
 
-#: the scenario keys a variant may set, as `exotools simulate` and the studies name them
-VARIANT_KEYS = ("patient_mass_kg", "pelvis_mass_delta_kg", "pelvis_com_offset_m")
 #: a wrench carrying less than this share of its model's weight has no centre of pressure
 #: worth reporting (a sole loading or unloading)
 LOADED_SHARE = 0.05
-#: how far two models' joint placements may differ and still share one motion (m, rad)
-SAME_KINEMATICS_TOLERANCE = 1e-12
-
-
-@dataclass(frozen=True)
-class VariantSpec:
-    """One member of the ensemble, as an options file names it."""
-
-    name: str
-    keys: dict[str, float]  # VARIANT_KEYS -> value
-    zmp_margin_m: float | None = None  # None: the options' own [contact] zmp_margin_m
 
 
 @dataclass
@@ -59,42 +52,6 @@ class Member:
     functions: KnotFunctions
     weight: float
     cone: np.ndarray
-
-
-def variant_specs(table: object) -> list[VariantSpec]:
-    """The `[robust]` table of a library's options, checked: a non-empty list `variants` of
-    {name, one or more VARIANT_KEYS, optional zmp_margin_m}, names distinct."""
-    where = "gait option [robust]"
-    require(isinstance(table, dict), f"{where} must be a table")
-    unknown = sorted(set(table) - {"variants"})
-    require(not unknown, f"{where}: unknown key {unknown[0] if unknown else ''!r}")
-    variants = table.get("variants")
-    require(
-        isinstance(variants, list) and variants and all(isinstance(v, dict) for v in variants),
-        f"{where}.variants must be a non-empty list of tables",
-    )
-    specs = []
-    for i, entry in enumerate(variants):
-        at = f"{where}.variants[{i}]"
-        name = entry.get("name")
-        require(isinstance(name, str) and name.strip(), f"{at}.name must be a non-empty string")
-        extra = sorted(set(entry) - {"name", "zmp_margin_m", *VARIANT_KEYS})
-        require(not extra, f"{at}: unknown key {extra[0] if extra else ''!r}")
-        keys = {k: entry[k] for k in VARIANT_KEYS if k in entry}
-        require(keys, f"{at} sets none of {', '.join(VARIANT_KEYS)}")
-        for key, value in [*keys.items(), ("zmp_margin_m", entry.get("zmp_margin_m", 0.0))]:
-            require(
-                isinstance(value, int | float)
-                and not isinstance(value, bool)
-                and np.isfinite(value),
-                f"{at}.{key} must be a finite number, not {value!r}",
-            )
-        margin = entry.get("zmp_margin_m")
-        require(margin is None or 0.0 <= margin <= 0.1, f"{at}.zmp_margin_m must be in [0, 0.1]")
-        specs.append(VariantSpec(name, {k: float(v) for k, v in keys.items()}, margin))
-    names = [s.name for s in specs]
-    require(len(set(names)) == len(names), f"{where}.variants: each name once")
-    return specs
 
 
 #: the paper's model variants (section IV-B), the default of `gait build --robust`
@@ -113,45 +70,6 @@ def load_robust(path: str | Path) -> dict:
     except ExotoolsError as e:
         raise ExotoolsError(f"robust variants file {str(path)!r}: {e}") from None
     return table["robust"]
-
-
-def variant_model(spec: VariantSpec) -> pin.Model:
-    """The variant's lumped exoskeleton, from the builder `exotools model build` and the
-    simulation use (the default patient with the variant's keys)."""
-    from exotools.model.loaders import load_pinocchio
-    from exotools.model.params import nominal_spec
-    from exotools.model.urdf import build_urdf
-
-    try:
-        return load_pinocchio(build_urdf(nominal_spec().with_options(**spec.keys)))
-    except ExotoolsError as e:
-        raise ExotoolsError(f"robust variant {spec.name!r}: {e}") from None
-
-
-def check_same_kinematics(nominal: pin.Model, model: pin.Model, name: str) -> None:
-    """Refuse a variant whose joints or frames differ from the nominal model's: one motion
-    must put both models' soles at the same places."""
-    same = (
-        nominal.njoints == model.njoints
-        and list(nominal.names) == list(model.names)
-        and all(
-            np.allclose(a.homogeneous, b.homogeneous, atol=SAME_KINEMATICS_TOLERANCE)
-            for a, b in zip(nominal.jointPlacements, model.jointPlacements, strict=True)
-        )
-        and nominal.nframes == model.nframes
-        and all(
-            fa.name == fb.name
-            and np.allclose(
-                fa.placement.homogeneous, fb.placement.homogeneous, atol=SAME_KINEMATICS_TOLERANCE
-            )
-            for fa, fb in zip(nominal.frames, model.frames, strict=True)
-        )
-    )
-    if not same:
-        raise ExotoolsError(
-            f"robust variant {name!r} moves a joint or a frame of the model: its gaits cannot "
-            "share one motion with the nominal model's (only inertial changes can)"
-        )
 
 
 def members(

@@ -1,7 +1,7 @@
 """The robust library's ensemble (gait_opt/ensemble.py): one coarse gait solved for the nominal
 model and the paper's variants at once is, at every single-support knot, within each
 variant's drive limits and wrench cone by that variant's own inverse dynamics (a unique
-solution there), computed here independently of the optimizer."""
+solution there), as the library checker computes it apart from the optimizer."""
 
 from __future__ import annotations
 
@@ -9,11 +9,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from exotools.gait.cone import cone_violation
+from exotools.gait.check import LibraryChecker
 from exotools.gait.library_model import library_model
 from exotools.model.params import nominal_spec
 from exotools.model.selection import exoskeleton
-from gait_opt.ensemble import ROBUST_FILE, load_robust, variant_model, variant_specs
+from exotools.model.variants import single_support_forces, variant_model, variant_specs
+from gait_opt.ensemble import ROBUST_FILE, load_robust
 from gait_opt.gait_solve import solve_gait
 from gait_opt.library_build import new_library
 from gait_opt.options import load_options
@@ -34,77 +35,46 @@ def robust_outcome():
     return library, outcome
 
 
-def _single_support_forces(model: pin.Model, frame: str, q, v, a):
-    """The unique joint torques and stance wrench (sole frame) that give `model` the
-    acceleration `a` at (q, v) in single support on `frame`."""
-    data = model.createData()
-    tau = pin.rnea(model, data, q, v, a)
-    pin.computeJointJacobians(model, data, q)
-    pin.updateFramePlacements(model, data)
-    J = pin.getFrameJacobian(model, data, model.getFrameId(frame), pin.LOCAL)
-    S = np.vstack([np.zeros((6, model.nv - 6)), np.eye(model.nv - 6)])
-    x = np.linalg.solve(np.hstack([S, J.T]), tau)
-    return x[: model.nv - 6], x[model.nv - 6 :]
-
-
 def test_every_variant_can_walk_the_shared_single_supports(robust_outcome):
+    """The checker (`gait check`) rebuilds each variant and solves its unique single-support
+    torques and wrench at every knot: all within its limits and its cone."""
     library, outcome = robust_outcome
-    specs = variant_specs(library.options["robust"])
-    margin = library.options["contact"]["zmp_margin_m"]
-    X, Y, mu = (
-        library.contact.sole_half_length - margin,
-        library.contact.sole_half_width - margin,
-        library.contact.friction / np.sqrt(2.0),
-    )
-    worst = {}
-    for spec in specs:
-        model = variant_model(spec)
-        weight = sum(i.mass for i in model.inertias) * 9.81
-        effort = model.effortLimit[6:]
-        shares, cone = [], []
-        for domain in outcome.gait.domains:
-            if len(domain.stance) != 1:
-                continue
-            frame = library.contact.frames[domain.stance[0]]
-            k = domain.knots
-            for q, v, a in zip(k["q"], k["v"], k["a"], strict=True):
-                u, w = _single_support_forces(model, frame, q, v, a)
-                shares.append(np.max(np.abs(u) / effort))
-                cone.append(cone_violation(w / weight, mu, X, Y))
-        worst[spec.name] = (max(shares), max(cone))
-    assert len(worst) == 5
-    for name, (share, violation) in worst.items():
-        assert share <= 1.0 + 1e-6, (name, share)
-        assert violation <= 1e-6, (name, violation)
-    # and the ensemble binds: some variant's centre of pressure sits on its margin
+    check = LibraryChecker(library).check(outcome.gait)
+    assert check.ok, check.line()
+    assert {"variant_cone", "variant_torque_limits"} <= set(check.worst)
     report = outcome.gait.solver["robust"]
-    assert set(report) == set(worst)
+    assert set(report) == {s.name for s in variant_specs(library.options["robust"])}
+    assert max(r["peak_effort_share"] for r in report.values()) <= 1.0
+    # the ensemble binds: some variant's centre of pressure sits on its margin
+    margin = library.options["contact"]["zmp_margin_m"]
     assert min(r["cop_to_edge_m"] for r in report.values()) == pytest.approx(margin, abs=1e-4)
 
 
-def test_the_nominal_single_supports_alone_do_not_carry_every_variant():
-    """The test above can fail: on the nominal build's own gait some variant leaves its cone
-    or its limits at a single-support knot (the constraint is not slack by construction)."""
+def test_the_plain_gait_does_not_carry_every_variant(robust_outcome):
+    """The check can fail: the plain build's gait, read as a robust library's, leaves some
+    variant's cone at a single-support knot."""
+    robust_library, _ = robust_outcome
     options = load_options(overrides=COARSE)
     library = new_library(exoskeleton(nominal_spec()), options)
     outcome = solve_gait(library, library_model(library).model, library.options, 0.15)
     assert outcome.gait is not None, outcome.line()
-    margin = options["contact"]["zmp_margin_m"]
-    X, Y = (library.contact.sole_half_length - margin, library.contact.sole_half_width - margin)
-    mu = library.contact.friction / np.sqrt(2.0)
-    violations = []
+    library.options["robust"] = robust_library.options["robust"]
+    check = LibraryChecker(library).check(outcome.gait)
+    assert not check.ok and set(check.failures) <= {"variant_cone", "variant_torque_limits"}
+
+
+def test_single_support_forces_solve_the_variants_dynamics():
+    rng = np.random.default_rng(0)
     for spec in variant_specs(load_robust(ROBUST_FILE)):
         model = variant_model(spec)
-        weight = sum(i.mass for i in model.inertias) * 9.81
-        for domain in outcome.gait.domains:
-            if len(domain.stance) != 1:
-                continue
-            frame = library.contact.frames[domain.stance[0]]
-            k = domain.knots
-            for q, v, a in zip(k["q"], k["v"], k["a"], strict=True):
-                _, w = _single_support_forces(model, frame, q, v, a)
-                violations.append(cone_violation(w / weight, mu, X, Y))
-    assert max(violations) > 1e-4
+        data = model.createData()
+        q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+        v, a = rng.normal(size=model.nv), rng.normal(size=model.nv)
+        frame = model.getFrameId("left_sole")
+        u, w = single_support_forces(model, data, frame, q, v, a)
+        J = pin.getFrameJacobian(model, data, frame, pin.LOCAL)
+        tau = pin.rnea(model, model.createData(), q, v, a)
+        assert np.allclose(np.concatenate([np.zeros(6), u]) + J.T @ w, tau, atol=1e-8)
 
 
 @pytest.mark.parametrize(

@@ -6,6 +6,12 @@ the swing clearance, the impact map, periodicity, the target velocity and the Be
 along the Bezier curves between the knots (what the controller tracks), the swing sole above
 the ground and the two soles apart, with the tolerances of `TOLERANCES` below. They are those of an independent
 checker the project was built against, so a library passes here exactly when it passes there.
+
+A robust library (its options hold `robust`: exotools.model.variants) is checked for each
+variant as well, where its forces are the motion's alone: at every single-support knot the
+variant's unique joint torques and stance wrench, from its own inverse dynamics, within its
+drive limits and its wrench cone less the CoP margin the library was built with (`variant_*`,
+this project's own checks: what a robust library promises beyond a plain one).
 """
 
 from __future__ import annotations
@@ -15,13 +21,19 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from exotools.constants import SIDES
+from exotools.constants import GRAVITY, SIDES
 from exotools.gait.bezier import derivative_coefficients
 from exotools.gait.bezier import evaluate as bezier_evaluate
 from exotools.gait.cone import cone_violation
 from exotools.gait.gait_types import Gait
 from exotools.gait.library import GaitLibrary
 from exotools.gait.library_model import library_model
+from exotools.model.variants import (
+    check_same_kinematics,
+    single_support_forces,
+    variant_model,
+    variant_specs,
+)
 
 #: phases at which the curves are followed between the knots (as the independent checker does)
 CURVE_SAMPLES = 60
@@ -52,6 +64,8 @@ TOLERANCES = {
     "velocity": 2e-3,  # m/s
     "period": 1e-6,  # s
     "time_grid": 1e-6,  # s
+    "variant_torque_limits": 1e-4,  # a robust library's variant: fraction of its effort limit
+    "variant_cone": 1e-3,  # a robust library's variant: violation / its weight
 }
 
 
@@ -100,6 +114,16 @@ class LibraryChecker:
         self.corners = own.sole_corners
         # the sole's rectangle, its corners in order around it
         self.outline = self.corners[[0, 2, 3, 1]]
+        self.variants = []  # (model, data, weight, margin) of each variant of a robust library
+        robust = library.options.get("robust")
+        for spec in [] if robust is None else variant_specs(robust):
+            model = variant_model(spec)
+            check_same_kinematics(self.model, model, spec.name)
+            weight = sum(i.mass for i in model.inertias) * GRAVITY
+            margin = spec.zmp_margin_m
+            if margin is None:
+                margin = float(library.options["contact"]["zmp_margin_m"])
+            self.variants.append((model, model.createData(), weight, margin))
 
     def q_pin(self, q: np.ndarray) -> np.ndarray:
         """A configuration from the file's column order into Pinocchio's."""
@@ -157,6 +181,8 @@ class LibraryChecker:
                 joints = q[7:]
                 rep.record("joint_limits", np.max(np.maximum(lo - joints, joints - hi) / (hi - lo)))
                 rep.record("torque_limits", np.max((np.abs(k["u"][i]) - effort) / effort))
+                if len(dom.stance) == 1:
+                    self._check_variants(rep, self.frames[dom.stance[0]], q, v, a)
             tau = (k["t"] - k["t"][0]) / dom.duration
             rep.record(
                 "bezier_fit", np.max(np.abs(bezier_evaluate(dom.bezier, tau) - k["q"][:, 7:]))
@@ -183,6 +209,16 @@ class LibraryChecker:
         rep.record("velocity", abs(stride / t_total - gait.velocity))
         rep.record("period", abs(t_total - gait.period))
         return rep
+
+    def _check_variants(self, rep: GaitCheck, frame: int, q, v, a) -> None:
+        """Each variant's unique single-support forces at one knot: within its limits, and in
+        its cone with the centre of pressure its margin inside the sole."""
+        for model, data, weight, margin in self.variants:
+            u, w = single_support_forces(model, data, frame, q, v, a)
+            effort = model.effortLimit[6:]
+            rep.record("variant_torque_limits", np.max((np.abs(u) - effort) / effort))
+            inside = cone_violation(w, self.mu, self.X - margin, self.Y - margin)
+            rep.record("variant_cone", inside / weight)
 
     def other_sole_on_curves(self, dom, tau: np.ndarray) -> list[np.ndarray]:
         """The other sole's rectangle (4 × 3, corners in order) at each phase τ of the

@@ -167,7 +167,7 @@ def same_loop(a: dict, b: dict) -> bool:
 
 
 def orbit_status(record: dict) -> str:
-    """"periodic" (settled on a fixed point: residual ≤ SETTLED_RESIDUAL), "wanders" (walks
+    """ "periodic" (settled on a fixed point: residual ≤ SETTLED_RESIDUAL), "wanders" (walks
     without settling: its multipliers are the Jacobian's where the warm-up and Newton left it)
     or "falls"; an older file's unsettled "periodic" record is "wanders"."""
     if record["status"] == "periodic" and record["residual"] > SETTLED_RESIDUAL:
