@@ -122,3 +122,20 @@ def test_the_variants_are_the_simulations_models():
     for spec in variant_specs(load_robust(ROBUST_FILE)):
         resolved = resolve(Scenario(library="results/library.json", velocity=0.15, **spec.keys))
         assert resolved.urdf == build_urdf(nominal_spec().with_options(**spec.keys))
+
+
+def test_gait_check_prints_each_variant(robust_outcome, tmp_path):
+    """`gait check` of a robust library: the checker's figures, then the plan's per variant;
+    a solver record's odd `robust` entry prints as unknown, not as a traceback."""
+    import copy
+
+    library, outcome = copy.deepcopy(robust_outcome)
+    library.add(outcome.gait)
+    path = library.save(tmp_path / "robust.json")
+    out = run_exotools("gait", "check", str(path))
+    assert out.returncode == 0, out.stderr
+    assert "variants: checked: peak torque" in out.stdout and "pelvis +30 kg:" in out.stdout
+    library.gaits[0].solver["robust"] = {"pelvis +30 kg": {"peak_effort_share": "high"}}
+    library.save(path)
+    out = run_exotools("gait", "check", str(path))
+    assert out.returncode == 0 and "pelvis +30 kg: ? of a limit" in out.stdout, out.stderr

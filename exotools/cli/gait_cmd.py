@@ -175,6 +175,8 @@ def run_check(args: argparse.Namespace) -> int:
     for gait, c in zip(library.gaits, checks, strict=True):
         print(c.line())
         print(f"     solver: {_solver_record(gait.solver)}")
+        if "variant_cone" in c.worst:
+            print(f"     variants: {_variants_line(gait.solver.get('robust'), c.worst)}")
         for record in gait.stability:
             print(f"     stability: {record_line(gait.velocity, record)}")
     passed = sum(c.ok for c in checks)
@@ -184,6 +186,31 @@ def run_check(args: argparse.Namespace) -> int:
         f"(velocities {vs[0]:.3f}..{vs[-1]:.3f} m/s)"
     )
     return 0 if passed == len(checks) else 1
+
+
+def _variants_line(report, worst: dict) -> str:
+    """A robust gait's variants: the checker's worst single-support figures, then the
+    optimizer's record per variant (peak share of a drive's limit, CoP to the sole's edge)."""
+
+    def number(value, fmt: str) -> str:
+        ok = isinstance(value, int | float) and not isinstance(value, bool)
+        return format(value, fmt) if ok else "?"
+
+    torque = worst.get("variant_torque_limits")
+    peak = 1.0 + torque if isinstance(torque, int | float) else None
+    line = (
+        f"checked: peak torque {number(peak, '.0%')} of a limit, cone "
+        f"{number(worst.get('variant_cone'), '.1e')} (at most 0: inside with the CoP margin)"
+    )
+    if isinstance(report, dict):
+        parts = [
+            f"{name}: {number(r.get('peak_effort_share'), '.0%')} of a limit, CoP "
+            f"{number(r.get('cop_to_edge_m'), '.4f')} m in"
+            for name, r in report.items()
+            if isinstance(r, dict)
+        ]
+        line += "; planned, " + "; ".join(parts)
+    return line
 
 
 def _solver_record(record: dict) -> str:
