@@ -8,6 +8,7 @@ unique joint torques and stance wrench that a single support on a flat sole asks
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -69,15 +70,21 @@ def variant_specs(table: object) -> list[VariantSpec]:
 
 def variant_model(spec: VariantSpec) -> pin.Model:
     """The variant's lumped exoskeleton, from the builder `exotools model build` and the
-    simulation use (the default patient with the variant's keys)."""
+    simulation use (the default patient with the variant's keys). Built once per process:
+    every gait of a build and its check ask for the same five (callers keep their own data)."""
+    try:
+        return _built_model(tuple(sorted(spec.keys.items())))
+    except ExotoolsError as e:
+        raise ExotoolsError(f"robust variant {spec.name!r}: {e}") from None
+
+
+@functools.lru_cache(maxsize=32)
+def _built_model(keys: tuple[tuple[str, float], ...]) -> pin.Model:
     from exotools.model.loaders import load_pinocchio
     from exotools.model.params import nominal_spec
     from exotools.model.urdf import build_urdf
 
-    try:
-        return load_pinocchio(build_urdf(nominal_spec().with_options(**spec.keys)))
-    except ExotoolsError as e:
-        raise ExotoolsError(f"robust variant {spec.name!r}: {e}") from None
+    return load_pinocchio(build_urdf(nominal_spec().with_options(**dict(keys))))
 
 
 def check_same_kinematics(nominal: pin.Model, model: pin.Model, name: str) -> None:
