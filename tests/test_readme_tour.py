@@ -80,6 +80,7 @@ def test_the_readme_tour_runs_as_written_with_small_sizes(tmp_path):
         "library.json",
         "gait.png",
         "gait.html",
+        "variants.png",
         "stability_library.json",
         "stability.png",
         "run/summary.json",

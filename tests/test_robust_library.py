@@ -139,3 +139,46 @@ def test_gait_check_prints_each_variant(robust_outcome, tmp_path):
     library.save(path)
     out = run_exotools("gait", "check", str(path))
     assert out.returncode == 0 and "pelvis +30 kg: ? of a limit" in out.stdout, out.stderr
+
+
+def test_variant_loads_agree_with_the_plan_and_the_stored_wrenches(robust_outcome):
+    """`gait variants`' numbers, from each model's own inverse dynamics, are the optimizer's:
+    per variant its least CoP distance to the edge and peak drive share match the solver's
+    record, and the nominal model's CoP is the stored wrenches' CoP."""
+    from exotools.gait.variant_loads import NOMINAL, single_support_loads
+
+    library, outcome = robust_outcome
+    specs = variant_specs(library.options["robust"])
+    loads = {load.name: load for load in single_support_loads(library, outcome.gait, specs)}
+    X, Y = library.contact.sole_half_length, library.contact.sole_half_width
+    report = outcome.gait.solver["robust"]
+    for name, planned in report.items():
+        # the plan's figures span double supports too: single support is at most as tight
+        assert np.min(loads[name].cop_to_edge(X, Y)) >= planned["cop_to_edge_m"] - 1e-5
+        assert np.max(loads[name].effort_share) <= planned["peak_effort_share"] + 1e-5
+    bound = min(np.min(loads[n].cop_to_edge(X, Y)) for n in report)
+    assert bound == pytest.approx(min(r["cop_to_edge_m"] for r in report.values()), abs=1e-4)
+    stored = []
+    for dom in outcome.gait.domains:
+        if len(dom.stance) == 1:
+            w = np.asarray(dom.knots["wrench"][dom.stance[0]])
+            stored += list(-w[:, 4] / w[:, 2])
+    assert np.allclose(loads[NOMINAL].cop_forward, stored, atol=1e-6)
+
+
+def test_gait_variants_compares_two_libraries(robust_outcome, tmp_path):
+    """The command prints every model of each library and draws them; an absent speed is one
+    error naming the stored ones, with no figure written."""
+    import copy
+
+    library, outcome = copy.deepcopy(robust_outcome)
+    library.add(outcome.gait)
+    path = library.save(tmp_path / "robust.json")
+    figure = tmp_path / "variants.png"
+    out = run_exotools("gait", "variants", "results/library.json", str(path),
+                       "--velocity", "0.15", "-o", str(figure))  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.count("pelvis COM +0.10 m") == 2 and figure.stat().st_size > 10_000
+    missing = tmp_path / "none.png"
+    out = run_exotools("gait", "variants", str(path), "--velocity", "0.3", "-o", str(missing))
+    assert out.returncode != 0 and "no gait at 0.3 m/s" in out.stderr and not missing.exists()

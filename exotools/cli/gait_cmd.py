@@ -77,6 +77,21 @@ def register(subparsers) -> None:
     plot.add_argument("-o", "--output", required=True, metavar="GAIT.png")
     plot.set_defaults(run=run_plot)
 
+    variants = sub.add_parser(
+        "variants",
+        help="what one gait asks of each model variant in single support: CoP and drive "
+        "shares, printed at the worst knot and drawn, for one or more libraries",
+    )
+    variants.add_argument("libraries", nargs="+", metavar="LIBRARY.json")
+    variants.add_argument("--velocity", type=float, required=True, metavar="V")
+    variants.add_argument(
+        "--variants",
+        metavar="TOML",
+        help="the models' [robust] file (default gait_opt/robust.toml: the paper's variants)",
+    )
+    variants.add_argument("-o", "--output", metavar="FIGURE.png", help="the figure (optional)")
+    variants.set_defaults(run=run_variants)
+
     from exotools.cli import gait_landing_cmd, gait_stability_cmd
 
     gait_stability_cmd.register(sub)
@@ -260,6 +275,46 @@ def run_show(args: argparse.Namespace) -> int:
     times, configs = sample_gait(load_pinocchio(urdf), gait, cycles=args.cycles)
     atomic_write_text(args.output, animation_html(urdf, times, configs))
     print(f"wrote {args.output}")
+    return 0
+
+
+def run_variants(args: argparse.Namespace) -> int:
+    """Each model's single-support CoP and drive shares on the same gait of each library."""
+    import numpy as np
+
+    from exotools.gait.library import GaitLibrary
+    from exotools.gait.plot import plot_variant_loads
+    from exotools.gait.variant_loads import single_support_loads
+    from exotools.model.variants import variant_specs
+    from gait_opt.ensemble import ROBUST_FILE, load_robust
+
+    if args.output is not None:
+        check_writable(args.output)
+        _check_figure_format(args.output)
+    specs = variant_specs(load_robust(args.variants or ROBUST_FILE))
+    rows, margins, sole = [], [], None
+    for path in args.libraries:
+        library = GaitLibrary.load(path)
+        size = (library.contact.sole_half_length, library.contact.sole_half_width)
+        if sole is not None and size != sole:
+            raise ExotoolsError(f"{path}: its sole is not the first library's; nothing to compare")
+        sole = size
+        loads = single_support_loads(library, _stored_gait(library, args.velocity), specs)
+        margin = float(library.options["contact"]["zmp_margin_m"])
+        print(f"{path}, {args.velocity:g} m/s (its CoP margin {margin:.4f} m):")
+        for load in loads:
+            edge = load.cop_to_edge(*size)
+            worst = int(np.argmin(edge))
+            print(
+                f"  {load.name:<20} CoP {edge[worst]:+.4f} m from the edge at τ "
+                f"{load.phase[worst]:.2f}; drives at most {np.max(load.effort_share):.0%} "
+                "of a limit"
+            )
+        rows.append((Path(path).stem, loads))
+        margins.append(margin)
+    if args.output is not None:
+        plot_variant_loads(rows, *sole, margins, Path(args.output))
+        print(f"wrote {args.output}")
     return 0
 
 

@@ -151,3 +151,49 @@ def _lowest_swing_corner(checker: LibraryChecker, domain, tau: np.ndarray) -> np
     """Height of the swing sole's lowest corner along a single support's Bezier curves, in
     the frame of the (flat) stance sole: what the clearance h_min bounds."""
     return np.array([np.min(p[:, 2]) for p in checker.other_sole_on_curves(domain, tau)])
+
+
+def plot_variant_loads(
+    libraries: list[tuple[str, list]], half_length: float, half_width: float, margins, path: Path
+) -> None:
+    """One row per library (label, its VariantLoads at one speed): the centre of pressure along
+    and across the stance sole, and the drives' peak share of their limits, per model, through
+    the single supports (solid: left stance, dotted: right). `margins[i]` is library i's CoP
+    margin, drawn inside the sole's edge."""
+    rows = len(libraries)
+    fig, axes = plt.subplots(rows, 3, figsize=(16, 3.6 * rows + 0.6), squeeze=False)
+    names = [load.name for load in libraries[0][1]]
+    colors = dict(zip(names, plt.cm.tab10(np.arange(len(names))), strict=True))
+    for row, ((label, loads), margin) in enumerate(zip(libraries, margins, strict=True)):
+        for col, (what, edge, title) in enumerate(
+            (
+                ("cop_forward", half_length, "CoP along the sole [m]"),
+                ("cop_outward", half_width, "CoP across the sole, + outward [m]"),
+                ("effort_share", None, "peak |u| / limit over the drives"),
+            )
+        ):
+            ax = axes[row, col]
+            for load in loads:
+                for side, style in (("left", "-"), ("right", ":")):
+                    on = load.stance == side
+                    ax.plot(
+                        load.phase[on],
+                        getattr(load, what)[on],
+                        style,
+                        color=colors[load.name],
+                        lw=1.3,
+                        label=load.name if side == "left" else None,
+                    )
+            if edge is None:
+                ax.axhline(1.0, color="k", lw=0.8)
+            else:
+                for sign in (-1, 1):
+                    ax.axhline(sign * edge, color="k", lw=1.2)
+                    ax.axhline(sign * (edge - margin), color="k", lw=0.8, ls="--")
+            ax.set(title=f"{label}: {title}", xlabel="phase τ of the single support")
+        axes[row, 0].legend(fontsize=7, ncol=2)
+    fig.suptitle(
+        "Each model's single support on the same motion (solid: sole edge, dashed: CoP margin)"
+    )
+    fig.tight_layout()
+    save_figure(fig, path)
