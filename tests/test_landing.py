@@ -205,3 +205,76 @@ def test_an_impact_spike_is_not_carrying_the_weight():
     force[spike, 1] = 0.9 * W
     (step,) = landings(t, phase, force, W)
     assert step.half_weight_s == pytest.approx(0.3, abs=1.5e-3)
+
+
+def _walks(*rows, start="orbit") -> dict:
+    """A landing record of walks (fell_at_s, settle_s_p95, frontal CoP shift p95)."""
+    walks = [
+        {"velocity": 0.1, "seed": i, "fell_at_s": fell, "settle_s_p95": settle,
+         "cop_shift_p95": {"sagittal_m": 0.0, "frontal_m": shift}}
+        for i, (fell, settle, shift) in enumerate(rows)
+    ]  # fmt: skip
+    return {"format": "exotools.landing", "library": "x", "start": start, "walks": walks}
+
+
+def test_requirements_follow_their_rules_on_the_walks_that_walked():
+    """Twice the longest settle rounded up to 0.05 s, the median sideways CoP shift rounded to
+    5 mm, even transfer when a sole bounces; a fallen walk does not count."""
+    from exotools.landing.requirements import derive_requirements
+
+    record = _walks((None, 0.201, 0.0412), (None, 0.12, 0.0448), (None, 0.05, 0.049),
+                    (7.0, 0.9, 0.2))  # fmt: skip
+    got = {r.key: r.value for r in derive_requirements(record, 0.6)}
+    assert got == {"double_support_duration_s": (0.45, 0.6), "zmp_margin_m": 0.045,
+                   "even_transfer": True}  # fmt: skip
+    # exactly on a step stays there; an upper bound below the derived lower one is raised
+    got = {r.key: r.value for r in derive_requirements(_walks((None, 0.25, 0.0)), 0.4)}
+    assert got == {"double_support_duration_s": (0.5, 0.5), "zmp_margin_m": 0.0,
+                   "even_transfer": True}  # fmt: skip
+    got = {r.key: r.value for r in derive_requirements(_walks((None, 0.0, 0.0)), 0.4)}
+    assert got["even_transfer"] is False
+
+
+@pytest.mark.parametrize(
+    "record,says",
+    [
+        (_walks((None, 0.2, 0.04), start="rest"), "from the orbit"),
+        (_walks((3.0, 0.2, 0.04)), "no walk of the landing record walked"),
+        (_walks((None, float("nan"), 0.04)), "settle_s_p95 must be a finite number"),
+        (_walks((None, 0.2, None)), "cop_shift_p95.frontal_m must be a finite number"),
+    ],
+)
+def test_requirements_refuse_what_the_rules_cannot_read(record, says):
+    from exotools.errors import ExotoolsError
+    from exotools.landing.requirements import derive_requirements
+
+    with pytest.raises(ExotoolsError, match=says):
+        derive_requirements(record, 0.6)
+
+
+def test_the_requirements_command_writes_an_options_file_the_build_reads(tmp_path, library_file):
+    """From a landing record of a library to a gait options file that load_options takes; a
+    record whose library has changed, or no record at all, is one error and writes nothing."""
+    import json
+
+    from exotools.gait.library import GaitLibrary
+
+    library = GaitLibrary.load(library_file)
+    record = _walks((None, 0.201, 0.0412), (None, 0.12, 0.0448))
+    record |= {"library": str(library_file), "library_content_sha256": library.content_sha256()}
+    path = tmp_path / "landing.json"
+    path.write_text(json.dumps(record))
+    out = tmp_path / "req.toml"
+    done = run_exotools("gait", "requirements", str(path), "-o", str(out))
+    assert done.returncode == 0, done.stderr
+    options = load_options(out)
+    upper = library.options["transcription"]["double_support_duration_s"][1]
+    assert options["transcription"]["double_support_duration_s"] == [0.45, max(upper, 0.45)]
+    assert options["contact"]["zmp_margin_m"] == 0.045 and "0.201 s" in out.read_text()
+    out.unlink()
+    path.write_text(json.dumps(record | {"library_content_sha256": "0" * 64}))
+    bad = run_exotools("gait", "requirements", str(path), "-o", str(out))
+    assert bad.returncode != 0 and "run gait landing again" in bad.stderr and not out.exists()
+    path.write_text('{"format": "exotools.gait_library"}')
+    bad = run_exotools("gait", "requirements", str(path), "-o", str(out))
+    assert bad.returncode != 0 and "not a gait landing results file" in bad.stderr

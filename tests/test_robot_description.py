@@ -146,6 +146,32 @@ def test_bad_description_names_the_key(tmp_path, edit, key):
     assert isinstance(info.value, ExotoolsError)
 
 
+def test_a_requirements_file_lays_its_options_in_and_enters_the_hash(tmp_path):
+    """`robot.requirements` names a gait options file: its keys join the description's own, a
+    key set in both is one error naming it, a bad value is the options' error naming the key,
+    and editing the file changes the hash a library records."""
+    plain = load_robot_description(_write(tmp_path, TALOS_TEXT))
+    text = TALOS_TEXT.replace("[robot]\n", '[robot]\nrequirements = "req.toml"\n')
+    (tmp_path / "req.toml").write_text("[contact]\nzmp_margin_m = 0.02\n")
+    desc = load_robot_description(_write(tmp_path, text))
+    assert desc.gait_options["contact"] == {"zmp_margin_m": 0.02}
+    assert desc.gait_options["swing"] == plain.gait_options["swing"]
+    options = load_options(base=desc.gait_options, base_source="robot.toml")
+    assert options["contact"]["zmp_margin_m"] == 0.02
+    (tmp_path / "req.toml").write_text("[contact]\nzmp_margin_m = 0.025\n")
+    assert load_robot_description(tmp_path / "robot.toml").sha256 != desc.sha256
+    (tmp_path / "req.toml").write_text("[swing]\nmin_height_peak_m = 0.04\n")
+    with pytest.raises(RobotDescriptionError, match=r"gait\.swing\.min_height_peak_m: also set"):
+        load_robot_description(tmp_path / "robot.toml")
+    (tmp_path / "req.toml").write_text("[contact]\nzmp_margin_m = -1\n")
+    bad = load_robot_description(tmp_path / "robot.toml")
+    with pytest.raises(ExotoolsError, match="zmp_margin_m"):
+        load_options(base=bad.gait_options, base_source="robot.toml")
+    (tmp_path / "req.toml").unlink()
+    with pytest.raises(RobotDescriptionError, match=r"robot\.requirements: no such file"):
+        load_robot_description(tmp_path / "robot.toml")
+
+
 def test_unreadable_description(tmp_path):
     with pytest.raises(RobotDescriptionError, match="not valid TOML"):
         load_robot_description(_write(tmp_path, "[robot\nname = 1"))

@@ -96,6 +96,7 @@ def register(subparsers) -> None:
 
     gait_stability_cmd.register(sub)
     gait_landing_cmd.register(sub)
+    gait_landing_cmd.register_requirements(sub)
 
 
 def run_build(args: argparse.Namespace) -> int:

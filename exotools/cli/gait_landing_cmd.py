@@ -36,6 +36,16 @@ def register(sub) -> None:
     variant.add_argument(
         "--push", action="append", default=[], metavar="T:DURATION:FX[,FY]", help="repeatable"
     )
+    variant.add_argument(
+        "--robot",
+        metavar="ROBOT.toml",
+        help="the robot description a robot's library was built from",
+    )
+    variant.add_argument(
+        "--profile",
+        metavar="NAME",
+        help="the controller profile (exotools simulate's; default paper)",
+    )
     landing.add_argument(
         "--beside",
         metavar="RESULTS.json",
@@ -59,6 +69,53 @@ def _numbers(text: str, kind, what: str) -> list:
     if not values:
         raise ExotoolsError(f"{what}: give at least one")
     return values
+
+
+def register_requirements(sub) -> None:
+    """Add `gait requirements` to the `gait` sub-commands."""
+    requirements = sub.add_parser(
+        "requirements",
+        help="a robot's double-support bound, CoP margin and weight transfer from its own "
+        "landings (a gait landing record from the orbit), as a gait options file",
+    )
+    requirements.add_argument("record", metavar="RESULTS.json", help="a gait landing results.json")
+    requirements.add_argument("-o", "--output", required=True, metavar="REQUIREMENTS.toml")
+    requirements.set_defaults(run=run_requirements)
+
+
+def run_requirements(args: argparse.Namespace) -> int:
+    """Derive the requirements from the record's walks that walked; the double support's upper
+    bound is the record's library's."""
+    from exotools.atomic import atomic_write_text, check_writable
+    from exotools.gait.library import GaitLibrary
+    from exotools.landing.requirements import derive_requirements, requirements_toml
+    from exotools.landing.study import is_landing_record
+    from exotools.safe_read import read_regular
+
+    output = check_writable(args.output)
+    try:
+        record = json.loads(read_regular(args.record, 256 << 20, "the landing record"))
+    except (ValueError, RecursionError):
+        record = None
+    if not is_landing_record(record):
+        raise ExotoolsError(f"{shown(args.record)}: not a gait landing results file")
+    library = GaitLibrary.load(record["library"])
+    recorded = record.get("library_content_sha256")
+    if recorded is not None and recorded != library.content_sha256():
+        raise ExotoolsError(
+            f"{record['library']} is no longer the library {shown(args.record)} walked "
+            "(its content hash differs): run gait landing again"
+        )
+    upper = library.options["transcription"]["double_support_duration_s"][1]
+    try:
+        found = derive_requirements(record, upper)
+    except ExotoolsError as e:
+        raise ExotoolsError(f"{shown(args.record)}: {e}") from None
+    atomic_write_text(output, requirements_toml(found, args.record, record))
+    for r in found:
+        print(f"[{r.section}] {r.key} = {r.value}: {r.reason}")
+    print(f"wrote {output}")
+    return 0
 
 
 def run_landing(args: argparse.Namespace) -> int:
@@ -121,6 +178,8 @@ def checked_inputs(args: argparse.Namespace) -> _Inputs:
             ("pelvis_mass_delta_kg", args.pelvis_mass_delta),
             ("pelvis_com_offset_m", args.pelvis_com_offset),
             ("pushes", tuple(args.push) if args.push else None),
+            ("robot", args.robot),
+            ("profile", args.profile),
         )
         if value is not None
     }

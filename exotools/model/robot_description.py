@@ -91,13 +91,15 @@ class RobotTable:
     urdf: str
     root_link: str = ""
     gains: str | None = None
+    requirements: str | None = None  # a gait options file of its landing requirements
 
     def check(self, where: str) -> None:
         """Names and paths are not empty."""
         _named(self.name, key_path(where, "name"))
         _named(self.urdf, key_path(where, "urdf"))
-        if self.gains is not None:
-            _named(self.gains, key_path(where, "gains"))
+        for key in ("gains", "requirements"):
+            if getattr(self, key) is not None:
+                _named(getattr(self, key), key_path(where, key))
 
 
 @dataclass(frozen=True)
@@ -199,6 +201,11 @@ def load_robot_description(path: str | Path) -> RobotDescription:
         gains_file = resolve_path(typed.robot.gains, base)
         if not gains_file.is_file():
             raise _fail(path, "robot.gains", _not_a_file(gains_file))
+    gait_options, requirements = typed.gait, b""
+    if typed.robot.requirements is not None:
+        gait_options, requirements = _with_requirements(
+            path, resolve_path(typed.robot.requirements, base), typed.gait
+        )
     sole = typed.sole
     return RobotDescription(
         path=path,
@@ -216,10 +223,45 @@ def load_robot_description(path: str | Path) -> RobotDescription:
             for role, t in typed.limits.items()
         },
         gains_file=gains_file,
-        gait_options=typed.gait,
+        gait_options=gait_options,
         urdf_source=source,
-        sha256=hashlib.sha256(hashlib.sha256(data).digest() + source).hexdigest(),
+        sha256=_description_sha256(data, requirements, source),
     )
+
+
+def _description_sha256(description: bytes, requirements: bytes, source: bytes) -> str:
+    """The hash a library records: the description's bytes, its requirements file's (when it
+    names one) and its source URDF's."""
+    parts = hashlib.sha256(description).digest()
+    if requirements:
+        parts += hashlib.sha256(requirements).digest()
+    return hashlib.sha256(parts + source).hexdigest()
+
+
+def _with_requirements(path: Path, file: Path, gait: dict) -> tuple[dict, bytes]:
+    """The description's gait options with its requirements file's tables laid in, and that
+    file's bytes. A key both set is an error: each fact has one home."""
+    from exotools.typed_config import read_toml_bytes
+
+    if not file.is_file():
+        raise _fail(path, "robot.requirements", _not_a_file(file))
+    try:
+        table, data = read_toml_bytes(file, "requirements file", RobotDescriptionError)
+    except RobotDescriptionError as e:
+        raise _fail(path, "robot.requirements", str(e)) from None
+    merged = {section: dict(keys) for section, keys in gait.items()}
+    for section, keys in table.items():
+        if not isinstance(keys, dict):
+            raise _fail(path, "robot.requirements", f"{section!r} must be a table")
+        both = sorted(set(keys) & set(merged.get(section, {})))
+        if both:
+            raise _fail(
+                path,
+                f"gait.{section}.{both[0]}",
+                f"also set by the requirements file {str(file)!r}: give it in one of them",
+            )
+        merged.setdefault(section, {}).update(keys)
+    return merged, data
 
 
 def _fail(path: Path, key: str, message: str) -> RobotDescriptionError:
