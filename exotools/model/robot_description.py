@@ -47,6 +47,9 @@ class RobotDescription:
     locked_positions: dict[str, float] = field(default_factory=dict)
     limits: dict[str, dict[str, float]] = field(default_factory=dict)
     gains_file: Path | None = None
+    #: the robot's simulated device (a plant file in models/plant.toml's layout); None: its
+    #: rigid model
+    plant_file: Path | None = None
     gait_options: dict = field(default_factory=dict)
     #: the source URDF's bytes, read once with the description
     urdf_source: bytes = b""
@@ -92,12 +95,13 @@ class RobotTable:
     root_link: str = ""
     gains: str | None = None
     requirements: str | None = None  # a gait options file of its landing requirements
+    plant: str | None = None  # its device, a plant file
 
     def check(self, where: str) -> None:
         """Names and paths are not empty."""
         _named(self.name, key_path(where, "name"))
         _named(self.urdf, key_path(where, "urdf"))
-        for key in ("gains", "requirements"):
+        for key in ("gains", "requirements", "plant"):
             if getattr(self, key) is not None:
                 _named(getattr(self, key), key_path(where, key))
 
@@ -201,6 +205,11 @@ def load_robot_description(path: str | Path) -> RobotDescription:
         gains_file = resolve_path(typed.robot.gains, base)
         if not gains_file.is_file():
             raise _fail(path, "robot.gains", _not_a_file(gains_file))
+    plant_file = None
+    if typed.robot.plant is not None:
+        plant_file = resolve_path(typed.robot.plant, base)
+        if not plant_file.is_file():
+            raise _fail(path, "robot.plant", _not_a_file(plant_file))
     gait_options, requirements = typed.gait, b""
     if typed.robot.requirements is not None:
         gait_options, requirements = _with_requirements(
@@ -223,6 +232,7 @@ def load_robot_description(path: str | Path) -> RobotDescription:
             for role, t in typed.limits.items()
         },
         gains_file=gains_file,
+        plant_file=plant_file,
         gait_options=gait_options,
         urdf_source=source,
         sha256=_description_sha256(data, requirements, source),

@@ -342,9 +342,14 @@ def run_gains(
 
 def device_of(s: Scenario) -> str:
     """The plant a scenario simulates: "device" is the exoskeleton's (models/plant.toml, its
-    drives and contact); a robot's own description names no device, so it runs on its rigid
-    model unless the scenario gives a plant file."""
-    return "rigid" if s.robot and s.plant == "device" else s.plant
+    drives and contact); a robot's is the plant file its description names (`robot.plant`),
+    else its rigid model. A scenario's own plant file goes first."""
+    if not (s.robot and s.plant == "device"):
+        return s.plant
+    from exotools.model.robot_description import load_robot_description
+
+    own = load_robot_description(s.robot).plant_file
+    return "rigid" if own is None else str(own)
 
 
 def _simulated_model(s: Scenario, library) -> tuple[str, dict]:
