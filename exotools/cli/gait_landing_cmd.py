@@ -170,6 +170,9 @@ def checked_inputs(args: argparse.Namespace) -> _Inputs:
             f"--figure-velocity {args.figure_velocity!r} is not one of the gaits probed "
             f"({', '.join(f'{v:g}' for v in velocities)} m/s)"
         )
+    from exotools.simulation.scenario import device_for
+
+    args.plant = device_for(args.robot, args.plant)  # a robot's "device" is its own
     plant = load_plant(args.plant)
     variant = {
         key: value

@@ -344,11 +344,16 @@ def device_of(s: Scenario) -> str:
     """The plant a scenario simulates: "device" is the exoskeleton's (models/plant.toml, its
     drives and contact); a robot's is the plant file its description names (`robot.plant`),
     else its rigid model. A scenario's own plant file goes first."""
-    if not (s.robot and s.plant == "device"):
-        return s.plant
+    return device_for(s.robot, s.plant)
+
+
+def device_for(robot: str | None, plant: str) -> str:
+    """:func:`device_of` for a robot description (None: the exoskeleton) and a plant name."""
+    if not (robot and plant == "device"):
+        return plant
     from exotools.model.robot_description import load_robot_description
 
-    own = load_robot_description(s.robot).plant_file
+    own = load_robot_description(robot).plant_file
     return "rigid" if own is None else str(own)
 
 
