@@ -23,7 +23,7 @@ ifeq ($(filter gait_opt/library_build.py,$(GAIT_SOURCES)),)
 $(error exotools/build_sources.py listed no gait build sources (is $(PYTHON) Python 3?))
 endif
 
-.PHONY: demo talos reproduce deficit beside stability falls robust jiminy crosscheck library lock browser test lint format install clean
+.PHONY: demo robot talos romeo requirements reproduce deficit beside stability falls robust jiminy crosscheck library lock browser test lint format install clean
 
 $(BIN)/.installed: pyproject.toml $(LOCK)
 	$(PYTHON) -c 'import sys; sys.exit("exotools needs Python 3.11 or newer" if sys.version_info < (3, 11) else 0)'
@@ -43,15 +43,36 @@ demo: install
 	$(BIN)/exotools simulate --library $(OUT)/demo_library.json --velocity 0.15 --duration 50 \
 		--regulator adaptive --estimator inekf --push 30:0.1:-200 --html --out $(OUT)/demo_run
 
-talos: install
+# any biped of models/ (docs/robots.md), ROBOT=talos by default: its library on its own landing
+# requirements (its description names them: robot.requirements) on the exoskeleton's grid,
+# checked and compared with the committed one, then a 50 s walk from rest at 0.15 m/s with the
+# paper's baseline controller; `make talos` and `make romeo` are this with ROBOT set
+ROBOT ?= talos
+ROBOT_FILE = models/$(ROBOT).toml
+ROBOT_LIBRARY = $(OUT)/$(ROBOT)_library.json
+robot: install
 	mkdir -p $(OUT)
-	$(BIN)/exotools model show --robot models/talos.toml -o $(OUT)/talos.html
-	$(BIN)/exotools gait build --robot models/talos.toml --velocities 0.05:0.25:0.05 --jobs 2 \
-		-o $(OUT)/talos_library.json
-	$(BIN)/exotools gait check $(OUT)/talos_library.json
-	$(BIN)/exotools simulate --robot models/talos.toml --library $(OUT)/talos_library.json \
-		--velocity 0.15 --duration 30 --regulator adaptive --profile extended --html \
-		--out $(OUT)/talos_walk
+	$(BIN)/exotools model show --robot $(ROBOT_FILE) -o $(OUT)/$(ROBOT).html
+	$(BIN)/exotools gait build --robot $(ROBOT_FILE) $(LIBRARY_ARGS) --jobs 2 -o $(ROBOT_LIBRARY)
+	$(BIN)/exotools gait check $(ROBOT_LIBRARY)
+	-$(BIN)/exotools gait compare $(ROBOT_LIBRARY) results/library_$(ROBOT).json
+	$(BIN)/exotools simulate --robot $(ROBOT_FILE) --library $(ROBOT_LIBRARY) --velocity 0.15 \
+		--duration 50 --regulator lateral --html --out $(OUT)/$(ROBOT)_walk
+
+talos romeo:
+	$(MAKE) robot ROBOT=$@
+
+# a robot's requirements re-derived on its committed library (docs/robots.md, "Requirements"):
+# its landings from the orbit, then the rules; the result beside the description's own file
+# (equal numbers: the requirements are a fixed point of their rules)
+requirements: install
+	$(BIN)/exotools gait landing results/library_$(ROBOT).json --robot $(ROBOT_FILE) \
+		--seeds 0,1,2 --start orbit --duration 16 --jobs 2 --out $(OUT)/landing_$(ROBOT)
+	$(BIN)/exotools gait requirements $(OUT)/landing_$(ROBOT)/results.json \
+		-o $(OUT)/$(ROBOT)_requirements.toml
+	$(BIN)/python -c 'import sys, tomllib; new, own = (tomllib.load(open(f, "rb")) for f in \
+		sys.argv[1:]); print("a fixed point" if new == own else f"moved: {new} against {own}")' \
+		$(OUT)/$(ROBOT)_requirements.toml models/$(ROBOT)_requirements.toml
 
 # the recipe's options as last asked for, in a file rewritten (so newer than the library) only
 # when they change; written as the makefile is read, so that `make -n` sees it too

@@ -27,8 +27,13 @@ from tests.conftest import TALOS_FILE, run_exotools
 from tests.test_gait_library import SHARED_CHECKER
 
 # the shipped description, with its gains file named absolutely so that copies work elsewhere
-TALOS_TEXT = TALOS_FILE.read_text().replace(
-    'gains = "talos_gains.toml"', f'gains = "{TALOS_FILE.with_name("talos_gains.toml")}"'
+TALOS_TEXT = (
+    TALOS_FILE.read_text()
+    .replace('gains = "talos_gains.toml"', f'gains = "{TALOS_FILE.with_name("talos_gains.toml")}"')
+    .replace(
+        'requirements = "talos_requirements.toml"',
+        f'requirements = "{TALOS_FILE.with_name("talos_requirements.toml")}"',
+    )
 )
 
 
@@ -152,7 +157,8 @@ def test_a_requirements_file_lays_its_options_in_and_enters_the_hash(tmp_path):
     key set in both is one error naming it, a bad value is the options' error naming the key,
     and editing the file changes the hash a library records."""
     plain = load_robot_description(_write(tmp_path, TALOS_TEXT))
-    text = TALOS_TEXT.replace("[robot]\n", '[robot]\nrequirements = "req.toml"\n')
+    assert plain.gait_options["contact"]["zmp_margin_m"] == 0.035  # Talos's own file
+    text = re.sub(r"requirements = .*\n", 'requirements = "req.toml"\n', TALOS_TEXT)
     (tmp_path / "req.toml").write_text("[contact]\nzmp_margin_m = 0.02\n")
     desc = load_robot_description(_write(tmp_path, text))
     assert desc.gait_options["contact"] == {"zmp_margin_m": 0.02}
