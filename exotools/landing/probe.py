@@ -70,7 +70,7 @@ def probe_walk(scenario, warmup_steps: int = 2) -> dict:
     result = run_simulation(resolved, log_period_s=LOG_PERIOD_S)
     logs = result.logs
     times, phase = logs["phase"]
-    force = logs["normal_force"][1]
+    force = logs["true_normal_force"][1]  # the ground's force, not the sensors' noisy reading
     weight = library_model(resolved.library).weight_n
     every = landings(times, phase, force, weight)
     # a run that falls sooner is measured from its second landing

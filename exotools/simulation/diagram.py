@@ -270,6 +270,7 @@ class _Sensors:
     encoders: JointEncoders
     truth: PelvisTruth
     contact: SoleContactSensor
+    true_normal_force: object  # the output port the force sensors read (left, right; N)
 
 
 def _add_sensors(
@@ -312,7 +313,7 @@ def _add_sensors(
             name, RandomSource(RandomDistribution.kGaussian, port.size(), dt)
         )
         builder.Connect(white.get_output_port(), port)
-    return _Sensors(encoders, truth, contact)
+    return _Sensors(encoders, truth, contact, true_normal_force)
 
 
 def _add_controller(
@@ -407,6 +408,7 @@ def _add_logs(builder, plant, sensors, controller, estimator, imu, regulator, co
         "desired_state": controller.desired_state_port,
         "command": command.get_output_port(),
         "normal_force": sensors.contact.normal_force_port,
+        "true_normal_force": sensors.true_normal_force,
         "contact": sensors.contact.contact_port,
     }
     if estimator is not None:
