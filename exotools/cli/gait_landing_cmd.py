@@ -46,6 +46,11 @@ def register(sub) -> None:
         metavar="NAME",
         help="the controller profile (exotools simulate's; default paper)",
     )
+    variant.add_argument(
+        "--gains-file",
+        metavar="TOML",
+        help="controller gains over the robot's own (exotools simulate's --gains-file)",
+    )
     landing.add_argument(
         "--beside",
         metavar="RESULTS.json",
@@ -183,6 +188,7 @@ def checked_inputs(args: argparse.Namespace) -> _Inputs:
             ("pushes", tuple(args.push) if args.push else None),
             ("robot", args.robot),
             ("profile", args.profile),
+            ("gains_file", args.gains_file),
         )
         if value is not None
     }
