@@ -47,9 +47,9 @@ def register(sub) -> None:
         help="the controller profile (exotools simulate's; default paper)",
     )
     variant.add_argument(
-        "--gains-file",
+        "--gains",
         metavar="TOML",
-        help="controller gains over the robot's own (exotools simulate's --gains-file)",
+        help="controller gains over the robot's own (exotools simulate's --gains)",
     )
     landing.add_argument(
         "--beside",
@@ -188,7 +188,7 @@ def checked_inputs(args: argparse.Namespace) -> _Inputs:
             ("pushes", tuple(args.push) if args.push else None),
             ("robot", args.robot),
             ("profile", args.profile),
-            ("gains_file", args.gains_file),
+            ("gains_file", args.gains),
         )
         if value is not None
     }
