@@ -88,7 +88,12 @@ def derive_requirements(record: dict, double_support_upper_s: float) -> list[Req
             "double_support_duration_s",
             (lower, upper),
             f"at least twice the longest settle, {settle:.3f} s (95th percentile, {n} walks "
-            f"that walked), rounded up to {DOUBLE_SUPPORT_STEP_S:g} s; the upper bound kept",
+            f"that walked), rounded up to {DOUBLE_SUPPORT_STEP_S:g} s; "
+            + (
+                "the upper bound kept"
+                if upper == float(double_support_upper_s)
+                else f"the upper bound, {double_support_upper_s:g} s, raised to it"
+            ),
         ),
         Requirement(
             "contact",
