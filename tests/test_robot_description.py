@@ -242,18 +242,21 @@ def test_talos_gait_passes_both_checkers(talos_library):
 
 
 def test_talos_walks_with_the_adaptive_regulator(talos_library, tmp_path):
-    """A short closed-loop run on the InEKF estimate; the 30 s walk is in docs/robots.md. Talos
-    walks with its torso-balance term, an addition of the `extended` profile: under the default
-    `paper` profile its gains file is refused by name."""
+    """A short closed-loop run on the InEKF estimate, the paper's controller (the default
+    `paper` profile: Talos's gains file adds no term); the 50 s walks are in docs/robots.md. A
+    gains file that adds the torso term is refused under that profile by name."""
+    torso = tmp_path / "torso.toml"
+    torso.write_text("[balance]\ntorso_gain = 1.5\n")
     paper = run_exotools(
         "simulate", "--robot", str(TALOS_FILE), "--library", str(talos_library),
-        "--velocity", "0.15", "--duration", "1", "--out", str(tmp_path / "run"),
+        "--velocity", "0.15", "--duration", "1", "--gains", str(torso),
+        "--out", str(tmp_path / "run"),
     )  # fmt: skip
     assert paper.returncode == 2 and "torso_gain" in paper.stderr and "extended" in paper.stderr
     out = run_exotools(
         "simulate", "--robot", str(TALOS_FILE), "--library", str(talos_library),
         "--velocity", "0.15", "--duration", "5", "--regulator", "adaptive",
-        "--profile", "extended", "--out", str(tmp_path / "run"),
+        "--out", str(tmp_path / "run"),
     )  # fmt: skip
     assert out.returncode == 0, out.stderr
     assert "did not fall" in out.stdout, out.stdout
@@ -319,3 +322,43 @@ def test_a_fifo_urdf_is_named_as_not_a_regular_file(tmp_path):
     text = re.sub(r'(?m)^urdf = ".*"$', f'urdf = "{fifo}"', TALOS_TEXT, count=1)
     with pytest.raises(ExotoolsError, match="is not a regular file"):
         load_robot_description(_write(tmp_path, text))
+
+
+ROMEO_FILE = TALOS_FILE.with_name("romeo.toml")
+#: a coarse grid, as the robust library's test solves on
+COARSE = {"transcription.knots_single_support": 6, "transcription.knots_double_support": 4}
+
+
+@pytest.fixture(scope="module")
+def romeo_library(tmp_path_factory):
+    """A coarse one-gait library of the second biped, Romeo, at 0.1 m/s, on its description's
+    own options and requirements."""
+    from exotools.model.selection import robot
+
+    romeo = robot(ROMEO_FILE)
+    path = tmp_path_factory.mktemp("romeo") / "romeo.json"
+    options = load_options(base=romeo.gait_options, overrides=COARSE)
+    results = build_library(new_library(romeo, options), [0.1], path)
+    assert results[0]["status"] == "solved", results[0]["line"]
+    return path
+
+
+def test_a_second_biped_builds_on_its_own_requirements_and_walks(romeo_library, tmp_path):
+    """Romeo, through the same commands as Talos: its gait passes the checker, carries its own
+    requirements (not the exoskeleton's), and walks 3 s from its orbit on its rigid model."""
+    library = GaitLibrary.load(romeo_library)
+    checks = check_library(library)
+    assert all(c.ok for c in checks), [c.line() for c in checks]
+    own = load_options(ROMEO_FILE.with_name("romeo_requirements.toml"))
+    for section, key in (
+        ("contact", "zmp_margin_m"),
+        ("transcription", "double_support_duration_s"),
+    ):
+        assert library.options[section][key] == own[section][key]
+    assert library.options["contact"]["zmp_margin_m"] != load_options()["contact"]["zmp_margin_m"]
+    out = run_exotools(
+        "simulate", "--robot", str(ROMEO_FILE), "--library", str(romeo_library),
+        "--velocity", "0.1", "--start", "orbit", "--duration", "3", "--regulator", "lateral",
+        "--out", str(tmp_path / "run"),
+    )  # fmt: skip
+    assert out.returncode == 0 and "did not fall" in out.stdout, out.stdout + out.stderr
