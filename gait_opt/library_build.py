@@ -143,6 +143,15 @@ def _outcome_message(outcome: GaitOutcome) -> dict:
     }
 
 
+def worker_payload(library: GaitLibrary) -> dict:
+    """The library a worker solves in, as JSON: its model and options, no gaits (the stored
+    ones go as seeds) and so no content hash, which a worker would read as an edited file's."""
+    payload = library.to_json()
+    payload["gaits"] = []
+    del payload["content_sha256"]
+    return payload
+
+
 def build_library(
     library: GaitLibrary,
     velocities: Sequence[float],
@@ -164,8 +173,7 @@ def build_library(
     ]
     seeds = {g.velocity: g.to_json() for g in library.gaits}
     results: list[dict] = []
-    payload = library.to_json()
-    payload["gaits"] = []
+    payload = worker_payload(library)
 
     def handle(message: dict) -> None:
         if any(math.isclose(r["velocity"], message["velocity"]) for r in results):

@@ -18,7 +18,7 @@ from exotools.gait.retiming import Retimer
 from exotools.model.selection import exoskeleton
 from gait_opt.library_build import new_library, parse_velocities
 from gait_opt.options import load_options
-from tests.conftest import run_exotools
+from tests.conftest import COMMITTED_LIBRARY, run_exotools
 
 SHARED_CHECKER = Path(__file__).resolve().parents[2] / "shared" / "tools" / "check_gait_library.py"
 COARSE_TOML = """
@@ -379,3 +379,17 @@ def test_the_library_model_maps_the_files_joints_and_weighs_the_embedded_model()
     assert own.weight_n == pin.computeTotalMass(m) * GRAVITY and 1000 < own.weight_n < 2000
     corners = own.sole_corners
     assert np.allclose(np.abs(corners[:, :2]), [own.sole_half_length, own.sole_half_width])
+
+
+def test_a_resumed_build_hands_its_workers_a_library_without_a_stale_hash():
+    """A build that resumes sends its workers the library without its gaits: it carries no
+    content hash of the gaits left out, which the worker's read would call an edited file."""
+    import warnings
+
+    from gait_opt.library_build import worker_payload
+
+    library = GaitLibrary.load(COMMITTED_LIBRARY)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        empty = GaitLibrary.from_json(worker_payload(library))
+    assert empty.gaits == [] and empty.options == library.options
