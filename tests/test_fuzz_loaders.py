@@ -179,6 +179,7 @@ def _robot(path):
 def _robot_base() -> dict:
     base = _base("models/talos.toml")
     base["robot"]["gains"] = str(ROOT / "models" / "talos_gains.toml")
+    base["robot"]["requirements"] = str(ROOT / "models" / "talos_requirements.toml")
     return base
 
 
