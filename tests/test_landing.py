@@ -277,4 +277,4 @@ def test_the_requirements_command_writes_an_options_file_the_build_reads(tmp_pat
     assert bad.returncode != 0 and "run gait landing again" in bad.stderr and not out.exists()
     path.write_text('{"format": "exotools.gait_library"}')
     bad = run_exotools("gait", "requirements", str(path), "-o", str(out))
-    assert bad.returncode != 0 and "not a gait landing results file" in bad.stderr
+    assert bad.returncode != 0 and "not a landing results file" in bad.stderr

@@ -4,7 +4,6 @@ time to take the weight. The flags become a checked exotools.landing.study.Landi
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 from typing import NamedTuple
@@ -94,16 +93,10 @@ def run_requirements(args: argparse.Namespace) -> int:
     from exotools.atomic import atomic_write_text, check_writable
     from exotools.gait.library import GaitLibrary
     from exotools.landing.requirements import derive_requirements, requirements_toml
-    from exotools.landing.study import is_landing_record
-    from exotools.safe_read import read_regular
+    from exotools.landing.study import read_landing_record
 
     output = check_writable(args.output)
-    try:
-        record = json.loads(read_regular(args.record, 256 << 20, "the landing record"))
-    except (ValueError, RecursionError):
-        record = None
-    if not is_landing_record(record):
-        raise ExotoolsError(f"{shown(args.record)}: not a gait landing results file")
+    record = read_landing_record(args.record, shown(args.record))
     library = GaitLibrary.load(record["library"])
     recorded = record.get("library_content_sha256")
     if recorded is not None and recorded != library.content_sha256():
@@ -148,7 +141,7 @@ def checked_inputs(args: argparse.Namespace) -> _Inputs:
     from exotools.landing.study import (
         LandingStudy,
         checked_variant,
-        is_landing_record,
+        read_landing_record,
         written_by_landing,
     )
     from exotools.simulation.plant_config import load_plant
@@ -195,14 +188,7 @@ def checked_inputs(args: argparse.Namespace) -> _Inputs:
     checked_variant(args.library, velocities[0], args.duration, variant)
     beside = None
     if args.beside:
-        from exotools.safe_read import read_regular
-
-        try:
-            beside = json.loads(read_regular(args.beside, 64 << 20, "--beside"))
-        except (ValueError, RecursionError):
-            beside = None
-        if not is_landing_record(beside):
-            raise ExotoolsError(f"--beside {shown(args.beside)}: not a landing results file")
+        beside = read_landing_record(args.beside, f"--beside {shown(args.beside)}")
     out = Path(args.out)
     check_writable_folder(out)
     check_own_folder(out, written_by_landing)

@@ -152,6 +152,22 @@ def written_by_landing(entry: Path) -> bool:
     return head.startswith(b"\x89PNG")
 
 
+def read_landing_record(path: str, where: str) -> dict:
+    """A `gait landing` results.json, read bounded and checked (:func:`is_landing_record`);
+    anything else is one error naming `where`."""
+    import json
+
+    from exotools.safe_read import read_regular
+
+    try:
+        record = json.loads(read_regular(path, 256 << 20, where))
+    except (ValueError, RecursionError):
+        record = None
+    if not is_landing_record(record):
+        raise ExotoolsError(f"{where}: not a landing results file")
+    return record
+
+
 def is_landing_record(record) -> bool:
     """Whether `record` is a `gait landing` results.json as loads.png reads it."""
 
