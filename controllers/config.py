@@ -62,9 +62,16 @@ class BalanceConfig:
 
 @dataclass(frozen=True)
 class SchedulingConfig:
-    """A single support ends at τ ≥ 1, or at swing touchdown after `early_touchdown_after_tau`."""
+    """A single support ends at τ ≥ 1, or at swing touchdown after `early_touchdown_after_tau`.
+
+    `carry_over_tau` > 0 keeps the joint reference continuous where the controller changes
+    domain or gait: the jump between the old reference's last value and the new one's first
+    is added to the new reference and faded out by τ = `carry_over_tau` (a cubic with zero
+    slope at both ends); 0, the paper's: the reference jumps to the new gait.
+    """
 
     early_touchdown_after_tau: float
+    carry_over_tau: float
 
     def check(self, where: str) -> None:
         """The early-touchdown phase is a phase."""
@@ -72,6 +79,7 @@ class SchedulingConfig:
             0.0 <= self.early_touchdown_after_tau <= 1.0,
             f"{where}.early_touchdown_after_tau must be in [0, 1]",
         )
+        require(0.0 <= self.carry_over_tau <= 1.0, f"{where}.carry_over_tau must be in [0, 1]")
 
 
 @dataclass(frozen=True)
@@ -362,21 +370,42 @@ ADDITIONS = {
     "knot-rate reference": ("pd", "rates", "curve"),
     "leakage": ("adaptive", "leakage", 0.0),
     "late lateral learning": ("adaptive", "lateral_learning_on_at_s", 0.0),
+    "reference carry-over": ("scheduling", "carry_over_tau", 0.0),
 }
 #: `paper`: the paper's controller and nothing else; `extended`: the gains as the files give them
 PROFILES = ("paper", "extended")
 
 
+def check_additions(profile: str, additions: tuple[str, ...] | list[str]) -> None:
+    """Named additions are known ones, each once, and only beside the `paper` profile (the
+    `extended` one has them all)."""
+    for name in additions:
+        require(name in ADDITIONS, f"unknown addition {name!r}; known: {sorted(ADDITIONS)}")
+    require(len(set(additions)) == len(additions), "an addition is named twice")
+    require(
+        not additions or profile == "paper",
+        "additions are switched on one by one beside the paper profile; the extended profile "
+        "has every one",
+    )
+
+
 def with_profile(
-    gains: ControllerGains, profile: str, *user_tables: dict | None
+    gains: ControllerGains,
+    profile: str,
+    *user_tables: dict | None,
+    additions: tuple[str, ...] = (),
 ) -> ControllerGains:
-    """The gains of `profile`: for `paper`, every addition off. An addition that a user's gains
-    file or override table (`user_tables`) switches on is an error under `paper`: an addition
-    is measured in its own `extended` study, never mixed into the paper's rows."""
+    """The gains of `profile`: for `paper`, every addition off but those named in `additions`
+    (at the gains' values). An addition that a user's gains file or override table
+    (`user_tables`) switches on without being named is an error under `paper`: an addition is
+    measured in its own study, never mixed into the paper's rows."""
     require(profile in PROFILES, f"profile must be one of {list(PROFILES)}, not {profile!r}")
+    check_additions(profile, additions)
     if profile == "extended":
         return gains
     for name, (section, key, off) in ADDITIONS.items():
+        if name in additions:
+            continue
         for table in user_tables:
             value = (table or {}).get(section, {}).get(key, off)
             require(
@@ -384,8 +413,7 @@ def with_profile(
                 f"gains {section}.{key} = {value!r} switches on the {name}, which the paper "
                 "profile has off; use profile 'extended'",
             )
-    for section in {s for s, _, _ in ADDITIONS.values()}:
-        gains = gains.replace(
-            section, **{k: off for s, k, off in ADDITIONS.values() if s == section}
-        )
+    off = [(s, k, v) for name, (s, k, v) in ADDITIONS.items() if name not in additions]
+    for section in {s for s, _, _ in off}:
+        gains = gains.replace(section, **{k: v for s, k, v in off if s == section})
     return gains

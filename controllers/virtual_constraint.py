@@ -204,6 +204,7 @@ class VirtualConstraintController(LeafSystem):
         self._limit = np.asarray(effort_limit, float)
         self._order = np.asarray(actuation_order)
         self._early = scheduling.early_touchdown_after_tau
+        self._carry_tau = scheduling.carry_over_tau
         self._balance = balance
         index = {name: i for i, name in enumerate(names)}
         self._legs = {
@@ -230,6 +231,7 @@ class VirtualConstraintController(LeafSystem):
         initial.end_tau = 1.0
         self._mode = self.DeclareDiscreteState(values)
         self._applied = self.DeclareDiscreteState(n)
+        self._carry = self.DeclareDiscreteState(n)
         # What the outputs hold: computed once per tick for the next tick's time, as a
         # sampled-data controller does, so reading them (the plant reads the desired state
         # every step) runs no Python.
@@ -277,6 +279,20 @@ class VirtualConstraintController(LeafSystem):
         gait = self._gaits.get(mode[GAIT_VELOCITY])
         return (time - mode[START]) / gait.domains[int(mode[DOMAIN])].duration
 
+    def _fade(self, tau: float) -> tuple[float, float]:
+        """The carried jump's weight at `tau` and its τ-derivative: 1 − 3s² + 2s³, s = τ / τ_c."""
+        if self._carry_tau <= 0.0:
+            return 0.0, 0.0
+        s = min(max(tau / self._carry_tau, 0.0), 1.0)
+        return 1.0 - 3.0 * s * s + 2.0 * s**3, 6.0 * s * (s - 1.0) / self._carry_tau
+
+    def _reference_at(self, mode, time: float, carry) -> np.ndarray:
+        """The joint reference's positions (no δq, no balance) of `mode` at `time`, with the
+        jump it carries."""
+        dom = self._gaits.get(mode[GAIT_VELOCITY]).domains[int(mode[DOMAIN])]
+        tau = self._tau(mode, time)
+        return self._desired_at(mode, dom, tau)[0] + self._fade(tau)[0] * np.asarray(carry)
+
     def _schedule(self, context, discrete_state) -> EventStatus:
         now = context.get_time()
         old = context.get_discrete_state(self._mode).get_value()
@@ -299,6 +315,10 @@ class VirtualConstraintController(LeafSystem):
             self._clamp_warning,
             new,
         )
+        carry = context.get_discrete_state(self._carry).get_value()
+        if self._carry_tau > 0.0 and (new[DOMAIN] != old[DOMAIN] or new[WALKING] != old[WALKING]):
+            carry = self._reference_at(old, now, carry) - self._reference_at(new, now, 0.0)
+            discrete_state.get_mutable_vector(self._carry).SetFromVector(carry)
         orientation = self.pelvis_orientation_port.Eval(context) if self._uses_balance else None
         plan = self.offset_plan_port.Eval(context)
         if plan_applies(plan, new[DOMAIN], new[STEPS]):
@@ -307,7 +327,7 @@ class VirtualConstraintController(LeafSystem):
         else:  # the next domain's plan is not there yet: hold
             offsets = context.get_discrete_state(self._applied).get_value()
         desired, phase, reference, feedforward = self._evaluate(
-            new, now + self._period, offsets, orientation
+            new, now + self._period, offsets, orientation, carry
         )
         discrete_state.get_mutable_vector(self._desired_state).SetFromVector(desired)
         discrete_state.get_mutable_vector(self._phase_out).SetFromVector(phase)
@@ -361,13 +381,18 @@ class VirtualConstraintController(LeafSystem):
                 out[leg["ankle_sagittal"]] -= gain_s * error[1]
         return out
 
-    def _evaluate(self, mode, time: float, offsets, orientation):
-        """(desired state, phase, reference velocity, feedforward) of `mode` at `time`."""
+    def _evaluate(self, mode, time: float, offsets, orientation, carry=None):
+        """(desired state, phase, reference velocity, feedforward) of `mode` at `time`, with
+        the jump `carry` the domain carries (see `SchedulingConfig`)."""
         d = int(mode[DOMAIN])
         dom = self._gaits.get(mode[GAIT_VELOCITY]).domains[d]
         tau = self._tau(mode, time)
         clipped = min(max(tau, 0.0), 1.0)
         q_d, qd_d = self._desired_at(mode, dom, tau)
+        if carry is not None and self._carry_tau > 0.0 and mode[WALKING]:
+            weight, slope = self._fade(tau)
+            q_d = q_d + weight * carry
+            qd_d = qd_d + slope / dom.duration * carry
         q_t = q_d + offsets
         if self._uses_balance:
             q_t += self._balance_offsets(dom, tau, orientation)

@@ -20,10 +20,11 @@ from exotools.errors import ExotoolsError
 DT = 1e-3
 
 
-def make_controller(library, start="orbit", velocity=0.15, **servo):
+def make_controller(library, start="orbit", velocity=0.15, carry_over_tau=0.0, **servo):
     gains = load_gains()
     if servo:
         gains = gains.replace("pd", **servo)
+    gains = gains.replace("scheduling", carry_over_tau=carry_over_tau)
     n = len(library.joint_names)
     return VirtualConstraintController(
         library=library,
@@ -230,6 +231,43 @@ def test_a_new_command_takes_effect_at_the_next_domain(library):
     assert controller.mode(context).gait_velocity == pytest.approx(0.15)
     simulator.AdvanceTo(first + 0.01)
     assert controller.mode(context).gait_velocity == pytest.approx(0.20)
+
+
+@pytest.mark.parametrize("carry_over_tau", [0.0, 0.6])
+def test_a_gait_change_jumps_the_reference_unless_it_is_carried_over(library, carry_over_tau):
+    """A second gait whose curves sit 0.05 rad higher on every joint: at the switch into it
+    the reference jumps by 0.05 rad, or, carried over, moves on continuously and meets the new
+    gait's own curves by τ = carry_over_tau."""
+    shift = 0.05
+    library = copy.deepcopy(library)
+    first = library.gaits[0]
+    library.add(
+        dataclasses.replace(
+            first,
+            velocity=0.20,
+            domains=[dataclasses.replace(d, bezier=d.bezier + shift) for d in first.domains],
+        )
+    )
+    controller = make_controller(library, velocity=0.15, carry_over_tau=carry_over_tau)
+    simulator = Simulator(controller)
+    context = simulator.get_mutable_context()
+    fixed_inputs(controller, context, contact=(1.0, 0.0), command=0.20)
+    n = len(library.joint_names)
+    samples = []
+    while controller.mode(context).gait_velocity < 0.2 or len(samples) < 3:
+        simulator.AdvanceTo(context.get_time() + DT)
+        samples.append(controller.desired_state_port.Eval(context)[:n].copy())
+    jump = np.abs(samples[-1] - samples[-2]).max()
+    if carry_over_tau == 0.0:
+        assert jump == pytest.approx(shift, abs=0.01)
+    else:
+        assert jump < 0.01
+        domain = library.gait(0.20).reference().domains[1]
+        simulator.AdvanceTo(context.get_time() + carry_over_tau * domain.duration + 2 * DT)
+        q_d, _ = controller.desired(context)
+        np.testing.assert_allclose(  # none of the 0.05 rad left (the output is a tick ahead)
+            controller.desired_state_port.Eval(context)[:n], q_d, atol=1e-6
+        )
 
 
 def test_the_controller_needs_the_libraries_joint_names(library):

@@ -38,6 +38,28 @@ def test_an_addition_switched_on_under_the_paper_profile_is_refused(section, key
     assert getattr(getattr(switched, section), key) == on
 
 
+def test_a_named_addition_is_the_only_one_switched_on_beside_the_paper_profile():
+    """`additions` switches on the named ones at the gains' values and no other; an unknown
+    name, or additions beside the extended profile (which has them all), is one clear error."""
+    table = {"scheduling": {"carry_over_tau": 0.6}, "balance": {"torso_gain": 1.5}}
+    with pytest.raises(ExotoolsError, match="torso_gain"):  # not named: refused
+        with_profile(
+            load_gains(overrides=table), "paper", table, additions=("reference carry-over",)
+        )
+    del table["balance"]
+    gains = with_profile(
+        load_gains(overrides=table), "paper", table, additions=("reference carry-over",)
+    )
+    assert gains.scheduling.carry_over_tau == 0.6
+    assert gains.pd.rates == "curve" and gains.foot_placement.heading_gain == 0.0
+    with pytest.raises(ExotoolsError, match="unknown addition 'nope'"):
+        Scenario(library="x.json", velocity=0.15, additions=("nope",)).check("")
+    with pytest.raises(ExotoolsError, match="extended profile has every one"):
+        Scenario(library="x.json", velocity=0.15, profile="extended", additions=("leakage",)).check(
+            ""
+        )
+
+
 @pytest.mark.parametrize("kind", ["heuristic", "adaptive"])
 def test_the_regulators_velocity_does_not_change_when_the_robot_is_turned(library, kind):
     """The whole robot yawed by ψ (its world velocity rotated with it, as an estimator's

@@ -127,6 +127,14 @@ BAD_FILES = [
         "locked.arm_left_4_joint: 6 is outside the joint's limits",
     ),
     (lambda t: t.replace("min_lateral_gap_m = 0.18", "oops = 1"), "[gait.swing]: unknown"),
+    (
+        lambda t: t.replace("gains = ", 'additions = ["more torque"]\ngains = ', 1),
+        "robot.additions: unknown addition 'more torque'",
+    ),
+    (
+        lambda t: re.sub(r"gains = .*\n", 'additions = ["reference carry-over"]\n', t, count=1),
+        "robot.additions: an addition takes its value from the robot's gains file",
+    ),
     # a sagittal (y) joint cast as the hip's frontal (x) joint
     (
         lambda t: (
@@ -362,3 +370,8 @@ def test_a_second_biped_builds_on_its_own_requirements_and_walks(romeo_library, 
         "--out", str(tmp_path / "run"),
     )  # fmt: skip
     assert out.returncode == 0 and "did not fall" in out.stdout, out.stdout + out.stderr
+    # beside the paper's controller, the one addition its description names
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["profile"] == "paper" and summary["additions"] == ["reference carry-over"]
+    assert summary["ran_with"]["gains"]["scheduling"]["carry_over_tau"] == 0.6
+    assert summary["ran_with"]["gains"]["balance"]["torso_gain"] == 0.0

@@ -17,6 +17,7 @@ FLAG_KEYS = {
     "duration": "duration_s",
     "time_step": "time_step_s",
     "push": "pushes",
+    "addition": "additions",
     "gains": "gains_file",
     "html": "record_html",
     "patient_mass": "patient_mass_kg",
@@ -67,6 +68,13 @@ def register(subparsers) -> None:
         choices=_choices("profile"),
         help="paper (default): the paper's controller, every addition of the project off; "
         "extended: the gains files' additions (heading, gait-speed, balance, feedforward, leakage)",
+    )
+    p.add_argument(
+        "--addition",
+        action="append",
+        metavar="NAME",
+        help="with the paper profile, switch this one addition of the project on, at the gains' "
+        "value (e.g. 'reference carry-over'); repeatable",
     )
     p.add_argument(
         "--estimator",

@@ -51,6 +51,8 @@ class RobotDescription:
     #: rigid model
     plant_file: Path | None = None
     gait_options: dict = field(default_factory=dict)
+    #: additions to the paper's controller its runs switch on (see RobotTable)
+    additions: tuple[str, ...] = ()
     #: the source URDF's bytes, read once with the description
     urdf_source: bytes = b""
     #: SHA-256 of the description file's bytes and its source URDF's: a library built from
@@ -96,6 +98,9 @@ class RobotTable:
     gains: str | None = None
     requirements: str | None = None  # a gait options file of its landing requirements
     plant: str | None = None  # its device, a plant file
+    #: the project's additions to the paper's controller (controllers.config.ADDITIONS) the
+    #: robot's runs switch on beside the paper profile, at its gains file's values
+    additions: tuple[str, ...] = ()
 
     def check(self, where: str) -> None:
         """Names and paths are not empty."""
@@ -210,6 +215,19 @@ def load_robot_description(path: str | Path) -> RobotDescription:
         plant_file = resolve_path(typed.robot.plant, base)
         if not plant_file.is_file():
             raise _fail(path, "robot.plant", _not_a_file(plant_file))
+    from controllers.config import ADDITIONS
+
+    for name in typed.robot.additions:
+        if name not in ADDITIONS:
+            raise _fail(
+                path, "robot.additions", f"unknown addition {name!r}; known: {sorted(ADDITIONS)}"
+            )
+    if typed.robot.additions and typed.robot.gains is None:
+        raise _fail(
+            path,
+            "robot.additions",
+            "an addition takes its value from the robot's gains file: name one (robot.gains)",
+        )
     gait_options, requirements = typed.gait, b""
     if typed.robot.requirements is not None:
         gait_options, requirements = _with_requirements(
@@ -234,6 +252,7 @@ def load_robot_description(path: str | Path) -> RobotDescription:
         gains_file=gains_file,
         plant_file=plant_file,
         gait_options=gait_options,
+        additions=tuple(typed.robot.additions),
         urdf_source=source,
         sha256=_description_sha256(data, requirements, source),
     )

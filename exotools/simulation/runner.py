@@ -67,6 +67,7 @@ def _run_locked(resolved, out: Path, on_progress, label) -> RunOutcome:
         **(label or {}),
         "regulator": s.regulator,
         "profile": s.profile,
+        "additions": list(resolved.additions),
         "estimator": s.estimator,
         "seed": s.seed,
         "model": resolved.model_info,

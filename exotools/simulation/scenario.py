@@ -54,8 +54,8 @@ class Scenario:
     models/plant.toml, "rigid": the optimizer's own model, or a file in its layout; "device" on
     a `robot` is its rigid model) and `plant_overrides` (that layout, any subset, laid over
     it). Controller: `regulator`, `profile` ("paper": the
-    paper's controller with every addition of the project off; "extended": the gains as the
-    files give them), `gains_file` and `gains` (overrides in the gains file's layout, laid over
+    paper's controller with every addition of the project off but those named in `additions`;
+    "extended": the gains as the files give them), `gains_file` and `gains` (overrides in the gains file's layout, laid over
     it). Sensors and estimator: `estimator`,
     `estimator_file`, `imu_noise_scale`, `imu_bias_scale`. Start, command and schedule: `start`,
     `velocity` or `velocity_schedule` ("T:V,..."), `adaptive_weights` (an earlier run's
@@ -74,6 +74,7 @@ class Scenario:
     start: Literal["rest", "orbit"] = "rest"
     regulator: Literal["none", "lateral", "foot-placement", "adaptive"] = "foot-placement"
     profile: Literal["paper", "extended"] = "paper"
+    additions: tuple[str, ...] = ()
     estimator: Literal["inekf", "ground-truth"] = "inekf"
     duration_s: float = 60.0
     time_step_s: float = 1e-3
@@ -163,13 +164,19 @@ class Scenario:
             load_plant(self.plant, self.plant_overrides)
         except ExotoolsError as e:
             raise ExotoolsError(f"{at}{e}") from None
-        if self.gains:
-            from controllers.config import load_gains, with_profile
+        from controllers.config import check_additions, load_gains, with_profile
 
-            try:
-                with_profile(load_gains(overrides=self.gains), self.profile, self.gains)
-            except ExotoolsError as e:
-                raise ExotoolsError(f"{at}{e}") from None
+        try:
+            check_additions(self.profile, self.additions)
+            if self.gains:
+                with_profile(
+                    load_gains(overrides=self.gains),
+                    self.profile,
+                    self.gains,
+                    additions=self.additions,
+                )
+        except ExotoolsError as e:
+            raise ExotoolsError(f"{at}{e}") from None
 
     def replace(self, **changes) -> Scenario:
         """A copy with some keys changed, checked like a file."""
@@ -245,6 +252,8 @@ class ResolvedScenario:
     pushes: tuple[Push, ...]
     adaptive_weights: np.ndarray | None
     file_hashes: dict[str, str]
+    #: the additions switched on beside the paper profile: the scenario's, else its robot's
+    additions: tuple[str, ...] = ()
 
 
 def resolve(scenario: Scenario) -> ResolvedScenario:
@@ -260,8 +269,13 @@ def resolve(scenario: Scenario) -> ResolvedScenario:
     library = GaitLibrary.load(s.library)
     gains_file = run_gains(library, s.robot, s.gains_file)
     own = read_toml(gains_file, "gains") if gains_file else None  # read once, for both
+    additions = run_additions(s)
     gains = with_profile(
-        load_gains(gains_file, overrides=s.gains or None, table=own), s.profile, own, s.gains
+        load_gains(gains_file, overrides=s.gains or None, table=own),
+        s.profile,
+        own,
+        s.gains,
+        additions=additions,
     )
     if s.velocity_schedule is not None:
         schedule = VelocitySchedule.parse(s.velocity_schedule)
@@ -304,6 +318,7 @@ def resolve(scenario: Scenario) -> ResolvedScenario:
         pushes=tuple(_parse_push(p, "") for p in s.pushes),
         adaptive_weights=weights,
         file_hashes=hashes,
+        additions=additions,
     )
 
 
@@ -338,6 +353,16 @@ def run_gains(
             f"(it holds the model {library.model.get('name')!r}, or an older version of it)"
         )
     return gains_file or desc.gains_file
+
+
+def run_additions(s: Scenario) -> tuple[str, ...]:
+    """The additions a run switches on beside the paper profile: the scenario's own, else its
+    robot description's (`robot.additions`); none on the extended profile, which has them all."""
+    if s.additions or s.robot is None or s.profile != "paper":
+        return tuple(s.additions)
+    from exotools.model.robot_description import load_robot_description
+
+    return load_robot_description(s.robot).additions
 
 
 def device_of(s: Scenario) -> str:
