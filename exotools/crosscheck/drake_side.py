@@ -83,7 +83,8 @@ def walk(scenario, log_period: float, plant_steps_per_control: int = 1) -> dict:
                 for f in frames
             ]
         )
-    force_times, force = result.logs["normal_force"]
+    # the ground's force on each sole, as Jiminy's side reports it (not the sensors' reading)
+    force_times, force = result.logs["true_normal_force"]
     load = np.column_stack([np.interp(times, force_times, force[:, k]) for k in range(2)])
     return {
         "t": np.asarray(times),
