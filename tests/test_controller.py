@@ -270,6 +270,27 @@ def test_a_gait_change_jumps_the_reference_unless_it_is_carried_over(library, ca
         )
 
 
+def test_gait_changes_measure_the_jump_the_controller_makes(library):
+    """`exotools gait changes`' numbers: a copy of the gait 0.05 rad higher jumps 0.05 rad at
+    every switch into it, and an identical copy not at all."""
+    from exotools.gait.gait_changes import gait_changes
+
+    library = copy.deepcopy(library)
+    first = library.gaits[0]
+    library.add(dataclasses.replace(first, velocity=0.20))
+    assert max(c.largest for c in gait_changes(library)) < 1e-9
+    library.add(
+        dataclasses.replace(
+            first,
+            velocity=0.25,
+            domains=[dataclasses.replace(d, bezier=d.bezier + 0.05) for d in first.domains],
+        )
+    )
+    changes = [c for c in gait_changes(library) if c.faster == 0.25]
+    assert len(changes) == 4 and all(c.own_gap < 1e-9 for c in changes)
+    np.testing.assert_allclose([c.largest for c in changes], 0.05, atol=1e-9)
+
+
 def test_the_controller_needs_the_libraries_joint_names(library):
     with pytest.raises(ValueError, match="joint_names"):
         gains = load_gains()

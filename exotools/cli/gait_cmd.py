@@ -92,6 +92,14 @@ def register(subparsers) -> None:
     variants.add_argument("-o", "--output", metavar="FIGURE.png", help="the figure (optional)")
     variants.set_defaults(run=run_variants)
 
+    changes = sub.add_parser(
+        "changes",
+        help="how far the joint reference jumps at a domain switch into a neighbouring gait, "
+        "per pair of gaits: how smoothly a library varies with speed",
+    )
+    changes.add_argument("libraries", nargs="+", metavar="LIBRARY.json")
+    changes.set_defaults(run=run_changes)
+
     from exotools.cli import gait_landing_cmd, gait_stability_cmd
 
     gait_stability_cmd.register(sub)
@@ -276,6 +284,30 @@ def run_show(args: argparse.Namespace) -> int:
     times, configs = sample_gait(load_pinocchio(urdf), gait, cycles=args.cycles)
     atomic_write_text(args.output, animation_html(urdf, times, configs))
     print(f"wrote {args.output}")
+    return 0
+
+
+def run_changes(args: argparse.Namespace) -> int:
+    """Per library and pair of neighbouring gaits, the largest jump over its domain switches."""
+    import numpy as np
+
+    from exotools.gait.gait_changes import gait_changes
+    from exotools.gait.library import GaitLibrary
+
+    for path in args.libraries:
+        library = GaitLibrary.load(path)
+        changes = gait_changes(library)
+        print(f"{path}: the largest joint-reference jump at a switch into the next gait")
+        for slower in sorted({c.slower for c in changes}):
+            pair = [c for c in changes if c.slower == slower]
+            worst = max(pair, key=lambda c: c.largest)
+            joint = library.joint_names[int(np.argmax(np.abs(worst.jump)))]
+            print(
+                f"  {worst.slower:.3f} -> {worst.faster:.3f} m/s: {worst.largest:.4f} rad "
+                f"({joint}, {worst.domain} -> {worst.next_domain})"
+            )
+        worst = max(changes, key=lambda c: c.largest)
+        print(f"  largest: {worst.largest:.4f} rad, at {worst.slower:g} -> {worst.faster:g} m/s")
     return 0
 
 
