@@ -8,6 +8,7 @@ import os
 import re
 import subprocess
 import sys
+import tomllib
 
 import numpy as np
 import pinocchio as pin
@@ -165,7 +166,8 @@ def test_a_requirements_file_lays_its_options_in_and_enters_the_hash(tmp_path):
     key set in both is one error naming it, a bad value is the options' error naming the key,
     and editing the file changes the hash a library records."""
     plain = load_robot_description(_write(tmp_path, TALOS_TEXT))
-    assert plain.gait_options["contact"]["zmp_margin_m"] == 0.035  # Talos's own file
+    own = tomllib.loads(TALOS_FILE.with_name("talos_requirements.toml").read_text())
+    assert plain.gait_options["contact"] == own["contact"]  # Talos's own file
     text = re.sub(r"requirements = .*\n", 'requirements = "req.toml"\n', TALOS_TEXT)
     (tmp_path / "req.toml").write_text("[contact]\nzmp_margin_m = 0.02\n")
     desc = load_robot_description(_write(tmp_path, text))
