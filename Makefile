@@ -63,16 +63,13 @@ talos romeo:
 	$(MAKE) robot ROBOT=$@
 
 # a robot's requirements re-derived on its committed library (docs/robots.md, "Requirements"):
-# its landings from the orbit, then the rules; the result beside the description's own file
-# (equal numbers: the requirements are a fixed point of their rules)
+# its landings from the orbit, then the rules; the result is written beside the description's
+# own file, and the command says whether the library meets them (a consistent point)
 requirements: install
 	$(BIN)/exotools gait landing results/library_$(ROBOT).json --robot $(ROBOT_FILE) \
 		--seeds 0,1,2 --start orbit --duration 16 --jobs 2 --out $(OUT)/landing_$(ROBOT)
 	$(BIN)/exotools gait requirements $(OUT)/landing_$(ROBOT)/results.json \
 		-o $(OUT)/$(ROBOT)_requirements.toml
-	$(BIN)/python -c 'import sys, tomllib; new, own = (tomllib.load(open(f, "rb")) for f in \
-		sys.argv[1:]); print("a fixed point" if new == own else f"moved: {new} against {own}")' \
-		$(OUT)/$(ROBOT)_requirements.toml models/$(ROBOT)_requirements.toml
 
 # the recipe's options as last asked for, in a file rewritten (so newer than the library) only
 # when they change; written as the makefile is read, so that `make -n` sees it too

@@ -235,6 +235,26 @@ def test_requirements_follow_their_rules_on_the_walks_that_walked():
     assert got["even_transfer"] is False
 
 
+def test_a_library_meets_the_requirements_its_options_already_hold():
+    """Lower bounds and margins at or under the library's own are met; above them, or an even
+    transfer it lacks, each is named."""
+    from exotools.landing.requirements import derive_requirements, unmet
+
+    found = derive_requirements(_walks((None, 0.201, 0.0412), (None, 0.12, 0.0448)), 0.6)
+    built = {
+        "transcription": {"double_support_duration_s": [0.45, 0.6]},
+        "contact": {"zmp_margin_m": 0.05, "even_transfer": True},
+    }
+    assert unmet(found, built) == []
+    built["transcription"]["double_support_duration_s"] = [0.4, 0.6]
+    built["contact"] = {"zmp_margin_m": 0.04, "even_transfer": False}
+    assert unmet(found, built) == [
+        "a double support of at least 0.45 s (built with 0.4)",
+        "a CoP margin of 0.045 m (built with 0.04)",
+        "the even weight transfer (built without it)",
+    ]
+
+
 @pytest.mark.parametrize(
     "record,says",
     [
@@ -271,6 +291,8 @@ def test_the_requirements_command_writes_an_options_file_the_build_reads(tmp_pat
     upper = library.options["transcription"]["double_support_duration_s"][1]
     assert options["transcription"]["double_support_duration_s"] == [0.45, max(upper, 0.45)]
     assert options["contact"]["zmp_margin_m"] == 0.045 and "0.201 s" in out.read_text()
+    # the committed library was built with a 0.035 m margin and a double support of 0.5 s up
+    assert "does not meet them: it lacks a CoP margin of 0.045 m (built with 0.035)" in done.stdout
     out.unlink()
     path.write_text(json.dumps(record | {"library_content_sha256": "0" * 64}))
     bad = run_exotools("gait", "requirements", str(path), "-o", str(out))

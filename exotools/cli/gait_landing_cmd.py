@@ -92,7 +92,7 @@ def run_requirements(args: argparse.Namespace) -> int:
     bound is the record's library's."""
     from exotools.atomic import atomic_write_text, check_writable
     from exotools.gait.library import GaitLibrary
-    from exotools.landing.requirements import derive_requirements, requirements_toml
+    from exotools.landing.requirements import derive_requirements, requirements_toml, unmet
     from exotools.landing.study import read_landing_record
 
     output = check_writable(args.output)
@@ -113,6 +113,11 @@ def run_requirements(args: argparse.Namespace) -> int:
     for r in found:
         print(f"[{r.section}] {r.key} = {r.value}: {r.reason}")
     print(f"wrote {output}")
+    missing = unmet(found, library.options)
+    if missing:
+        print(f"{record['library']} does not meet them: it lacks {'; '.join(missing)}")
+    else:
+        print(f"{record['library']} meets them: its own landings ask nothing it was built without")
     return 0
 
 

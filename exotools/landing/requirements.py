@@ -114,6 +114,25 @@ def derive_requirements(record: dict, double_support_upper_s: float) -> list[Req
     ]
 
 
+def unmet(requirements: list[Requirement], options: dict) -> list[str]:
+    """The requirements a library's gait `options` do not meet, each as a sentence: a lower
+    bound on the double support or a CoP margin above the one it was built with, or an even
+    transfer it was built without. Meeting them all makes the library a consistent point of
+    the rules: its own landings ask nothing it lacks."""
+    missing = []
+    for r in requirements:
+        used = options[r.section][r.key]
+        if r.key == "double_support_duration_s" and r.value[0] > used[0] + 1e-9:
+            missing.append(
+                f"a double support of at least {r.value[0]:g} s (built with {used[0]:g})"
+            )
+        elif r.key == "zmp_margin_m" and r.value > used + 1e-9:
+            missing.append(f"a CoP margin of {r.value:g} m (built with {used:g})")
+        elif r.key == "even_transfer" and r.value and not used:
+            missing.append("the even weight transfer (built without it)")
+    return missing
+
+
 def _toml_value(value) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
