@@ -151,6 +151,10 @@ class VirtualConstraintController(LeafSystem):
     hips absorb the pelvis roll/pitch error (`balance.torso_gain`), and the swing ankle keeps the
     swing sole level despite it (`balance.swing_foot_gain`).
 
+    With `scheduling.carry_over_tau` > 0 (an addition; 0 is the paper's), the jump in the
+    reference where the domain or the gait changes is carried into the new domain and faded
+    out by that phase (controllers.config.SchedulingConfig).
+
     `start = "rest"` stands in the last (double-support) domain's initial pose until the
     command reaches the library's slowest gait, then walks from there.
 
