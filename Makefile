@@ -46,14 +46,16 @@ demo: install
 # any biped of models/ (docs/robots.md), ROBOT=talos by default: its library on its own landing
 # requirements (its description names them: robot.requirements) on the exoskeleton's grid,
 # checked and compared with the committed one, then a 50 s walk from rest at 0.15 m/s with the
-# paper's baseline controller; `make talos` and `make romeo` are this with ROBOT set
+# paper's baseline controller; `make talos` and `make romeo` are this with ROBOT set. One job,
+# as the committed libraries were built: the speeds are one chain of warm starts, and two
+# chains (--jobs 2) reach other optima at the slow speeds (Talos: up to 1.1 rad of Bezier)
 ROBOT ?= talos
 ROBOT_FILE = models/$(ROBOT).toml
 ROBOT_LIBRARY = $(OUT)/$(ROBOT)_library.json
 robot: install
 	mkdir -p $(OUT)
 	$(BIN)/exotools model show --robot $(ROBOT_FILE) -o $(OUT)/$(ROBOT).html
-	$(BIN)/exotools gait build --robot $(ROBOT_FILE) $(LIBRARY_ARGS) --jobs 2 -o $(ROBOT_LIBRARY)
+	$(BIN)/exotools gait build --robot $(ROBOT_FILE) $(LIBRARY_ARGS) --jobs 1 -o $(ROBOT_LIBRARY)
 	$(BIN)/exotools gait check $(ROBOT_LIBRARY)
 	-$(BIN)/exotools gait compare $(ROBOT_LIBRARY) results/library_$(ROBOT).json
 	$(BIN)/exotools simulate --robot $(ROBOT_FILE) --library $(ROBOT_LIBRARY) --velocity 0.15 \

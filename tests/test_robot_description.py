@@ -129,10 +129,6 @@ BAD_FILES = [
     ),
     (lambda t: t.replace("min_lateral_gap_m = 0.18", "oops = 1"), "[gait.swing]: unknown"),
     (
-        lambda t: t.replace("gains = ", 'additions = ["more torque"]\ngains = ', 1),
-        "robot.additions: unknown addition 'more torque'",
-    ),
-    (
         lambda t: re.sub(r"gains = .*\n", 'additions = ["reference carry-over"]\n', t, count=1),
         "robot.additions: an addition takes its value from the robot's gains file",
     ),
@@ -159,6 +155,16 @@ def test_bad_description_names_the_key(tmp_path, edit, key):
         load_options(base=desc.gait_options, base_source=str(path))
     assert key in str(info.value) and str(path) in str(info.value), str(info.value)
     assert isinstance(info.value, ExotoolsError)
+
+
+def test_an_unknown_addition_in_a_description_is_one_error_naming_it(tmp_path):
+    """A description's additions are checked where a run takes them, naming the file and key."""
+    from exotools.simulation.scenario import Scenario, run_additions
+
+    text = TALOS_TEXT.replace("gains = ", 'additions = ["more torque"]\ngains = ', 1)
+    path = _write(tmp_path, text)
+    with pytest.raises(ExotoolsError, match=r"robot\.additions: unknown addition 'more torque'"):
+        run_additions(Scenario(library="x.json", robot=str(path), velocity=0.1))
 
 
 def test_a_requirements_file_lays_its_options_in_and_enters_the_hash(tmp_path):

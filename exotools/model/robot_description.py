@@ -215,13 +215,6 @@ def load_robot_description(path: str | Path) -> RobotDescription:
         plant_file = resolve_path(typed.robot.plant, base)
         if not plant_file.is_file():
             raise _fail(path, "robot.plant", _not_a_file(plant_file))
-    from controllers.config import ADDITIONS
-
-    for name in typed.robot.additions:
-        if name not in ADDITIONS:
-            raise _fail(
-                path, "robot.additions", f"unknown addition {name!r}; known: {sorted(ADDITIONS)}"
-            )
     if typed.robot.additions and typed.robot.gains is None:
         raise _fail(
             path,

@@ -360,9 +360,15 @@ def run_additions(s: Scenario) -> tuple[str, ...]:
     robot description's (`robot.additions`); none on the extended profile, which has them all."""
     if s.additions or s.robot is None or s.profile != "paper":
         return tuple(s.additions)
+    from controllers.config import check_additions
     from exotools.model.robot_description import load_robot_description
 
-    return load_robot_description(s.robot).additions
+    additions = load_robot_description(s.robot).additions
+    try:
+        check_additions(s.profile, additions)
+    except ExotoolsError as e:
+        raise ExotoolsError(f"{s.robot}: robot.additions: {e}") from None
+    return additions
 
 
 def device_of(s: Scenario) -> str:
