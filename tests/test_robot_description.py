@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 import re
@@ -199,16 +198,16 @@ def test_a_robot_runs_on_the_device_its_description_names(tmp_path):
     """`robot.plant` is the robot's "device"; without it a robot runs on its rigid model, and a
     scenario's own plant file goes first; a missing file is one error naming the key."""
     from exotools.paths import REPO_ROOT
-    from exotools.simulation.scenario import Scenario, device_of
+    from exotools.simulation.scenario import device_for
 
     plain = _write(tmp_path, TALOS_TEXT)
     named = tmp_path / "named.toml"
     device = REPO_ROOT / "models" / "plant.toml"
     named.write_text(TALOS_TEXT.replace("[robot]\n", f'[robot]\nplant = "{device}"\n'))
-    run = Scenario(library="results/library.json", velocity=0.15, robot=str(plain))
-    assert device_of(run) == "rigid"
-    assert device_of(dataclasses.replace(run, robot=str(named))) == str(device)
-    assert device_of(dataclasses.replace(run, robot=str(named), plant="rigid")) == "rigid"
+    assert device_for(str(plain), "device") == "rigid"
+    assert device_for(str(named), "device") == str(device)
+    assert device_for(str(named), "rigid") == "rigid"
+    assert device_for(None, "device") == "device"  # the exoskeleton's
     named.write_text(TALOS_TEXT.replace("[robot]\n", '[robot]\nplant = "none.toml"\n'))
     with pytest.raises(RobotDescriptionError, match=r"robot\.plant: no such file"):
         load_robot_description(named)

@@ -27,6 +27,7 @@ if TYPE_CHECKING:
     from controllers.push import Push
     from controllers.velocity_command import VelocitySchedule
     from exotools.gait.library import GaitLibrary
+    from exotools.model.robot_description import RobotDescription
     from exotools.simulation.plant_config import PlantConfig
 
 #: the longest run a scenario may ask for (s)
@@ -54,9 +55,9 @@ class Scenario:
     models/plant.toml, "rigid": the optimizer's own model, or a file in its layout; "device" on
     a `robot` is its rigid model) and `plant_overrides` (that layout, any subset, laid over
     it). Controller: `regulator`, `profile` ("paper": the
-    paper's controller with every addition of the project off but those named in `additions`;
-    "extended": the gains as the files give them), `gains_file` and `gains` (overrides in the gains file's layout, laid over
-    it). Sensors and estimator: `estimator`,
+    paper's controller with every addition of the project off but those named in `additions`
+    (else its robot's `robot.additions`); "extended": the gains as the files give them),
+    `gains_file` and `gains` (overrides in the gains file's layout, laid over it). Sensors and estimator: `estimator`,
     `estimator_file`, `imu_noise_scale`, `imu_bias_scale`. Start, command and schedule: `start`,
     `velocity` or `velocity_schedule` ("T:V,..."), `adaptive_weights` (an earlier run's
     adaptive_weights.npz). Disturbances and length: `pushes` ("T:DURATION:FX[,FY]"),
@@ -267,9 +268,10 @@ def resolve(scenario: Scenario) -> ResolvedScenario:
 
     s = scenario
     library = GaitLibrary.load(s.library)
-    gains_file = run_gains(library, s.robot, s.gains_file)
+    desc = _description(s.robot, None)  # read once: its gains, additions and device
+    gains_file = run_gains(library, s.robot, s.gains_file, desc)
     own = read_toml(gains_file, "gains") if gains_file else None  # read once, for both
-    additions = run_additions(s)
+    additions = run_additions(s, desc)
     gains = with_profile(
         load_gains(gains_file, overrides=s.gains or None, table=own),
         s.profile,
@@ -313,7 +315,7 @@ def resolve(scenario: Scenario) -> ResolvedScenario:
         model_info=model_info,
         gains=gains,
         estimator_settings=settings,
-        plant=load_plant(device_of(s), s.plant_overrides),
+        plant=load_plant(device_for(s.robot, s.plant, desc), s.plant_overrides),
         schedule=schedule,
         pushes=tuple(_parse_push(p, "") for p in s.pushes),
         adaptive_weights=weights,
@@ -322,16 +324,27 @@ def resolve(scenario: Scenario) -> ResolvedScenario:
     )
 
 
+def _description(robot_file: str | None, desc: RobotDescription | None) -> RobotDescription | None:
+    """`desc` when the caller has read it already, else `robot_file`'s (None: no robot)."""
+    if desc is not None or robot_file is None:
+        return desc
+    from exotools.model.robot_description import load_robot_description
+
+    return load_robot_description(robot_file)
+
+
 def run_gains(
-    library: GaitLibrary, robot_file: str | None, gains_file: str | None
+    library: GaitLibrary,
+    robot_file: str | None,
+    gains_file: str | None,
+    desc: RobotDescription | None = None,
 ) -> str | Path | None:
-    """The gains file a run on `library` uses: `gains_file`, else the robot description's own.
+    """The gains file a run on `library` uses: `gains_file`, else the robot description's own
+    (`desc`, the description already read, or `robot_file`'s).
 
     A library built from a robot description needs that description (or explicit gains), and
     the description must be the one the library was built from: the hash it recorded.
     """
-    from exotools.model.robot_description import load_robot_description
-
     built_for = library.model.get("robot")
     if robot_file is None:
         if built_for is not None and gains_file is None:
@@ -340,7 +353,7 @@ def run_gains(
                 "give its description (--robot, or `robot` in a study) or its gains"
             )
         return gains_file
-    desc = load_robot_description(robot_file)
+    desc = _description(robot_file, desc)
     recorded = library.model.get("robot_sha256")
     if recorded is None and built_for is not None:
         raise ExotoolsError(
@@ -355,15 +368,15 @@ def run_gains(
     return gains_file or desc.gains_file
 
 
-def run_additions(s: Scenario) -> tuple[str, ...]:
+def run_additions(s: Scenario, desc: RobotDescription | None = None) -> tuple[str, ...]:
     """The additions a run switches on beside the paper profile: the scenario's own, else its
-    robot description's (`robot.additions`); none on the extended profile, which has them all."""
+    robot description's (`robot.additions`; `desc`, if already read); none on the extended
+    profile, which has them all."""
     if s.additions or s.robot is None or s.profile != "paper":
         return tuple(s.additions)
     from controllers.config import check_additions
-    from exotools.model.robot_description import load_robot_description
 
-    additions = load_robot_description(s.robot).additions
+    additions = _description(s.robot, desc).additions
     try:
         check_additions(s.profile, additions)
     except ExotoolsError as e:
@@ -371,20 +384,14 @@ def run_additions(s: Scenario) -> tuple[str, ...]:
     return additions
 
 
-def device_of(s: Scenario) -> str:
-    """The plant a scenario simulates: "device" is the exoskeleton's (models/plant.toml, its
-    drives and contact); a robot's is the plant file its description names (`robot.plant`),
-    else its rigid model. A scenario's own plant file goes first."""
-    return device_for(s.robot, s.plant)
-
-
-def device_for(robot: str | None, plant: str) -> str:
-    """:func:`device_of` for a robot description (None: the exoskeleton) and a plant name."""
+def device_for(robot: str | None, plant: str, desc: RobotDescription | None = None) -> str:
+    """The plant a run simulates: "device" is the exoskeleton's (models/plant.toml, its drives
+    and contact); a robot's (`robot`, its description file, or `desc` already read) is the
+    plant file its description names (`robot.plant`), else its rigid model. A plant named
+    otherwise goes first."""
     if not (robot and plant == "device"):
         return plant
-    from exotools.model.robot_description import load_robot_description
-
-    own = load_robot_description(robot).plant_file
+    own = _description(robot, desc).plant_file
     return "rigid" if own is None else str(own)
 
 
