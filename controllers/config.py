@@ -97,17 +97,31 @@ class StartConfig:
 
 @dataclass(frozen=True)
 class ContactConfig:
-    """Sole contact from its normal force, with hysteresis, as fractions of the nominal weight."""
+    """Sole contact from its normal force, with hysteresis, as fractions of the nominal weight;
+    the on threshold also clears the force sensor's noise by `min_on_deviations` of it."""
 
     on_fraction: float
     off_fraction: float
+    min_on_deviations: float
 
     def check(self, where: str) -> None:
-        """0 < off < on."""
+        """0 < off < on, and a finite, non-negative noise clearance."""
         require(
             0.0 < self.off_fraction < self.on_fraction,
             f"{where}: need 0 < off_fraction < on_fraction",
         )
+        require(
+            0.0 <= self.min_on_deviations < 1e3,
+            f"{where}: min_on_deviations must be in [0, 1000)",
+        )
+
+    def thresholds(self, weight_n: float, force_std_n: float) -> tuple[float, float]:
+        """(on, off) in N for a robot of nominal weight `weight_n` whose sensors read white
+        noise of `force_std_n` per sample: the fractions of the weight, the on threshold raised
+        to `min_on_deviations` noise deviations where the weight's share is below that, so that
+        noise alone does not flag a touch."""
+        on = max(self.on_fraction * weight_n, self.min_on_deviations * force_std_n)
+        return on, self.off_fraction * weight_n
 
 
 @dataclass(frozen=True)

@@ -484,6 +484,8 @@ def test_adaptive_leakage_pulls_the_weights_back(library):
         ("[pd]\nfeedforward = 1\n", "pd.feedforward must be true or false"),
         ("[foot_placement]\nkp_x = '0.3'\n", "foot_placement.kp_x must be a number"),
         ("[contact]\non_fraction = 0.01\n", "off_fraction < on_fraction"),
+        ("[contact]\nmin_on_deviations = -1.0\n", "min_on_deviations must be in"),
+        ("[contact]\nmin_on_deviations = inf\n", "contact.min_on_deviations must be finite"),
         ("[adaptive]\nleakage = -1.0\n", "adaptive.leakage must be >= 0"),
         ("[adaptive]\nleakage = 1e5\n", "learning_rate \\* leakage must be < 1"),
     ],
@@ -493,6 +495,19 @@ def test_bad_gains_fail_at_load_naming_the_key(tmp_path, text, message):
     path.write_text(text)
     with pytest.raises(ExotoolsError, match=message):
         load_gains(path)
+
+
+def test_the_touch_threshold_clears_the_force_noise_on_a_light_robot():
+    """The on threshold is the weight's share, raised to min_on_deviations of the sensor noise
+    where that share is smaller: a 40 kg robot's 5 % (19.6 N) sits 4 deviations of 5 N above
+    zero, and noise alone would pass it about once in 30 000 samples."""
+    contact = load_gains().contact
+    assert contact.min_on_deviations == 6.0
+    heavy = contact.thresholds(1300.0, 5.0)
+    assert heavy == pytest.approx((0.05 * 1300.0, 0.02 * 1300.0))
+    on, off = contact.thresholds(40.0 * 9.81, 5.0)
+    assert on == pytest.approx(30.0) and off == pytest.approx(0.02 * 40.0 * 9.81)
+    assert contact.thresholds(40.0 * 9.81, 0.0)[0] == pytest.approx(0.05 * 40.0 * 9.81)
 
 
 def test_one_number_sets_a_gain_on_every_joint(tmp_path):

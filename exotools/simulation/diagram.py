@@ -296,8 +296,7 @@ def _add_sensors(
     contact = builder.AddNamedSystem(
         "contact_sensor",
         SoleContactSensor(
-            gains.contact.on_fraction * nominal_weight,
-            gains.contact.off_fraction * nominal_weight,
+            *gains.contact.thresholds(nominal_weight, settings.sole_force.force_std_n),
             dt,
             settings.sole_force.force_std_n,
         ),
