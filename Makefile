@@ -186,8 +186,7 @@ crosscheck: install jiminy $(LIBRARY)
 
 # what fells the runs that fall in results/landing_speeds and results/landing_variants: the
 # landing measures of `exotools gait landing` (ground truth, seeds 0-2, from rest) on the
-# committed library, on a library built with the derived torque reserve and on one built with
-# the default's CoP margin re-derived on its own gaits; then results/falls
+# committed library and on a library built with the derived torque reserve; then results/falls
 FALL_PROBE = $(BIN)/exotools gait landing --seeds 0,1,2 --start rest --jobs 2
 FALLS := results/falls
 falls: install $(LIBRARY)
@@ -203,10 +202,6 @@ falls: install $(LIBRARY)
 		-o $(FALLS)/library_reserve.json
 	$(FALL_PROBE) $(FALLS)/library_reserve.json --velocities 0.225,0.25 --duration 16 \
 		--out $(FALLS)/fast_speeds_reserve
-	$(BIN)/exotools gait build $(LIBRARY_ARGS) --options gait_opt/cop_margin_rederived.toml \
-		--jobs 2 -o $(FALLS)/library_margin.json
-	$(FALL_PROBE) $(FALLS)/library_margin.json --velocities 0.225,0.25 --duration 16 \
-		--out $(FALLS)/fast_speeds_margin
 
 # the robust library (gait_opt/robust.toml: every gait feasible for the paper's model variants
 # too; docs/gait_optimization.md, "The robust library"), then the survival studies on it, judged

@@ -280,7 +280,7 @@ def test_the_requirements_command_writes_an_options_file_the_build_reads(tmp_pat
     from exotools.gait.library import GaitLibrary
 
     library = GaitLibrary.load(library_file)
-    record = _walks((None, 0.201, 0.0412), (None, 0.12, 0.0448))
+    record = _walks((None, 0.201, 0.0612), (None, 0.12, 0.0648))
     record |= {"library": str(library_file), "library_content_sha256": library.content_sha256()}
     path = tmp_path / "landing.json"
     path.write_text(json.dumps(record))
@@ -290,9 +290,12 @@ def test_the_requirements_command_writes_an_options_file_the_build_reads(tmp_pat
     options = load_options(out)
     upper = library.options["transcription"]["double_support_duration_s"][1]
     assert options["transcription"]["double_support_duration_s"] == [0.45, max(upper, 0.45)]
-    assert options["contact"]["zmp_margin_m"] == 0.045 and "0.201 s" in out.read_text()
-    # the committed library was built with a 0.035 m margin and a double support of 0.5 s up
-    assert "does not meet them: it lacks a CoP margin of 0.045 m (built with 0.035)" in done.stdout
+    assert options["contact"]["zmp_margin_m"] == 0.065 and "0.201 s" in out.read_text()
+    # the library was built with a margin below 0.065 m and a double support of 0.45 s or more
+    built = library.options["contact"]["zmp_margin_m"]
+    assert f"does not meet them: it lacks a CoP margin of 0.065 m (built with {built:g})" in (
+        done.stdout
+    )
     out.unlink()
     path.write_text(json.dumps(record | {"library_content_sha256": "0" * 64}))
     bad = run_exotools("gait", "requirements", str(path), "-o", str(out))
