@@ -23,7 +23,7 @@ ifeq ($(filter gait_opt/library_build.py,$(GAIT_SOURCES)),)
 $(error exotools/build_sources.py listed no gait build sources (is $(PYTHON) Python 3?))
 endif
 
-.PHONY: demo robot talos romeo requirements reproduce deficit beside stability falls robust jiminy crosscheck library lock browser test lint format install clean
+.PHONY: demo robot talos romeo requirements reproduce deficit beside stability stability-robust falls robust jiminy crosscheck library lock browser test lint format install clean
 
 $(BIN)/.installed: pyproject.toml $(LOCK)
 	$(PYTHON) -c 'import sys; sys.exit("exotools needs Python 3.11 or newer" if sys.version_info < (3, 11) else 0)'
@@ -165,6 +165,16 @@ stability: install $(LIBRARY)
 			--plant $$plant --time-step 0.0005 --jobs 2 || exit 1; \
 	done
 	$(BIN)/python -m exotools.stability.publish $(OUT)/stability_library.json results/stability
+
+# the robust library's two device loops, without and with the lateral regulator (the ones the
+# nominal library's claims rest on), then results/stability_robust
+stability-robust: install
+	$(BIN)/exotools gait stability $(ROBUST_LIBRARY) --plant device --regulator none --jobs 2 \
+		-o $(OUT)/stability_library_robust.json
+	$(BIN)/exotools gait stability $(OUT)/stability_library_robust.json --plant device \
+		--regulator lateral --jobs 2
+	$(BIN)/python -m exotools.stability.publish $(OUT)/stability_library_robust.json \
+		results/stability_robust
 
 # the paper's simulator in its own environment (jiminy-py bundles its own Pinocchio), pinned
 JIMINY_VENV ?= .venv-jiminy
