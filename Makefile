@@ -103,7 +103,8 @@ $(LIBRARY):
 		"and copy $(OUT)/library.json there, or give LIBRARY=PATH" >&2; exit 1
 endif
 
-# every paper study on the committed library (resumable: finished cases are kept), then
+# every paper study on the committed library, on the paper's ground under both switching rules
+# and on the robust gaits (resumable: finished cases are kept), then
 # results/ and docs/reproduction.md
 reproduce: install $(LIBRARY)
 	mkdir -p $(OUT)
@@ -118,10 +119,13 @@ reproduce: install $(LIBRARY)
 		$(BIN)/exotools study run studies/$$s.toml --library $(LIBRARY) --jobs 2 \
 			--plant paper-ground --switching clock \
 			--out $(OUT)/reproduce/$${s}_paper_ground_clock; [ $$? -le 1 ] || exit 2; \
+		$(BIN)/exotools study run studies/$$s.toml --gaits robust --jobs 2 \
+			--out $(OUT)/reproduce/$${s}_robust; [ $$? -le 1 ] || exit 2; \
 	done
 	$(BIN)/exotools study publish $(addprefix $(OUT)/reproduce/,$(PAPER_STUDIES)) \
 		$(addsuffix _paper_ground,$(addprefix $(OUT)/reproduce/,$(PAPER_STUDIES))) \
 		$(addsuffix _paper_ground_clock,$(addprefix $(OUT)/reproduce/,$(PAPER_STUDIES))) \
+		$(addsuffix _robust,$(addprefix $(OUT)/reproduce/,$(PAPER_STUDIES))) \
 		--results results
 	$(BIN)/exotools study page studies/claims.toml --results results --page docs/reproduction.md
 	date -u +"reproduce finished %FT%TZ" >> $(OUT)/reproduce.log

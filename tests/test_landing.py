@@ -300,6 +300,12 @@ def test_the_requirements_command_writes_an_options_file_the_build_reads(tmp_pat
     path.write_text(json.dumps(record | {"library_content_sha256": "0" * 64}))
     bad = run_exotools("gait", "requirements", str(path), "-o", str(out))
     assert bad.returncode != 0 and "run gait landing again" in bad.stderr and not out.exists()
+    # the library the record walked, moved: given by --library, its hash checked
+    moved = tmp_path / "moved.json"
+    moved.write_bytes(library_file.read_bytes())
+    path.write_text(json.dumps(record | {"library": str(tmp_path / "gone.json")}))
+    again = run_exotools("gait", "requirements", str(path), "--library", str(moved), "-o", str(out))
+    assert again.returncode == 0 and f"{moved} does not meet them" in again.stdout, again.stderr
     path.write_text('{"format": "exotools.gait_library"}')
     bad = run_exotools("gait", "requirements", str(path), "-o", str(out))
     assert bad.returncode != 0 and "not a landing results file" in bad.stderr

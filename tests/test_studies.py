@@ -17,6 +17,7 @@ from exotools.studies.criteria import paper_criteria
 from exotools.studies.running import run_study
 from exotools.studies.study_file import load_study
 from exotools.studies.tables import settle_time
+from tests.conftest import run_exotools
 
 
 def test_settle_time():
@@ -149,7 +150,7 @@ def test_local_pool_and_dask_give_identical_results_and_a_rerun_resumes(library_
 [study]
 name = "pair"
 library = "{library_file}"
-duration_s = 3.0
+duration_s = 4.0
 estimator = "inekf"
 
 [grid]
@@ -164,6 +165,7 @@ regulator = ["none", "foot-placement"]
     assert compare_sweeps(tmp_path / "local", tmp_path / "dask") == (2, [], 2)
     # the comparison does see a changed result
     records = json.loads((tmp_path / "dask" / "results.json").read_text())
+    assert records[0]["v_step"], "the run ended before its first step"
     records[0]["v_step"][-1] += 1e-12
     (tmp_path / "dask" / "results.json").write_text(json.dumps(records))
     count, differences, _ = compare_sweeps(tmp_path / "local", tmp_path / "dask")
@@ -683,6 +685,36 @@ def test_a_study_moved_to_the_paper_ground_runs_every_case_there_under_its_own_n
     )
     with pytest.raises(ExotoolsError, match="already runs on plant 'rigid'"):
         on_plant(load_study(path), "paper-ground")
+
+
+def test_a_study_moved_to_the_robust_gaits_walks_them_under_its_own_name(tmp_path):
+    """--gaits robust runs every case on the robust library, the study named so; a study of
+    another library's cases, or an unknown name, is refused; the CLI takes one library."""
+    from exotools.studies.study_file import on_gaits
+
+    path = tmp_path / "s.toml"
+    path.write_text(
+        "[study]\nname='speeds'\ntitle='Speeds'\nseeds=[0, 1]\n[grid]\nvelocity=[0.1]\n"
+        "regulator=['lateral', 'adaptive']\n"
+    )
+    moved = on_gaits(load_study(path), "robust")
+    assert moved.name == "speeds_robust" and "robust gaits" in moved.title
+    assert {c["library"] for c in moved.cases} == {"results/library_robust.json"}
+    assert [c["name"] for c in moved.cases] == [c["name"] for c in load_study(path).cases]
+    with pytest.raises(ExotoolsError, match="--gaits must be one of"):
+        on_gaits(load_study(path), "fast")
+    path.write_text(
+        "[study]\nname='r'\nlibrary='results/library_talos.json'\n[[case]]\nvelocity=0.1\n"
+        "regulator='lateral'\nrobot='models/talos.toml'\n"
+    )
+    with pytest.raises(ExotoolsError, match=r"already walks results/library_talos\.json"):
+        on_gaits(load_study(path), "robust")
+    out = tmp_path / "out"
+    both = run_exotools(
+        "study", "run", str(path), "--gaits", "robust", "--library", "results/library.json",
+        "--out", str(out),
+    )  # fmt: skip
+    assert both.returncode != 0 and "not both" in both.stderr and not out.exists()
 
 
 def test_a_study_under_the_clock_keeps_each_case_and_its_other_gains(tmp_path):

@@ -83,6 +83,12 @@ def register_requirements(sub) -> None:
         "landings (a gait landing record from the orbit), as a gait options file",
     )
     requirements.add_argument("record", metavar="RESULTS.json", help="a gait landing results.json")
+    requirements.add_argument(
+        "--library",
+        metavar="LIBRARY.json",
+        help="the library the record walked, where it is no longer at the path the record names "
+        "(its content hash must be the record's)",
+    )
     requirements.add_argument("-o", "--output", required=True, metavar="REQUIREMENTS.toml")
     requirements.set_defaults(run=run_requirements)
 
@@ -97,12 +103,13 @@ def run_requirements(args: argparse.Namespace) -> int:
 
     output = check_writable(args.output)
     record = read_landing_record(args.record, shown(args.record))
-    library = GaitLibrary.load(record["library"])
+    path = args.library or record["library"]
+    library = GaitLibrary.load(path)
     recorded = record.get("library_content_sha256")
     if recorded is not None and recorded != library.content_sha256():
         raise ExotoolsError(
-            f"{record['library']} is no longer the library {shown(args.record)} walked "
-            "(its content hash differs): run gait landing again"
+            f"{path} is not the library {shown(args.record)} walked (its content hash "
+            "differs): give that library with --library, or run gait landing again"
         )
     upper = library.options["transcription"]["double_support_duration_s"][1]
     try:
@@ -115,9 +122,9 @@ def run_requirements(args: argparse.Namespace) -> int:
     print(f"wrote {output}")
     missing = unmet(found, library.options)
     if missing:
-        print(f"{record['library']} does not meet them: it lacks {'; '.join(missing)}")
+        print(f"{path} does not meet them: it lacks {'; '.join(missing)}")
     else:
-        print(f"{record['library']} meets them: its own landings ask nothing it was built without")
+        print(f"{path} meets them: its own landings ask nothing it was built without")
     return 0
 
 

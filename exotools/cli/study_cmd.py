@@ -38,6 +38,13 @@ def register(subparsers) -> None:
         "tau = 1, whatever the contact), with --plant paper-ground, where its signs were "
         "measured; the study's name gains its suffix (speeds_paper_ground_clock)",
     )
+    run.add_argument(
+        "--gaits",
+        choices=["robust"],
+        help="run every case on these gaits (robust: results/library_robust.json, the gaits "
+        "that carry the paper's model variants) with the paper's controller as it is; the "
+        "study's name gains its suffix (speeds_robust)",
+    )
     run.add_argument("--out", required=True, metavar="DIR")
     run.set_defaults(run=run_study_cmd)
     compare = sub.add_parser(
@@ -91,6 +98,7 @@ def run_study_cmd(args: argparse.Namespace) -> int:
     from exotools.studies.study_file import (
         case_scenario,
         load_study,
+        on_gaits,
         on_plant,
         on_switching,
         setup_of,
@@ -106,6 +114,10 @@ def run_study_cmd(args: argparse.Namespace) -> int:
         study = on_switching(study, args.switching)
     if setup is not None:  # the regulators' signs as measured on that setup
         study = with_setup_signs(study, setup)
+    if args.gaits:
+        if args.library:
+            raise ExotoolsError("give --library or --gaits, not both: each names the library")
+        study = on_gaits(study, args.gaits)
     check_writable_folder(args.out)
     check_own_folder(args.out, lambda entry: owned_by_study(study, entry))
     # recorded relative to the working directory when inside it, so results name no machine

@@ -72,6 +72,7 @@ class Claim:
     reason: str = ""
     reason_paper_ground: str = ""
     reason_paper_ground_clock: str = ""
+    reason_robust: str = ""
     baseline_cases: tuple[str, ...] = ()
 
     def check(self, where: str) -> None:
@@ -257,13 +258,15 @@ def judge(claim: Claim, records: list[dict], criteria: Criteria | None = None) -
 
 
 #: the setups the claims are judged on: the suffix of their studies' names
-#: (exotools.studies.study_file.PLANT_SUFFIX, then SWITCHING), the page's block, the claim's
-#: reason there. The last is a labelled variant, not the paper's rows: the paper's ground
-#: switched by the clock, where its premise appears
-GROUNDS = (
+#: (exotools.studies.study_file.PLANT_SUFFIX, then SWITCHING, or GAITS), the page's block, the
+#: claim's reason there. The last two are labelled variants, not the paper's rows: the paper's
+#: ground switched by the clock, where its premise appears, and the paper's controller walking
+#: the robust gaits, the project's addition
+SETUPS = (
     ("", "verdicts", "reason"),
     ("_paper_ground", "verdicts_paper_ground", "reason_paper_ground"),
     ("_paper_ground_clock", "verdicts_paper_ground_clock", "reason_paper_ground_clock"),
+    ("_robust", "verdicts_robust", "reason_robust"),
 )
 
 
@@ -408,20 +411,20 @@ def write_page(
 ) -> None:
     """Regenerate the page's `verdicts`, `studies` and `beside` blocks from results/."""
     page = page.resolve()
-    grounds_by_study = [name + suffix for name in studies for suffix, _, _ in GROUNDS]
-    for name in grounds_by_study + [name for name, _ in BESIDE]:
+    setups_by_study = [name + suffix for name in studies for suffix, _, _ in SETUPS]
+    for name in setups_by_study + [name for name, _ in BESIDE]:
         check_published(results_dir / name)
     try:
         text = read_regular(page, MAX_PAGE_BYTES, "page").decode("utf-8")
     except UnicodeDecodeError as e:
         raise ExotoolsError(f"cannot read {page}: {e}") from None
-    for suffix, block, reason_field in GROUNDS:
+    for suffix, block, reason_field in SETUPS:
         table = verdict_table(claims, results_dir, criteria, suffix, reason_field)
         figures = write_claim_figures(claims, results_dir, suffix)
         text = replace_block(text, block, table + "\n\n" + figure_gallery(figures, page))
-    # each study on the device, then on the paper's ground
+    # each study on every setup
     text = replace_block(
-        text, "studies", studies_section(grounds_by_study, results_dir.resolve(), page)
+        text, "studies", studies_section(setups_by_study, results_dir.resolve(), page)
     )
     text = replace_block(text, "beside", beside_table(studies, results_dir))
     atomic_write_text(page, text)

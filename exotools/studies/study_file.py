@@ -295,6 +295,32 @@ def on_plant(study: Study, plant: str) -> Study:
     )
 
 
+#: the gait libraries a whole study can be moved to (`study run --gaits`): the library and the
+#: suffix of the study's name there. "robust" is the project's addition to the paper: the gaits
+#: that carry the paper's model variants (make robust), walked by the paper's controller as it is
+GAITS = {"robust": ("results/library_robust.json", "_robust")}
+
+
+def on_gaits(study: Study, gaits: str) -> Study:
+    """`study` with every case on the library `gaits` names (a key of `GAITS`), its name and
+    title saying so; a study of the default library's cases only."""
+    if gaits not in GAITS:
+        raise ExotoolsError(f"--gaits must be one of {sorted(GAITS)}, not {gaits!r}")
+    library, suffix = GAITS[gaits]
+    own = [c for c in study.cases if c["library"] != DEFAULT_LIBRARY]
+    if own:
+        raise ExotoolsError(
+            f"{study.source.name}: case {own[0]['name']!r} already walks {own[0]['library']}; "
+            "--gaits moves a study of the default library's cases"
+        )
+    return dataclasses.replace(
+        study,
+        name=study.name + suffix,
+        title=f"{study.title} (on the {gaits} gaits)",
+        cases=tuple({**c, "library": library} for c in study.cases),
+    )
+
+
 #: the switching rules a whole study can be run under (`study run --switching`): the gains
 #: laid over each case, and the suffix of the study's name. "clock" ends each single support
 #: at tau = 1 whatever the contact, against the default touchdown rule
