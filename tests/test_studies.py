@@ -742,14 +742,15 @@ def test_a_study_under_the_clock_keeps_each_case_and_its_other_gains(tmp_path):
 
 
 def test_a_study_moved_to_a_setup_runs_the_signs_measured_there(tmp_path):
-    """The regulators' signs were measured on the device; on the paper's ground the frontal
-    offset's effect reverses, and under the clock the sagittal one's too (signs.toml). A moved
+    """The regulators' signs were measured on the device; a setup where an offset's effect
+    reverses lists the gains to flip (signs.toml: under the clock, the sagittal one's). A moved
     study carries the gains file's magnitudes with those signs; a case whose own gain or gains
     file would be flipped unmeasured is refused, and so is the clock on the device."""
     import tomllib
 
     from exotools.simulation.scenario import resolve
     from exotools.studies.study_file import (
+        SIGNS_FILE,
         case_scenario,
         on_plant,
         on_switching,
@@ -767,23 +768,28 @@ def test_a_study_moved_to_a_setup_runs_the_signs_measured_there(tmp_path):
     clocked = with_setup_signs(
         on_switching(on_plant(study, "paper-ground"), "clock"), setup_of("paper-ground", "clock")
     )
-    fp, ad = gains["foot_placement"], gains["adaptive"]
-    for s, flipped in ((moved, ("y",)), (clocked, ("x", "y"))):
+    signs = tomllib.loads(SIGNS_FILE.read_text())
+    assert signs["paper_ground_clock"]["flip"], "the clock flips some sign: the check below bites"
+    for s, setup in ((moved, "paper_ground"), (clocked, "paper_ground_clock")):
         resolved = resolve(case_scenario(s.cases[0]))
-        for axis in ("x", "y"):
-            sign = -1.0 if axis in flipped else 1.0
-            assert getattr(resolved.gains.foot_placement, f"kp_{axis}") == sign * fp[f"kp_{axis}"]
-            assert getattr(resolved.gains.foot_placement, f"kd_{axis}") == sign * fp[f"kd_{axis}"]
-            assert getattr(resolved.gains.adaptive, f"k_{axis}") == sign * ad[f"k_{axis}"]
+        for table in ("foot_placement", "adaptive"):
+            for key in (
+                ("kp_x", "kd_x", "kp_y", "kd_y") if table == "foot_placement" else ("k_x", "k_y")
+            ):
+                sign = -1.0 if f"{table}.{key}" in signs[setup]["flip"] else 1.0
+                got = getattr(getattr(resolved.gains, table), key)
+                assert got == sign * gains[table][key] != 0.0, (setup, table, key)
     assert setup_of(None, None) is None
     with pytest.raises(ExotoolsError, match="give --plant paper-ground"):
         setup_of(None, "clock")
     path.write_text(
         "[study]\nname='s'\nseeds=[0]\n[[case]]\nvelocity=0.15\nregulator='adaptive'\n"
-        "gains={adaptive={k_y=2.0}}\n"
+        "gains={adaptive={k_x=2.0}}\n"
     )
-    with pytest.raises(ExotoolsError, match=r"sets adaptive\.k_y, whose sign on the paper_ground"):
-        with_setup_signs(on_plant(load_study(path), "paper-ground"), "paper_ground")
+    with pytest.raises(
+        ExotoolsError, match=r"sets adaptive\.k_x, whose sign on the paper_ground_c"
+    ):
+        with_setup_signs(on_plant(load_study(path), "paper-ground"), "paper_ground_clock")
     # a study file's own paper-ground case names its setup's signs
     path.write_text(
         "[study]\nname='s'\nseeds=[0]\n[[case]]\nvelocity=0.15\nregulator='lateral'\n"
@@ -792,7 +798,7 @@ def test_a_study_moved_to_a_setup_runs_the_signs_measured_there(tmp_path):
     )
     (case,) = load_study(path).cases
     assert case["signs"] == "paper_ground_clock"
-    assert case["gains"]["foot_placement"]["kp_x"] == -fp["kp_x"]
+    assert case["gains"]["foot_placement"]["kp_x"] == -gains["foot_placement"]["kp_x"]
     assert case["gains"]["scheduling"] == {"early_touchdown_after_tau": 1.0}
     with pytest.raises(ExotoolsError, match="already runs the signs"):
         with_setup_signs(load_study(path), "paper_ground")
