@@ -690,7 +690,8 @@ def test_a_study_moved_to_the_paper_ground_runs_every_case_there_under_its_own_n
 def test_a_study_moved_to_the_robust_gaits_walks_them_under_its_own_name(tmp_path):
     """--gaits robust runs every case on the robust library, the study named so; a study of
     another library's cases, or an unknown name, is refused; the CLI takes one library."""
-    from exotools.studies.study_file import on_gaits
+    from controllers.config import load_gains
+    from exotools.studies.study_file import on_gaits, setup_of, with_setup_signs
 
     path = tmp_path / "s.toml"
     path.write_text(
@@ -699,6 +700,13 @@ def test_a_study_moved_to_the_robust_gaits_walks_them_under_its_own_name(tmp_pat
     )
     moved = on_gaits(load_study(path), "robust")
     assert moved.name == "speeds_robust" and "robust gaits" in moved.title
+    # the regulators' signs measured on those gaits: the forward ones flipped, as signs.toml says
+    assert setup_of(None, None, "robust") == "device_robust"
+    assert setup_of("paper-ground", None, "robust") == "paper_ground_robust"
+    signed = with_setup_signs(moved, "device_robust")
+    gains = signed.cases[0]["gains"]
+    assert gains["foot_placement"]["kp_x"] == -load_gains().foot_placement.kp_x != 0.0
+    assert "kp_y" not in gains["foot_placement"] and signed.cases[0]["signs"] == "device_robust"
     assert {c["library"] for c in moved.cases} == {"results/library_robust.json"}
     assert [c["name"] for c in moved.cases] == [c["name"] for c in load_study(path).cases]
     with pytest.raises(ExotoolsError, match="--gaits must be one of"):

@@ -42,8 +42,9 @@ def register(subparsers) -> None:
         "--gaits",
         choices=["robust"],
         help="run every case on these gaits (robust: results/library_robust.json, the gaits "
-        "that carry the paper's model variants) with the paper's controller as it is; the "
-        "study's name gains its suffix (speeds_robust)",
+        "that carry the paper's model variants) with the paper's controller, its regulators' "
+        "signs as measured on them (controllers/signs.toml); the study's name gains its suffix "
+        "(speeds_robust)",
     )
     run.add_argument("--out", required=True, metavar="DIR")
     run.set_defaults(run=run_study_cmd)
@@ -105,9 +106,11 @@ def run_study_cmd(args: argparse.Namespace) -> int:
         with_setup_signs,
     )
 
+    if args.gaits and args.library:
+        raise ExotoolsError("give --library or --gaits, not both: each names the library")
     choice = executor_choice_from(args)
     study = load_study(args.study)
-    setup = setup_of(args.plant, args.switching)
+    setup = setup_of(args.plant, args.switching, args.gaits)
     if args.plant:
         study = on_plant(study, args.plant)
     if args.switching:
@@ -115,8 +118,6 @@ def run_study_cmd(args: argparse.Namespace) -> int:
     if setup is not None:  # the regulators' signs as measured on that setup
         study = with_setup_signs(study, setup)
     if args.gaits:
-        if args.library:
-            raise ExotoolsError("give --library or --gaits, not both: each names the library")
         study = on_gaits(study, args.gaits)
     check_writable_folder(args.out)
     check_own_folder(args.out, lambda entry: owned_by_study(study, entry))

@@ -351,17 +351,23 @@ def on_switching(study: Study, switching: str) -> Study:
 SIGNS_FILE = paths.REPO_ROOT / "controllers" / "signs.toml"
 
 
-def setup_of(plant: str | None, switching: str | None) -> str | None:
-    """The setup a study moved by `--plant` and `--switching` runs on, as SIGNS_FILE names it
-    (None: the device under the touchdown rule, the gains file's own signs)."""
-    if plant is None and switching is None:
+def setup_of(plant: str | None, switching: str | None, gaits: str | None = None) -> str | None:
+    """The setup a study moved by `--plant`, `--switching` and `--gaits` runs on, as SIGNS_FILE
+    names it (None: the device under the touchdown rule on the default library, the gains
+    file's own signs; the device on other gaits is "device_<gaits>")."""
+    if plant is None and switching is None and gaits is None:
         return None
-    if plant is None:
+    if plant is None and switching is not None:
         raise ExotoolsError(
             f"--switching {switching} runs on a plant whose signs were measured under it: give "
             "--plant paper-ground (the device's regulator signs are not measured under it)"
         )
-    return plant.replace("-", "_") + ("" if switching is None else f"_{switching}")
+    name = (plant or "device").replace("-", "_")
+    return (
+        name
+        + ("" if switching is None else f"_{switching}")
+        + ("" if gaits is None else f"_{gaits}")
+    )
 
 
 def setup_flips(setup: str) -> dict:
@@ -409,7 +415,8 @@ def with_setup_signs(study: Study, setup: str) -> Study:
     if signed:
         raise ExotoolsError(
             f"{study.source.name}: case {signed[0]['name']!r} already runs the signs of "
-            f"{signed[0]['signs']!r}; --plant and --switching move a study of the device's cases"
+            f"{signed[0]['signs']!r}; --plant, --switching and --gaits move a study of the "
+            "device's cases"
         )
     flips = setup_flips(setup)  # the two files read once for the study
     return dataclasses.replace(
