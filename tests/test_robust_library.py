@@ -44,7 +44,9 @@ def test_every_variant_can_walk_the_shared_single_supports(robust_outcome):
     assert {"variant_cone", "variant_torque_limits"} <= set(check.worst)
     report = outcome.gait.solver["robust"]
     assert set(report) == {s.name for s in variant_specs(library.options["robust"])}
-    assert max(r["peak_effort_share"] for r in report.values()) <= 1.0
+    # within its drives' limits, to the solver's constraint tolerance (1e-8 of a scaled row):
+    # on today's margins some variant needs a whole drive
+    assert max(r["peak_effort_share"] for r in report.values()) <= 1.0 + 1e-6
     # the ensemble binds: some variant's centre of pressure sits on its margin
     margin = library.options["contact"]["zmp_margin_m"]
     assert min(r["cop_to_edge_m"] for r in report.values()) == pytest.approx(margin, abs=1e-4)
