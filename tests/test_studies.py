@@ -666,18 +666,27 @@ def test_the_deficit_table_takes_each_share_against_the_same_seeds_baseline(tmp_
         load_criteria(bad)
 
 
+#: a study of one gait, the baseline and the adaptive regulator, on two seeds
+TWO_REGULATORS = (
+    "[study]\nname='speeds'\ntitle='Speeds'\nseeds=[0, 1]\n[grid]\nvelocity=[0.1]\n"
+    "regulator=['lateral', 'adaptive']\n"
+)
+
+
+def _check_moved(moved, study, suffix: str, title_words: str) -> None:
+    """A moved study keeps its cases under their names, its own name and title saying where."""
+    assert moved.name == study.name + suffix and title_words in moved.title
+    assert [c["name"] for c in moved.cases] == [c["name"] for c in study.cases]
+
+
 def test_a_study_moved_to_the_paper_ground_runs_every_case_there_under_its_own_name(tmp_path):
     from exotools.studies.study_file import on_plant
 
     path = tmp_path / "s.toml"
-    path.write_text(
-        "[study]\nname='speeds'\ntitle='Speeds'\nseeds=[0, 1]\n[grid]\nvelocity=[0.1]\n"
-        "regulator=['lateral', 'adaptive']\n"
-    )
+    path.write_text(TWO_REGULATORS)
     moved = on_plant(load_study(path), "paper-ground")
-    assert moved.name == "speeds_paper_ground" and "paper ground" in moved.title
+    _check_moved(moved, load_study(path), "_paper_ground", "paper ground")
     assert {c["plant"] for c in moved.cases} == {"paper-ground"}
-    assert [c["name"] for c in moved.cases] == [c["name"] for c in load_study(path).cases]
     with pytest.raises(ExotoolsError, match="--plant must be one of"):
         on_plant(load_study(path), "rigid")
     path.write_text(
@@ -694,12 +703,9 @@ def test_a_study_moved_to_the_robust_gaits_walks_them_under_its_own_name(tmp_pat
     from exotools.studies.study_file import on_gaits, setup_of, with_setup_signs
 
     path = tmp_path / "s.toml"
-    path.write_text(
-        "[study]\nname='speeds'\ntitle='Speeds'\nseeds=[0, 1]\n[grid]\nvelocity=[0.1]\n"
-        "regulator=['lateral', 'adaptive']\n"
-    )
+    path.write_text(TWO_REGULATORS)
     moved = on_gaits(load_study(path), "robust")
-    assert moved.name == "speeds_robust" and "robust gaits" in moved.title
+    _check_moved(moved, load_study(path), "_robust", "robust gaits")
     # the regulators' signs measured on those gaits: the forward ones flipped, as signs.toml says
     assert setup_of(None, None, "robust") == "device_robust"
     assert setup_of("paper-ground", None, "robust") == "paper_ground_robust"
@@ -708,7 +714,6 @@ def test_a_study_moved_to_the_robust_gaits_walks_them_under_its_own_name(tmp_pat
     assert gains["foot_placement"]["kp_x"] == -load_gains().foot_placement.kp_x != 0.0
     assert "kp_y" not in gains["foot_placement"] and signed.cases[0]["signs"] == "device_robust"
     assert {c["library"] for c in moved.cases} == {"results/library_robust.json"}
-    assert [c["name"] for c in moved.cases] == [c["name"] for c in load_study(path).cases]
     with pytest.raises(ExotoolsError, match="--gaits must be one of"):
         on_gaits(load_study(path), "fast")
     path.write_text(
