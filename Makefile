@@ -202,25 +202,27 @@ crosscheck: install jiminy $(LIBRARY)
 # of `exotools gait landing` (ground truth, seeds 0-2, from rest) of the cases that fell in
 # results/landing_speeds and results/landing_variants (the nominal library), in
 # results/robust_speeds and results/robust_variants (the robust one), and of the fast speeds on
-# a library built with the derived torque reserve; then results/falls
+# a library built with the derived torque reserve; into $(OUT)/falls (a run that deleted the
+# committed records first would record a dirty tree), then copied to results/falls
 FALL_PROBE = $(BIN)/exotools gait landing --seeds 0,1,2 --start rest --jobs 2
 FALLS := results/falls
 falls: install $(LIBRARY)
-	rm -rf $(FALLS)
+	rm -rf $(OUT)/falls
 	$(FALL_PROBE) $(LIBRARY) --velocities 0.2,0.225,0.25 --duration 16 \
-		--out $(FALLS)/fast_speeds
+		--out $(OUT)/falls/fast_speeds
 	$(FALL_PROBE) $(LIBRARY) --velocities 0.15 --duration 50 --pelvis-com-offset 0.10 \
-		--out $(FALLS)/com_plus10
+		--out $(OUT)/falls/com_plus10
 	$(FALL_PROBE) $(ROBUST_LIBRARY) --velocities 0.175,0.2,0.225,0.25 --duration 16 \
-		--out $(FALLS)/robust_fast_speeds
+		--out $(OUT)/falls/robust_fast_speeds
 	$(FALL_PROBE) $(ROBUST_LIBRARY) --velocities 0.15 --duration 50 --patient-mass 80 \
-		--out $(FALLS)/robust_patient80
+		--out $(OUT)/falls/robust_patient80
 	$(FALL_PROBE) $(ROBUST_LIBRARY) --velocities 0.15 --duration 50 --push 30:0.1:400 \
-		--out $(FALLS)/robust_push_plus400
+		--out $(OUT)/falls/robust_push_plus400
 	$(BIN)/exotools gait build $(LIBRARY_ARGS) --options gait_opt/effort_reserve.toml --jobs 2 \
-		-o $(FALLS)/library_reserve.json
-	$(FALL_PROBE) $(FALLS)/library_reserve.json --velocities 0.2,0.225,0.25 --duration 16 \
-		--out $(FALLS)/fast_speeds_reserve
+		-o $(OUT)/falls/library_reserve.json
+	$(FALL_PROBE) $(OUT)/falls/library_reserve.json --velocities 0.2,0.225,0.25 --duration 16 \
+		--out $(OUT)/falls/fast_speeds_reserve
+	rm -rf $(FALLS) && cp -r $(OUT)/falls $(FALLS)
 
 # the robust library (gait_opt/robust.toml: every gait feasible for the paper's model variants
 # too; docs/gait_optimization.md, "The robust library"), then the survival studies on it, judged
