@@ -231,6 +231,10 @@ def test_gait_stability_command_stores_check_prints_and_plots(tmp_path):
     page = (folder / "stability.md").read_text()
     assert "fallen by" in page and "Not swept: the library has no gait at 0.1 m/s" in page
     assert abs(json.loads((folder / "stability.json").read_text())["validation"]["error"]) < 1e-4
+    # the published library is the records' own: checked, it prints the same two records
+    assert (
+        run_exotools("gait", "check", str(folder / "library.json")).stdout.count("stability:") == 2
+    )
     # a bad request is one line, and nothing is written
     bad = run_exotools("gait", "stability", str(out), "--regulator", "adaptive")
     assert bad.returncode == 2 and "invalid choice" in bad.stderr

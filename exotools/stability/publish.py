@@ -1,10 +1,12 @@
 """Publish a library's stability records: results/stability/{stability.json, stability.md,
-stability.png}.
+stability.png, library.json}.
 
     python -m exotools.stability.publish LIBRARY.json FOLDER
 
-The records are the library's own (exotools gait stability wrote them); the folder is written
-whole and atomically, so a failed publish leaves the old one.
+The records are the library's own (exotools gait stability wrote them); `library.json` is that
+library, records and all, so that a loop not yet taken can be added to it (`gait stability
+FOLDER/library.json`, on a copy) and the folder published again. The folder is written whole
+and atomically, so a failed publish leaves the old one.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from pathlib import Path
 from exotools.errors import ExotoolsError
 from exotools.stability.plot import loop_label, plot_stability
 
-FILES = ("stability.json", "stability.md", "stability.png")
+FILES = ("stability.json", "stability.md", "stability.png", "library.json")
 
 
 def _short(commit: str) -> str:
@@ -191,6 +193,7 @@ def write_stability_folder(library_path: str, folder: str | Path) -> Path:
     )
     (staging / "stability.md").write_text(header + table + validated + roughness)
     plot_stability(library, staging / "stability.png")
+    (staging / "library.json").write_bytes(Path(library_path).read_bytes())
     swap_in(staging, folder)
     return Path(folder)
 
