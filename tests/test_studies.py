@@ -754,16 +754,18 @@ def test_a_study_under_the_clock_keeps_each_case_and_its_other_gains(tmp_path):
         on_switching(clocked, "clock")
 
 
-def test_a_study_moved_to_a_setup_runs_the_signs_measured_there(tmp_path):
+def test_a_study_moved_to_a_setup_runs_the_signs_measured_there(tmp_path, monkeypatch):
     """The regulators' signs were measured on the device; a setup where an offset's effect
-    reverses lists the gains to flip (signs.toml: under the clock, the sagittal one's). A moved
-    study carries the gains file's magnitudes with those signs; a case whose own gain or gains
-    file would be flipped unmeasured is refused, and so is the clock on the device."""
+    reverses lists the gains to flip (signs.toml). A moved study carries the gains file's
+    magnitudes with those signs; a case whose own gain or gains file would be flipped unmeasured
+    is refused, and so is the clock on the device. The signs file here is the committed one with
+    the clock's forward gains flipped, as a sweep may measure them, so the checks bite whatever
+    today's measurement is."""
     import tomllib
 
     from exotools.simulation.scenario import resolve
+    from exotools.studies import study_file
     from exotools.studies.study_file import (
-        SIGNS_FILE,
         case_scenario,
         on_plant,
         on_switching,
@@ -774,6 +776,17 @@ def test_a_study_moved_to_a_setup_runs_the_signs_measured_there(tmp_path):
     gains = tomllib.loads(
         (Path(__file__).resolve().parents[1] / "controllers/gains.toml").read_text()
     )
+    committed = tomllib.loads(study_file.SIGNS_FILE.read_text())
+    committed["paper_ground_clock"]["flip"] = [
+        "foot_placement.kp_x",
+        "foot_placement.kd_x",
+        "adaptive.k_x",
+    ]
+    signs_file = tmp_path / "signs.toml"
+    signs_file.write_text(
+        "".join(f"[{name}]\nflip = {table['flip']!r}\n" for name, table in committed.items())
+    )
+    monkeypatch.setattr(study_file, "SIGNS_FILE", signs_file)
     path = tmp_path / "s.toml"
     path.write_text("[study]\nname='s'\nseeds=[0]\n[[case]]\nvelocity=0.15\nregulator='adaptive'\n")
     study = load_study(path)
@@ -781,8 +794,7 @@ def test_a_study_moved_to_a_setup_runs_the_signs_measured_there(tmp_path):
     clocked = with_setup_signs(
         on_switching(on_plant(study, "paper-ground"), "clock"), setup_of("paper-ground", "clock")
     )
-    signs = tomllib.loads(SIGNS_FILE.read_text())
-    assert signs["paper_ground_clock"]["flip"], "the clock flips some sign: the check below bites"
+    signs = tomllib.loads(signs_file.read_text())
     for s, setup in ((moved, "paper_ground"), (clocked, "paper_ground_clock")):
         resolved = resolve(case_scenario(s.cases[0]))
         for table in ("foot_placement", "adaptive"):
